@@ -21,15 +21,6 @@ import sys
 import time
 
 
-def _real_simulator_available() -> bool:
-    try:
-        from correlate.sim import list_presets
-
-        return bool(list_presets())
-    except Exception:
-        return False
-
-
 def bench_toy() -> dict:
     from correlate.calibrate.toy import toy_campaign, toy_candidates, toy_problem, toy_simulate
 
@@ -50,11 +41,12 @@ def bench_real(campaign: str = "hidden_heat_loss") -> dict:
     camp, measured, configs, overrides = _load(path, store=Path("/tmp") / "bench_calibrate_store.h5")
     ms = model_settings(camp)
     model = Model.named(ms.get("base", "core"))
-    prob = _problem(camp, measured, configs, overrides, model, ms["free"], ms.get("channels"), 1,
-                    ms.get("window"))
+    prob = _problem(camp, measured, configs, overrides, model, ms["free"], ms.get("channels"), 1, ms.get("window"))
     prob.simulate()  # compile outside the timings
-    return {"simulator": f"correlate.sim, campaign test_data/{campaign} (all 4 runs, stride 1)",
-            **_time_stages(prob, effect_candidates(model))}
+    return {
+        "simulator": f"correlate.sim, campaign test_data/{campaign} (all 4 runs, stride 1)",
+        **_time_stages(prob, effect_candidates(model)),
+    }
 
 
 def _time_stages(prob, cands) -> dict:
@@ -66,40 +58,58 @@ def _time_stages(prob, cands) -> dict:
     out = {}
     t = time.perf_counter()
     res = calibrate(prob)
-    out["calibrate"] = {"seconds": time.perf_counter() - t, "simulations": res.n_simulations,
-                        "parameters": len(res.parameters), "runs": len(prob.run_ids), "target_s": 30,
-                        "converged": res.converged}
+    out["calibrate"] = {
+        "seconds": time.perf_counter() - t,
+        "simulations": res.n_simulations,
+        "parameters": len(res.parameters),
+        "runs": len(prob.run_ids),
+        "target_s": 30,
+        "converged": res.converged,
+    }
     fitted = prob.with_values(res.values)
     t = time.perf_counter()
     scr = screen(fitted, res, cands)
-    out["screen"] = {"seconds": time.perf_counter() - t, "simulations": scr.n_simulations,
-                     "candidates": len(cands), "target_s": 10, "top": scr.ranked()[0].name}
+    out["screen"] = {
+        "seconds": time.perf_counter() - t,
+        "simulations": scr.n_simulations,
+        "candidates": len(cands),
+        "target_s": 10,
+        "top": scr.ranked()[0].name,
+    }
     t = time.perf_counter()
     d = diagnose(fitted, res, cands)
-    out["diagnose"] = {"seconds": time.perf_counter() - t, "simulations": d.n_simulations, "target_s": 60,
-                       "accepted": d.accepted}
+    out["diagnose"] = {
+        "seconds": time.perf_counter() - t,
+        "simulations": d.n_simulations,
+        "target_s": 60,
+        "accepted": d.accepted,
+    }
     return out
 
 
 def _table(out: dict) -> str:
-    lines = [f"simulator: {out['simulator']}",
-             f"  {'stage':<10s} {'time [s]':>9s} {'target':>8s} {'status':>9s} {'sims':>6s}  detail"]
+    lines = [
+        f"simulator: {out['simulator']}",
+        f"  {'stage':<10s} {'time [s]':>9s} {'target':>8s} {'status':>9s} {'sims':>6s}  detail",
+    ]
     for k in ("calibrate", "screen", "diagnose"):
         r = out[k]
         ok = "OK" if r["seconds"] <= r["target_s"] else "TOO SLOW"
-        detail = {"calibrate": f"{r.get('parameters')} parameters, {r.get('runs')} runs, converged {r.get('converged')}",
-                  "screen": f"{r.get('candidates')} candidates, top {r.get('top')}",
-                  "diagnose": f"accepted {r.get('accepted')}"}[k]
-        lines.append(f"  {k:<10s} {r['seconds']:9.2f} {'<= ' + str(r['target_s']):>8s} {ok:>9s} "
-                     f"{r['simulations']:6d}  {detail}")
+        detail = {
+            "calibrate": f"{r.get('parameters')} parameters, {r.get('runs')} runs, converged {r.get('converged')}",
+            "screen": f"{r.get('candidates')} candidates, top {r.get('top')}",
+            "diagnose": f"accepted {r.get('accepted')}",
+        }[k]
+        lines.append(
+            f"  {k:<10s} {r['seconds']:9.2f} {'<= ' + str(r['target_s']):>8s} {ok:>9s} {r['simulations']:6d}  {detail}"
+        )
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     out = {}
-    if _real_simulator_available():
-        out["real"] = bench_real()
+    out["real"] = bench_real()
     out["toy"] = bench_toy()
     if "--json" in argv:
         print(json.dumps(out, indent=1, default=str))

@@ -48,8 +48,10 @@ def main(argv=None):
     rng = np.random.default_rng(0)
     x = rng.standard_normal((args.channels, args.samples))
     sos = cfc_sos(args.cfc, dt)
-    print(f"data: {args.channels} x {args.samples} float64 = {x.nbytes / 1e9:.2f} GB, "
-          f"CFC {args.cfc:g} at {args.rate:g} Hz")
+    print(
+        f"data: {args.channels} x {args.samples} float64 = {x.nbytes / 1e9:.2f} GB, "
+        f"CFC {args.cfc:g} at {args.rate:g} Hz"
+    )
 
     # interleaved (cfc, bare, cfc, bare ...) so that a change of machine load
     # hits both; the best of each is reported

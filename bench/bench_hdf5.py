@@ -35,8 +35,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from correlate.data import Channel, Run  # noqa: E402
-from correlate.io import assemble, hdf5  # noqa: E402
+from correlate.data import Channel, Run
+from correlate.io import assemble, hdf5
 
 
 def bare_read(path: Path) -> list[np.ndarray]:
@@ -59,20 +59,35 @@ def main(argv=None) -> int:
     os.close(fd)
     path = Path(name)
     try:
-        chans = [Channel(f"P{i + 1}", "pressure", rng.standard_normal(args.samples), dt=1e-5, t0=-0.02,
-                         meta={"location": f"bag{i + 1}"}) for i in range(args.channels)]
+        chans = [
+            Channel(
+                f"P{i + 1}",
+                "pressure",
+                rng.standard_normal(args.samples),
+                dt=1e-5,
+                t0=-0.02,
+                meta={"location": f"bag{i + 1}"},
+            )
+            for i in range(args.channels)
+        ]
         t = time.perf_counter()
         hdf5.write_runs(path, [Run("bench", chans)])
         t_write = time.perf_counter() - t
         del chans
         gc.collect()
         size_mb = path.stat().st_size / 1e6
-        print(f"file {path} {size_mb:.0f} MB, {args.channels} channels x {args.samples} samples; "
-              f"write_runs {t_write:.2f} s")
+        print(
+            f"file {path} {size_mb:.0f} MB, {args.channels} channels x {args.samples} samples; "
+            f"write_runs {t_write:.2f} s"
+        )
 
         bare_read(path)  # warm the page cache once so every variant reads from memory
-        times = {"bare h5py ds[()]": [], "read_run(hash_source=False)": [], "read_run (sha256, cold)": [],
-                 "read_run (sha256, cached)": []}
+        times = {
+            "bare h5py ds[()]": [],
+            "read_run(hash_source=False)": [],
+            "read_run (sha256, cold)": [],
+            "read_run (sha256, cached)": [],
+        }
         for _ in range(args.repeat):
             for label in times:
                 gc.collect()

@@ -27,9 +27,10 @@ def signals(n: int = 10_000, dt: float = 1e-4):
     slightly wider, with a little noise (so no part is trivially perfect)."""
     t = np.arange(n) * dt
     rng = np.random.default_rng(0)
-    test = np.exp(-((t - 0.4) / 0.1) ** 2) * np.sin(2 * np.pi * 5 * t)
-    model = 1.1 * np.exp(-((t - 0.42) / 0.11) ** 2) * np.sin(2 * np.pi * 5 * (t - 0.001)) \
-        + 0.002 * rng.standard_normal(n)
+    test = np.exp(-(((t - 0.4) / 0.1) ** 2)) * np.sin(2 * np.pi * 5 * t)
+    model = 1.1 * np.exp(-(((t - 0.42) / 0.11) ** 2)) * np.sin(
+        2 * np.pi * 5 * (t - 0.001)
+    ) + 0.002 * rng.standard_normal(n)
     return t, test, model
 
 
@@ -46,8 +47,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10_000, help="samples per signal")
     ap.add_argument("--repeat", type=int, default=20, help="timed runs of correlate")
-    ap.add_argument("--reference-repeat", type=int, default=1,
-                    help="timed runs of objective-rating-metrics (about 25 s each at 10,000 samples)")
+    ap.add_argument(
+        "--reference-repeat",
+        type=int,
+        default=1,
+        help="timed runs of objective-rating-metrics (about 25 s each at 10,000 samples)",
+    )
     ap.add_argument("--no-reference", action="store_true", help="time correlate only")
     args = ap.parse_args(argv)
 
@@ -63,10 +68,14 @@ def main(argv=None) -> int:
 
     print(f"ISO/TS 18571, two signals of {args.n} samples")
     print(f"  correlate                 first call {warm * 1e3:9.1f} ms (compile / cache load)")
-    print(f"  correlate                 median {med * 1e3:9.2f} ms   best {best * 1e3:8.2f} ms   "
-          f"({args.repeat} runs)  target <= 50 ms: {'met' if med <= 0.050 else 'NOT met'}")
-    print(f"    Z {ours.corridor:.6f}  E_P {ours.phase:.6f}  E_M {ours.magnitude:.6f}  "
-          f"E_S {ours.slope:.6f}  R {ours.rating:.6f}  ({ours.grade})")
+    print(
+        f"  correlate                 median {med * 1e3:9.2f} ms   best {best * 1e3:8.2f} ms   "
+        f"({args.repeat} runs)  target <= 50 ms: {'met' if med <= 0.050 else 'NOT met'}"
+    )
+    print(
+        f"    Z {ours.corridor:.6f}  E_P {ours.phase:.6f}  E_M {ours.magnitude:.6f}  "
+        f"E_S {ours.slope:.6f}  R {ours.rating:.6f}  ({ours.grade})"
+    )
 
     if args.no_reference:
         return 0
@@ -80,16 +89,23 @@ def main(argv=None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = ISO18571(np.c_[t, test], np.c_[t, model])
-            return (r.corridor_rating(-1), r.phase_rating(-1), r.magnitude_rating(-1),
-                    r.slope_rating(-1), r.overall_rating(-1))
+            return (
+                r.corridor_rating(-1),
+                r.phase_rating(-1),
+                r.magnitude_rating(-1),
+                r.slope_rating(-1),
+                r.overall_rating(-1),
+            )
 
     t0 = time.perf_counter()
     reference()
     warm_ref = time.perf_counter() - t0
     med_ref, best_ref, ref = _time(reference, args.reference_repeat)
     print(f"  objective-rating-metrics  first call {warm_ref * 1e3:9.1f} ms (numba compile of dtwalign)")
-    print(f"  objective-rating-metrics  median {med_ref * 1e3:9.2f} ms   best {best_ref * 1e3:8.2f} ms   "
-          f"({args.reference_repeat} runs)")
+    print(
+        f"  objective-rating-metrics  median {med_ref * 1e3:9.2f} ms   best {best_ref * 1e3:8.2f} ms   "
+        f"({args.reference_repeat} runs)"
+    )
     print(f"    Z {ref[0]:.6f}  E_P {ref[1]:.6f}  E_M {ref[2]:.6f}  E_S {ref[3]:.6f}  R {ref[4]:.6f}")
     diff = max(abs(a - b) for a, b in zip((ours.corridor, ours.phase, ours.magnitude, ours.slope, ours.rating), ref))
     print(f"  speed-up (median reference / median correlate): {med_ref / med:.1f} x")

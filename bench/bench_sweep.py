@@ -20,10 +20,6 @@ bottom-bag drop) it times
 
 Scaling efficiency = throughput(2 workers) / (2 x throughput(1 worker)).
 Overhead per run = (wall(dask-1) - wall(loop)) / n.
-
-When the simulator or its presets are not available, a synthetic stand-in is
-used (:class:`correlate.sweep.tasks.VentedBagDrop`, a small ODE model of an
-impactor on a vented bag) and the table says so.
 """
 
 from __future__ import annotations
@@ -38,60 +34,35 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from correlate.sweep import DaskExecutor, SerialExecutor, parse_spec, run_sweep  # noqa: E402
-from correlate.sweep.engine import make_task  # noqa: E402
-from correlate.sweep.outputs import evaluate  # noqa: E402
-
-
-def _presets() -> set[str]:
-    try:
-        from correlate.sim import list_presets
-
-        return {p["name"] if isinstance(p, dict) else p for p in list_presets()}
-    except Exception:  # noqa: BLE001 - no simulator at all
-        return set()
+from correlate.sweep import DaskExecutor, SerialExecutor, parse_spec, run_sweep
+from correlate.sweep.engine import make_task
+from correlate.sweep.outputs import evaluate
 
 
 def specs(n: int) -> list[tuple[str, dict, str]]:
-    have = _presets()
     out = []
     cases = [
-        ("afrl-sphere", {"config.impact.speed": {"distribution": "uniform", "low": 9.0, "high": 11.0}},
-         [{"name": "peak_accel", "feature": "peak", "channel": "accel_sphere_x"},
-          {"name": "stroke", "feature": "stroke"}],
-         {"impact.velocity": {"distribution": "uniform", "low": 9.0, "high": 11.0},
-          "bag.pressure": {"distribution": "uniform", "low": 10e3, "high": 20e3}}, {}),
-        ("pathfinder-t3-bottom", {"config.layout.impact_speed": {"distribution": "uniform", "low": 12.0, "high": 15.0}},
-         [{"name": "stroke", "feature": "stroke"}, {"name": "peak_pressure", "feature": "peak_pressure"}],
-         {"impact.velocity": {"distribution": "uniform", "low": 12.0, "high": 15.0},
-          "bag.pressure": {"distribution": "uniform", "low": 6e3, "high": 10e3}},
-         {"impactor.mass": 27.66, "bag.radius": 0.5}),
+        (
+            "afrl-sphere",
+            {"config.impact.speed": {"distribution": "uniform", "low": 9.0, "high": 11.0}},
+            [
+                {"name": "peak_accel", "feature": "peak", "channel": "accel_sphere_x"},
+                {"name": "stroke", "feature": "stroke"},
+            ],
+        ),
+        (
+            "pathfinder-t3-bottom",
+            {"config.layout.impact_speed": {"distribution": "uniform", "low": 12.0, "high": 15.0}},
+            [{"name": "stroke", "feature": "stroke"}, {"name": "peak_pressure", "feature": "peak_pressure"}],
+        ),
     ]
-    for name, sim_inputs, sim_outputs, syn_inputs, syn_fixed in cases:
-        why = "simulator preset not available"
-        if name in have:
-            spec = {"sweep": {"configuration": name, "method": "latin-hypercube", "samples": n, "seed": 1},
-                    "inputs": sim_inputs, "outputs": sim_outputs}
-            try:  # one probe run: a preset that does not simulate cannot be benchmarked
-                s = parse_spec(spec)
-                from correlate.sweep import build_design
-
-                d = build_design(s)
-                evaluate(make_task(s)(d.inputs(0), int(d.frame["seed"][0])), s.outputs)
-                out.append((name, spec, "simulator"))
-                continue
-            except Exception as exc:  # noqa: BLE001 - reported in the table
-                why = f"simulator failed on this preset ({type(exc).__name__}: {str(exc)[:120]})"
-        if True:
-            inputs = dict(syn_inputs)
-            for k, v in syn_fixed.items():
-                inputs[k] = {"distribution": "choice", "values": [v]}
-            spec = {"sweep": {"task": "correlate.sweep.tasks:VentedBagDrop", "method": "latin-hypercube",
-                              "samples": n, "seed": 1},
-                    "inputs": inputs,
-                    "outputs": [{"name": "peak_accel", "feature": "peak_acceleration", "channel": "accel_impactor_x"},
-                                {"name": "stroke", "feature": "stroke"}]}
-            out.append((name, spec, f"SYNTHETIC stand-in (VentedBagDrop): {why}"))
+    for name, sim_inputs, sim_outputs in cases:
+        spec = {
+            "sweep": {"configuration": name, "method": "latin-hypercube", "samples": n, "seed": 1},
+            "inputs": sim_inputs,
+            "outputs": sim_outputs,
+        }
+        out.append((name, spec, "simulator"))
     return out
 
 
@@ -131,9 +102,13 @@ def time_sweep(spec, executor, tmp: Path, label: str, batch_size=None, repeat: i
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000, help="runs per configuration (default 1000)")
-    ap.add_argument("--repeat", type=int, default=2,
-                    help="time each mode this many times and keep the fastest (default 2: other load on "
-                         "the machine only ever slows a run down)")
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=2,
+        help="time each mode this many times and keep the fastest (default 2: other load on "
+        "the machine only ever slows a run down)",
+    )
     ap.add_argument("--batch-size", type=int, default=None, help="samples per Dask task (default: automatic)")
     ap.add_argument("--only", default=None, help="run only this configuration (e.g. afrl-sphere)")
     args = ap.parse_args()
@@ -145,37 +120,59 @@ def main():
                 continue
             n = args.n
             t_loop = time_loop(spec, args.repeat)
-            t_serial, f_serial = time_sweep(spec, SerialExecutor(), tmp / name, "serial", args.batch_size,
-                                            args.repeat)
+            t_serial, f_serial = time_sweep(spec, SerialExecutor(), tmp / name, "serial", args.batch_size, args.repeat)
             walls = {}
             for w in (1, 2):
                 with DaskExecutor(n_workers=w, threads_per_worker=1, processes=True) as ex:
                     walls[w], _ = time_sweep(spec, ex, tmp / name, f"dask{w}", args.batch_size, args.repeat)
             thr1, thr2 = n / walls[1], n / walls[2]
-            rows.append({"configuration": name, "task": kind, "n": n, "loop_s": t_loop, "serial_s": t_serial,
-                         "dask1_s": walls[1], "dask2_s": walls[2], "thr_loop": n / t_loop, "thr1": thr1,
-                         "thr2": thr2, "efficiency": thr2 / (2 * thr1),
-                         "overhead_ms": 1e3 * (walls[1] - t_loop) / n,
-                         "serial_overhead_ms": 1e3 * (t_serial - t_loop) / n, "failed": f_serial})
+            rows.append(
+                {
+                    "configuration": name,
+                    "task": kind,
+                    "n": n,
+                    "loop_s": t_loop,
+                    "serial_s": t_serial,
+                    "dask1_s": walls[1],
+                    "dask2_s": walls[2],
+                    "thr_loop": n / t_loop,
+                    "thr1": thr1,
+                    "thr2": thr2,
+                    "efficiency": thr2 / (2 * thr1),
+                    "overhead_ms": 1e3 * (walls[1] - t_loop) / n,
+                    "serial_overhead_ms": 1e3 * (t_serial - t_loop) / n,
+                    "failed": f_serial,
+                }
+            )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print(f"\nsweep benchmark on {os.cpu_count()} CPUs, {args.n} runs per configuration, best of {args.repeat}; "
-          f"load average at the end {os.getloadavg()[0]:.1f}\n")
-    head = (f"{'configuration':<22} {'loop':>9} {'serial':>9} {'1 worker':>9} {'2 workers':>10} "
-            f"{'eff.':>6} {'overhead/run':>13} {'per run':>8}")
+    print(
+        f"\nsweep benchmark on {os.cpu_count()} CPUs, {args.n} runs per configuration, best of {args.repeat}; "
+        f"load average at the end {os.getloadavg()[0]:.1f}\n"
+    )
+    head = (
+        f"{'configuration':<22} {'loop':>9} {'serial':>9} {'1 worker':>9} {'2 workers':>10} "
+        f"{'eff.':>6} {'overhead/run':>13} {'per run':>8}"
+    )
     print(head)
     print(f"{'':<22} {'runs/s':>9} {'runs/s':>9} {'runs/s':>9} {'runs/s':>10} {'':>6} {'(1 worker)':>13} {'(loop)':>8}")
     print("-" * len(head))
     for r in rows:
-        print(f"{r['configuration']:<22} {r['thr_loop']:9.1f} {r['n'] / r['serial_s']:9.1f} {r['thr1']:9.1f} "
-              f"{r['thr2']:10.1f} {100 * r['efficiency']:5.0f}% {r['overhead_ms']:10.2f} ms "
-              f"{1e3 * r['loop_s'] / r['n']:5.2f} ms")
+        print(
+            f"{r['configuration']:<22} {r['thr_loop']:9.1f} {r['n'] / r['serial_s']:9.1f} {r['thr1']:9.1f} "
+            f"{r['thr2']:10.1f} {100 * r['efficiency']:5.0f}% {r['overhead_ms']:10.2f} ms "
+            f"{1e3 * r['loop_s'] / r['n']:5.2f} ms"
+        )
     print()
     for r in rows:
-        print(f"{r['configuration']}: {r['task']}; serial-executor overhead {r['serial_overhead_ms']:.2f} ms/run; "
-              f"failed samples {r['failed']}")
-    print("\nefficiency = throughput(2 workers) / (2 x throughput(1 worker)); overhead = (wall(1 worker) - "
-          "wall(loop)) / n")
+        print(
+            f"{r['configuration']}: {r['task']}; serial-executor overhead {r['serial_overhead_ms']:.2f} ms/run; "
+            f"failed samples {r['failed']}"
+        )
+    print(
+        "\nefficiency = throughput(2 workers) / (2 x throughput(1 worker)); overhead = (wall(1 worker) - "
+        "wall(loop)) / n"
+    )
 
 
 if __name__ == "__main__":

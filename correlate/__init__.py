@@ -14,4 +14,4 @@ from .errors import CorrelateError
 
 __version__ = "0.1.0"
 
-__all__ = ["Channel", "Run", "Scalar", "CorrelateError", "__version__"]
+__all__ = ["Channel", "CorrelateError", "Run", "Scalar", "__version__"]

@@ -10,6 +10,8 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+# Calibration, diagnosis and the model ladder (the CLI's commands call exactly these).
+from .calibrate.workflow import add_effect, calibrate_campaign, diagnose_campaign, show_ladder
 from .campaign import Campaign
 from .data import Run
 
@@ -44,10 +46,21 @@ class ReductionResult:
                 units.setdefault(f.key, u)
                 if f.key not in keys:
                     keys.append(f.key)
-            runs_out.append({"id": run.id, "configuration": run.configuration, "features": vals,
-                             "pipeline": run.meta.get("pipeline", [])})
-        return {"campaign": self.campaign.name, "runs": runs_out, "feature_keys": keys, "units": units,
-                "store": None if self.store is None else str(self.store)}
+            runs_out.append(
+                {
+                    "id": run.id,
+                    "configuration": run.configuration,
+                    "features": vals,
+                    "pipeline": run.meta.get("pipeline", []),
+                }
+            )
+        return {
+            "campaign": self.campaign.name,
+            "runs": runs_out,
+            "feature_keys": keys,
+            "units": units,
+            "store": None if self.store is None else str(self.store),
+        }
 
 
 def reduce_campaign(path: str | Path, *, store: str | Path | None = None, write: bool = True) -> ReductionResult:
@@ -82,9 +95,11 @@ def reduce_campaign(path: str | Path, *, store: str | Path | None = None, write:
     return ReductionResult(campaign, reduced, features, target)
 
 
-# Calibration, diagnosis and the model ladder (the CLI's calibrate, diagnose,
-# add-effect and ladder commands call exactly these).
-from .calibrate.workflow import add_effect, calibrate_campaign, diagnose_campaign, show_ladder  # noqa: E402
-
-__all__ = ["ReductionResult", "reduce_campaign", "calibrate_campaign", "diagnose_campaign", "add_effect",
-           "show_ladder"]
+__all__ = [
+    "ReductionResult",
+    "add_effect",
+    "calibrate_campaign",
+    "diagnose_campaign",
+    "reduce_campaign",
+    "show_ladder",
+]

@@ -106,8 +106,12 @@ def _pydantic_to_schema_error(exc: ValidationError, source: Path) -> SchemaError
     loc = ".".join(str(p) for p in first["loc"])
     kind = first["type"]
     if kind == "extra_forbidden":
-        return SchemaError("unknown key", source=source, field=f"key '{loc}'",
-                           expected="only the keys documented in docs/formats.md (Campaign manifest)")
+        return SchemaError(
+            "unknown key",
+            source=source,
+            field=f"key '{loc}'",
+            expected="only the keys documented in docs/formats.md (Campaign manifest)",
+        )
     if kind == "missing":
         return SchemaError("required key is missing", source=source, field=f"key '{loc}'")
     got = first.get("input")
@@ -127,7 +131,9 @@ def load_manifest(path: str | Path) -> ManifestSpec:
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
-        raise InputError("manifest not found", source=path, expected=f"a {MANIFEST_NAME} in the campaign folder") from None
+        raise InputError(
+            "manifest not found", source=path, expected=f"a {MANIFEST_NAME} in the campaign folder"
+        ) from None
     except UnicodeDecodeError as exc:
         raise SchemaError(f"not UTF-8 text at byte {exc.start}", source=path) from None
     try:
@@ -153,7 +159,7 @@ class Campaign:
     store_path: Path
 
     @classmethod
-    def load(cls, path: str | Path, *, store: str | Path | None = None) -> "Campaign":
+    def load(cls, path: str | Path, *, store: str | Path | None = None) -> Campaign:
         """Load a campaign from its folder (or its manifest file).
 
         Every file the manifest names must exist; missing ones are reported
@@ -170,14 +176,20 @@ class Campaign:
         for i, run in enumerate(spec.run):
             for j, f in enumerate(run.files):
                 rel = f if isinstance(f, str) else f.path
-                p = (root / rel)
+                p = root / rel
                 if not p.exists():
-                    raise SchemaError(f"file {rel!r} of run {run.id!r} does not exist", source=manifest_path,
-                                      field=f"key 'run.{i}.files.{j}'",
-                                      expected="a path relative to the campaign folder")
+                    raise SchemaError(
+                        f"file {rel!r} of run {run.id!r} does not exist",
+                        source=manifest_path,
+                        field=f"key 'run.{i}.files.{j}'",
+                        expected="a path relative to the campaign folder",
+                    )
                 if not p.resolve().is_relative_to(root.resolve()):
-                    raise SchemaError(f"file {rel!r} of run {run.id!r} lies outside the campaign folder",
-                                      source=manifest_path, field=f"key 'run.{i}.files.{j}'")
+                    raise SchemaError(
+                        f"file {rel!r} of run {run.id!r} lies outside the campaign folder",
+                        source=manifest_path,
+                        field=f"key 'run.{i}.files.{j}'",
+                    )
         store_path = Path(store) if store is not None else root / spec.campaign.store
         return cls(root=root, manifest=spec, store_path=store_path)
 
@@ -202,8 +214,11 @@ class Campaign:
         for r in self.manifest.run:
             if r.id == run_id:
                 return r
-        raise InputError(f"no run {run_id!r} in the campaign", source=self.manifest_path,
-                         expected="one of " + ", ".join(self.run_ids))
+        raise InputError(
+            f"no run {run_id!r} in the campaign",
+            source=self.manifest_path,
+            expected="one of " + ", ".join(self.run_ids),
+        )
 
     # --- reading ------------------------------------------------------------
     def read_run(self, run_id: str) -> Run:
@@ -229,25 +244,37 @@ class Campaign:
             part = read(self.root / fs.path, **options)
             for ch in part:
                 if ch.name in channels:
-                    raise InputError(f"channel {ch.name!r} of run {run_id!r} appears in two files",
-                                     source=self.root / fs.path, expected="each channel in one file only")
+                    raise InputError(
+                        f"channel {ch.name!r} of run {run_id!r} appears in two files",
+                        source=self.root / fs.path,
+                        expected="each channel in one file only",
+                    )
                 channels[ch.name] = ch
             scalars.update(part.scalars)
             sources.extend(part.meta.get("source_files", [str(self.root / fs.path)]))
             hashes.update(part.meta.get("source_hashes", {}))
         for name, s in spec.scalars.items():
             try:
-                scalars[name] = Scalar.from_unit(name, s.value, s.unit, uncertainty=s.uncertainty,
-                                                 quantity=s.quantity, source=s.source or "manifest")
+                scalars[name] = Scalar.from_unit(
+                    name, s.value, s.unit, uncertainty=s.uncertainty, quantity=s.quantity, source=s.source or "manifest"
+                )
             except CorrelateError as exc:
-                raise type(exc)(exc.problem, source=self.manifest_path,
-                                field=f"key 'run.{run_id}.scalars.{name}'", expected=exc.expected) from None
-        meta = {"kind": "measured", "campaign": self.name, "source_files": sources,
-                "source_hashes": hashes, **spec.meta}
+                raise type(exc)(
+                    exc.problem,
+                    source=self.manifest_path,
+                    field=f"key 'run.{run_id}.scalars.{name}'",
+                    expected=exc.expected,
+                ) from None
+        meta = {
+            "kind": "measured",
+            "campaign": self.name,
+            "source_files": sources,
+            "source_hashes": hashes,
+            **spec.meta,
+        }
         if spec.description:
             meta["description"] = spec.description
-        return Run(run_id, channels.values(), configuration=spec.configuration,
-                   scalars=scalars.values(), meta=meta)
+        return Run(run_id, channels.values(), configuration=spec.configuration, scalars=scalars.values(), meta=meta)
 
     def measured_runs(self) -> list[Run]:
         """All runs of the manifest, read from the lab files, in manifest order."""
@@ -259,9 +286,12 @@ class Campaign:
         one of that name exists there, else the preset name."""
         spec = self.run_spec(run_id)
         if not spec.configuration:
-            raise SchemaError(f"run {run_id!r} has no configuration", source=self.manifest_path,
-                              field=f"key 'run.{self.run_ids.index(run_id)}.configuration'",
-                              expected="a preset name (correlate presets) or a configuration file")
+            raise SchemaError(
+                f"run {run_id!r} has no configuration",
+                source=self.manifest_path,
+                field=f"key 'run.{self.run_ids.index(run_id)}.configuration'",
+                expected="a preset name (correlate presets) or a configuration file",
+            )
         candidate = self.root / spec.configuration
         return str(candidate) if candidate.is_file() else spec.configuration
 
@@ -292,8 +322,7 @@ class Campaign:
         out: dict[str, Run] = {}
         for run_id in self.run_ids:
             spec = self.run_spec(run_id)
-            run = simulate(self.configuration_for(run_id), model, overrides=dict(spec.overrides) or None,
-                           run_id=run_id)
+            run = simulate(self.configuration_for(run_id), model, overrides=dict(spec.overrides) or None, run_id=run_id)
             if reduce:
                 from .reduce.pipeline import reduce_run
 

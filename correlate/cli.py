@@ -87,8 +87,12 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
     sub.required = True
     modules = {}
     for mod in _load_commands():
-        p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP),
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p = sub.add_parser(
+            mod.NAME,
+            help=mod.HELP,
+            description=getattr(mod, "DESCRIPTION", mod.HELP),
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         p.add_argument("--json", action="store_true", help="print the result as JSON for scripts")
         mod.add_arguments(p)
         modules[mod.NAME] = mod

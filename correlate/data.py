@@ -25,17 +25,17 @@ from .units import QUANTITY_SI, check_unit, conversion, convert, to_si
 
 #: Metadata keys with a fixed meaning (others are free).
 CHANNEL_META_KEYS = (
-    "location",        # body the sensor sits on: "plate", "lander", "bag1", "sphere" ...
-    "bag",             # bag number (1-based) for bag channels
-    "lobe",            # lobe number within the bag
-    "tendon",          # tendon number
-    "direction",       # "x", "y", "z", "r" (resultant)
-    "cfc",             # channel filter class applied (None = unfiltered)
-    "source_file",     # file the channel was read from
-    "original_unit",   # unit as the file gave it
-    "original_name",   # name as the file gave it
+    "location",  # body the sensor sits on: "plate", "lander", "bag1", "sphere" ...
+    "bag",  # bag number (1-based) for bag channels
+    "lobe",  # lobe number within the bag
+    "tendon",  # tendon number
+    "direction",  # "x", "y", "z", "r" (resultant)
+    "cfc",  # channel filter class applied (None = unfiltered)
+    "source_file",  # file the channel was read from
+    "original_unit",  # unit as the file gave it
+    "original_name",  # name as the file gave it
     "pressure_reference",  # "absolute" or "gauge"
-    "history",         # list of processing steps applied, oldest first
+    "history",  # list of processing steps applied, oldest first
 )
 
 
@@ -79,8 +79,10 @@ class Channel:
 
     def __post_init__(self):
         if self.quantity not in QUANTITY_SI:
-            raise UnitError(f"channel {self.name!r}: unknown quantity {self.quantity!r}",
-                            expected="one of " + ", ".join(QUANTITY_SI))
+            raise UnitError(
+                f"channel {self.name!r}: unknown quantity {self.quantity!r}",
+                expected="one of " + ", ".join(QUANTITY_SI),
+            )
         values = np.asarray(self.values, dtype=np.float64)
         if values.ndim != 1:
             raise InputError(f"channel {self.name!r}: values must be one-dimensional, got shape {values.shape}")
@@ -96,27 +98,48 @@ class Channel:
         else:
             t = np.asarray(self.time_explicit, dtype=np.float64)
             if t.shape != values.shape:
-                raise InputError(f"channel {self.name!r}: {t.size} time stamps for {values.size} samples",
-                                 expected="one time stamp per sample")
+                raise InputError(
+                    f"channel {self.name!r}: {t.size} time stamps for {values.size} samples",
+                    expected="one time stamp per sample",
+                )
             if t.size > 1 and not np.all(np.diff(t) > 0):
-                raise InputError(f"channel {self.name!r}: time is not strictly increasing",
-                                 expected="monotonic time without duplicates")
+                raise InputError(
+                    f"channel {self.name!r}: time is not strictly increasing",
+                    expected="monotonic time without duplicates",
+                )
             object.__setattr__(self, "time_explicit", _readonly(t))
             object.__setattr__(self, "t0", float(t[0]) if t.size else 0.0)
         object.__setattr__(self, "meta", dict(self.meta))
 
     # --- construction -------------------------------------------------
     @classmethod
-    def from_unit(cls, name: str, values, unit: str, *, quantity: str | None = None,
-                  dt: float | None = None, t0: float = 0.0, time=None, **meta) -> "Channel":
+    def from_unit(
+        cls,
+        name: str,
+        values,
+        unit: str,
+        *,
+        quantity: str | None = None,
+        dt: float | None = None,
+        t0: float = 0.0,
+        time=None,
+        **meta,
+    ) -> Channel:
         """Build a channel from values in any unit; they are converted to SI.
 
         The given unit is kept as ``meta["original_unit"]``.
         """
         si_values, _, quantity = to_si(values, unit, quantity)
         meta.setdefault("original_unit", unit)
-        return cls(name, quantity, si_values, dt=dt, t0=t0,
-                   time_explicit=None if time is None else np.asarray(time, dtype=np.float64), meta=meta)
+        return cls(
+            name,
+            quantity,
+            si_values,
+            dt=dt,
+            t0=t0,
+            time_explicit=None if time is None else np.asarray(time, dtype=np.float64),
+            meta=meta,
+        )
 
     # --- time base ----------------------------------------------------
     @property
@@ -167,7 +190,7 @@ class Channel:
         return float(self.time[-1]) if self.n else self.t0
 
     # --- derived channels ---------------------------------------------
-    def replace(self, *, step: Mapping[str, Any] | None = None, **changes) -> "Channel":
+    def replace(self, *, step: Mapping[str, Any] | None = None, **changes) -> Channel:
         """A copy with fields changed; ``step`` is appended to the history."""
         meta = dict(changes.pop("meta", self.meta))
         if step is not None:
@@ -178,7 +201,7 @@ class Channel:
             changes.setdefault("time_explicit", None)
         return dataclasses.replace(self, meta=meta, **changes)
 
-    def with_values(self, values, *, step: Mapping[str, Any] | None = None, **changes) -> "Channel":
+    def with_values(self, values, *, step: Mapping[str, Any] | None = None, **changes) -> Channel:
         """Same time base and metadata, new values (same quantity unless given)."""
         return self.replace(values=np.asarray(values, dtype=np.float64), step=step, **changes)
 
@@ -187,7 +210,7 @@ class Channel:
         check_unit(unit, self.quantity)
         return convert(self.values, self.unit, unit)
 
-    def window(self, start: float | None = None, end: float | None = None) -> "Channel":
+    def window(self, start: float | None = None, end: float | None = None) -> Channel:
         """The samples with ``start <= t <= end`` [s] (a view, not a copy)."""
         t = self.time
         i0 = 0 if start is None else int(np.searchsorted(t, start - 1e-12 * max(1.0, abs(start)), "left"))
@@ -234,8 +257,16 @@ class Scalar:
     meta: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @classmethod
-    def from_unit(cls, name: str, value: float, unit: str, *, uncertainty: float | None = None,
-                  quantity: str | None = None, **meta) -> "Scalar":
+    def from_unit(
+        cls,
+        name: str,
+        value: float,
+        unit: str,
+        *,
+        uncertainty: float | None = None,
+        quantity: str | None = None,
+        **meta,
+    ) -> Scalar:
         v, _, quantity = to_si([value], unit, quantity)
         u = None
         if uncertainty is not None:
@@ -268,16 +299,21 @@ class Run:
         ``meta["pipeline"]`` lists the reduction steps applied.
     """
 
-    def __init__(self, run_id: str, channels: Iterable[Channel] = (), *,
-                 configuration: str | None = None, scalars: Iterable[Scalar] = (),
-                 meta: Mapping[str, Any] | None = None):
+    def __init__(
+        self,
+        run_id: str,
+        channels: Iterable[Channel] = (),
+        *,
+        configuration: str | None = None,
+        scalars: Iterable[Scalar] = (),
+        meta: Mapping[str, Any] | None = None,
+    ):
         self.id = str(run_id)
         self.configuration = configuration
         self._channels: dict[str, Channel] = {}
         for ch in channels:
             if ch.name in self._channels:
-                raise InputError(f"run {self.id!r}: two channels named {ch.name!r}",
-                                 expected="unique channel names")
+                raise InputError(f"run {self.id!r}: two channels named {ch.name!r}", expected="unique channel names")
             self._channels[ch.name] = ch
         self.scalars: dict[str, Scalar] = {s.name: s for s in scalars}
         self.meta: dict[str, Any] = dict(meta or {})
@@ -287,8 +323,7 @@ class Run:
         try:
             return self._channels[name]
         except KeyError:
-            raise KeyError(f"run {self.id!r} has no channel {name!r}; it has: "
-                           + ", ".join(self._channels)) from None
+            raise KeyError(f"run {self.id!r} has no channel {name!r}; it has: " + ", ".join(self._channels)) from None
 
     def __contains__(self, name: object) -> bool:
         return name in self._channels
@@ -314,33 +349,37 @@ class Run:
         return [c for c in self if c.quantity == quantity]
 
     # derived runs
-    def replace(self, *, channels: Iterable[Channel] | None = None, step: Mapping[str, Any] | None = None,
-                **changes) -> "Run":
+    def replace(
+        self, *, channels: Iterable[Channel] | None = None, step: Mapping[str, Any] | None = None, **changes
+    ) -> Run:
         """A new run; ``step`` is appended to ``meta["pipeline"]``."""
         meta = dict(changes.pop("meta", self.meta))
         if step is not None:
             meta["pipeline"] = list(meta.get("pipeline", [])) + [dict(step)]
-        return Run(changes.pop("run_id", self.id),
-                   self._channels.values() if channels is None else channels,
-                   configuration=changes.pop("configuration", self.configuration),
-                   scalars=changes.pop("scalars", self.scalars.values()), meta=meta)
+        return Run(
+            changes.pop("run_id", self.id),
+            self._channels.values() if channels is None else channels,
+            configuration=changes.pop("configuration", self.configuration),
+            scalars=changes.pop("scalars", self.scalars.values()),
+            meta=meta,
+        )
 
-    def with_channel(self, channel: Channel) -> "Run":
+    def with_channel(self, channel: Channel) -> Run:
         """A new run with ``channel`` added, or replacing the one of its name."""
         chans = dict(self._channels)
         chans[channel.name] = channel
         return self.replace(channels=chans.values())
 
-    def with_scalar(self, scalar: Scalar) -> "Run":
+    def with_scalar(self, scalar: Scalar) -> Run:
         scalars = dict(self.scalars)
         scalars[scalar.name] = scalar
         return self.replace(scalars=scalars.values())
 
-    def select(self, names: Iterable[str]) -> "Run":
+    def select(self, names: Iterable[str]) -> Run:
         """A run with only the named channels, in the order given."""
         return self.replace(channels=[self[n] for n in names])
 
-    def map_channels(self, fn, *, step: Mapping[str, Any] | None = None, names: Iterable[str] | None = None) -> "Run":
+    def map_channels(self, fn, *, step: Mapping[str, Any] | None = None, names: Iterable[str] | None = None) -> Run:
         """Apply ``fn(channel) -> channel`` to every (or the named) channel."""
         wanted = set(self._channels if names is None else names)
         return self.replace(channels=[fn(c) if c.name in wanted else c for c in self], step=step)
@@ -349,5 +388,7 @@ class Run:
         return [c.summary() for c in self]
 
     def __repr__(self) -> str:
-        return (f"Run({self.id!r}, configuration={self.configuration!r}, "
-                f"channels=[{', '.join(self._channels)}], scalars=[{', '.join(self.scalars)}])")
+        return (
+            f"Run({self.id!r}, configuration={self.configuration!r}, "
+            f"channels=[{', '.join(self._channels)}], scalars=[{', '.join(self.scalars)}])"
+        )

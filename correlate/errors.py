@@ -27,8 +27,9 @@ class CorrelateError(Exception):
         What would have been accepted.
     """
 
-    def __init__(self, problem: str, *, source: str | Path | None = None,
-                 field: str | None = None, expected: str | None = None):
+    def __init__(
+        self, problem: str, *, source: str | Path | None = None, field: str | None = None, expected: str | None = None
+    ):
         self.problem = problem
         self.source = None if source is None else str(source)
         self.field = field
@@ -48,9 +49,14 @@ class CorrelateError(Exception):
 
     def to_dict(self) -> dict:
         """Machine-readable form for ``--json`` output."""
-        return {"error": type(self).__name__, "problem": self.problem,
-                "source": self.source, "field": self.field,
-                "expected": self.expected, "message": self.message}
+        return {
+            "error": type(self).__name__,
+            "problem": self.problem,
+            "source": self.source,
+            "field": self.field,
+            "expected": self.expected,
+            "message": self.message,
+        }
 
 
 class InputError(CorrelateError):

@@ -18,6 +18,7 @@ here so that hover labels and titles cannot carry HTML.
 from __future__ import annotations
 
 import html
+import itertools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
@@ -100,7 +101,7 @@ def decimate(t, y, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray
     buckets = max_points // 2
     edges = np.linspace(0, n, buckets + 1).astype(int)
     idx = []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in itertools.pairwise(edges):
         if b <= a:
             continue
         seg = y[a:b]
@@ -122,8 +123,9 @@ def _xy(t, y):
     return time_ms(td).astype(np.float32), yd.astype(np.float32)
 
 
-def channels_figure(channels: Iterable[Channel], *, title: str | None = None,
-                    window: Sequence[float] | None = None, height: int = 360):
+def channels_figure(
+    channels: Iterable[Channel], *, title: str | None = None, window: Sequence[float] | None = None, height: int = 360
+):
     """Time histories of channels on one plot, one y axis per quantity.
 
     Parameters
@@ -147,18 +149,28 @@ def channels_figure(channels: Iterable[Channel], *, title: str | None = None,
     for ch in chans:
         y, unit = to_display_array(ch.values, ch.quantity)
         axis = "y" if ch.quantity == quantities[0] else "y2"
-        fig.add_trace(go.Scatter(**dict(zip(('x', 'y'), _xy(ch.time, y))), mode="lines", name=_text(ch.name), yaxis=axis,
-                                   hovertemplate=f"%{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{_text(ch.name)}</extra>"))
+        fig.add_trace(
+            go.Scatter(
+                **dict(zip(("x", "y"), _xy(ch.time, y))),
+                mode="lines",
+                name=_text(ch.name),
+                yaxis=axis,
+                hovertemplate=f"%{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{_text(ch.name)}</extra>",
+            )
+        )
     layout: dict[str, Any] = dict(
-        title=_text(title) if title else None, height=height, margin=dict(l=60, r=60, t=40 if title else 10, b=40),
+        title=_text(title) if title else None,
+        height=height,
+        margin=dict(l=60, r=60, t=40 if title else 10, b=40),
         xaxis=dict(title=axis_label("time", "ms"), range=_window_ms(window)),
         legend=dict(orientation="h", y=-0.2),
     )
     if quantities:
         layout["yaxis"] = dict(title=axis_label(quantities[0], display_unit(quantities[0])))
     if len(quantities) > 1:
-        layout["yaxis2"] = dict(title=axis_label(quantities[1], display_unit(quantities[1])),
-                                overlaying="y", side="right")
+        layout["yaxis2"] = dict(
+            title=axis_label(quantities[1], display_unit(quantities[1])), overlaying="y", side="right"
+        )
     fig.update_layout(**layout)
     return fig
 
@@ -186,9 +198,15 @@ def residual(measured: Channel, simulated: Channel) -> tuple[np.ndarray, np.ndar
     return t, np.interp(t, sim_t, simulated.values) - measured.values[inside]
 
 
-def overlay_figure(measured: Channel, simulated: Channel | None = None, *, title: str | None = None,
-                   window: Sequence[float] | None = None, tolerance: float | None = None,
-                   height: int = 420):
+def overlay_figure(
+    measured: Channel,
+    simulated: Channel | None = None,
+    *,
+    title: str | None = None,
+    window: Sequence[float] | None = None,
+    tolerance: float | None = None,
+    height: int = 420,
+):
     """Test against model for one channel, with the residual below.
 
     Parameters
@@ -206,21 +224,39 @@ def overlay_figure(measured: Channel, simulated: Channel | None = None, *, title
     """
     fig, unit, scale = _overlay_frame(measured)
     if simulated is not None:
-        overlap = _add_model_curve(fig, measured, simulated, "model", MODEL_COLOUR, "dash", unit, scale,
-                                   residual_colour=RESIDUAL_COLOUR, residual_name="model - test")
+        overlap = _add_model_curve(
+            fig,
+            measured,
+            simulated,
+            "model",
+            MODEL_COLOUR,
+            "dash",
+            unit,
+            scale,
+            residual_colour=RESIDUAL_COLOUR,
+            residual_name="model - test",
+        )
         if tolerance is not None and math.isfinite(tolerance) and overlap:
             tol = abs(tolerance) * scale
             for sign in (1.0, -1.0):
                 fig.add_hline(y=sign * tol, line=dict(color="#2ca02c", dash="dot", width=1), row=2, col=1)
     else:
-        fig.add_annotation(text="no model curve for this channel", xref="x2 domain", yref="y2 domain",
-                           x=0.5, y=0.5, showarrow=False)
+        fig.add_annotation(
+            text="no model curve for this channel", xref="x2 domain", yref="y2 domain", x=0.5, y=0.5, showarrow=False
+        )
     return _finish_overlay(fig, measured, unit, title=title, window=window, height=height)
 
 
-def candidate_figure(measured: Channel, current: Channel | None, candidate: Channel | None, *,
-                     candidate_label: str = "with the candidate", title: str | None = None,
-                     window: Sequence[float] | None = None, height: int = 420):
+def candidate_figure(
+    measured: Channel,
+    current: Channel | None,
+    candidate: Channel | None,
+    *,
+    candidate_label: str = "with the candidate",
+    title: str | None = None,
+    window: Sequence[float] | None = None,
+    height: int = 420,
+):
     """What a candidate effect would change on one channel: test, current model and the model with
     the candidate, with both residuals (model - test) below.
 
@@ -234,8 +270,10 @@ def candidate_figure(measured: Channel, current: Channel | None, candidate: Chan
         Legend of the candidate curve ("+ heat_loss").
     """
     fig, unit, scale = _overlay_frame(measured)
-    for ch, label, colour, dash in ((current, "current model", MODEL_COLOUR, "dash"),
-                                    (candidate, _text(candidate_label), "#2ca02c", "solid")):
+    for ch, label, colour, dash in (
+        (current, "current model", MODEL_COLOUR, "dash"),
+        (candidate, _text(candidate_label), "#2ca02c", "solid"),
+    ):
         if ch is not None:
             _add_model_curve(fig, measured, ch, label, colour, dash, unit, scale)
     return _finish_overlay(fig, measured, unit, title=title, window=window, height=height)
@@ -252,16 +290,34 @@ def _overlay_frame(measured: Channel):
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, row_heights=[0.68, 0.32], vertical_spacing=0.06)
     y, unit = to_display_array(measured.values, measured.quantity)
     name = _text(measured.name)
-    fig.add_trace(go.Scatter(**dict(zip(("x", "y"), _xy(measured.time, y))), mode="lines", name="test",
-                             line=dict(color=TEST_COLOUR),
-                             hovertemplate=f"test %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{name}</extra>"),
-                  row=1, col=1)
+    fig.add_trace(
+        go.Scatter(
+            **dict(zip(("x", "y"), _xy(measured.time, y))),
+            mode="lines",
+            name="test",
+            line=dict(color=TEST_COLOUR),
+            hovertemplate=f"test %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{name}</extra>",
+        ),
+        row=1,
+        col=1,
+    )
     scale = 1.0 if unit == measured.unit else conversion(measured.unit, unit)[0]
     return fig, unit, scale
 
 
-def _add_model_curve(fig, measured: Channel, model: Channel, label: str, colour: str, dash: str, unit: str,
-                     scale: float, *, residual_colour: str | None = None, residual_name: str | None = None):
+def _add_model_curve(
+    fig,
+    measured: Channel,
+    model: Channel,
+    label: str,
+    colour: str,
+    dash: str,
+    unit: str,
+    scale: float,
+    *,
+    residual_colour: str | None = None,
+    residual_name: str | None = None,
+):
     """A model curve above and its residual (model - test) below; returns the
     number of residual samples (0 when the curves do not overlap).  With a
     ``residual_name`` the residual has its own colour and legend entry, else it
@@ -270,19 +326,34 @@ def _add_model_curve(fig, measured: Channel, model: Channel, label: str, colour:
 
     name = _text(measured.name)
     ys, _ = to_display_array(model.values, model.quantity)
-    fig.add_trace(go.Scatter(**dict(zip(("x", "y"), _xy(model.time, ys))), mode="lines", name=label,
-                             line=dict(color=colour, dash=dash),
-                             hovertemplate=f"{label} %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{name}</extra>"),
-                  row=1, col=1)
+    fig.add_trace(
+        go.Scatter(
+            **dict(zip(("x", "y"), _xy(model.time, ys))),
+            mode="lines",
+            name=label,
+            line=dict(color=colour, dash=dash),
+            hovertemplate=f"{label} %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{name}</extra>",
+        ),
+        row=1,
+        col=1,
+    )
     tr, r = residual(measured, model)
     if residual_name is not None:
         line, legend, extra = dict(color=residual_colour or colour), True, name
     else:
         residual_name, line, legend, extra = f"{label} - test", dict(color=colour, dash=dash), False, label
-    fig.add_trace(go.Scatter(**dict(zip(("x", "y"), _xy(tr, r * scale))), mode="lines", name=residual_name,
-                             line=line, showlegend=legend,
-                             hovertemplate=f"residual %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{extra}</extra>"),
-                  row=2, col=1)
+    fig.add_trace(
+        go.Scatter(
+            **dict(zip(("x", "y"), _xy(tr, r * scale))),
+            mode="lines",
+            name=residual_name,
+            line=line,
+            showlegend=legend,
+            hovertemplate=f"residual %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{extra}</extra>",
+        ),
+        row=2,
+        col=1,
+    )
     return int(tr.size)
 
 
@@ -292,13 +363,24 @@ def _finish_overlay(fig, measured: Channel, unit: str, *, title, window, height)
     fig.update_xaxes(title_text=axis_label("time", "ms"), row=2, col=1)
     fig.update_yaxes(title_text=axis_label(measured.quantity, unit), row=1, col=1)
     fig.update_yaxes(title_text=axis_label("residual", unit), row=2, col=1)
-    fig.update_layout(title=_text(title if title is not None else measured.name), height=height,
-                      margin=dict(l=60, r=20, t=40, b=40), legend=dict(orientation="h", y=1.08, x=1, xanchor="right"))
+    fig.update_layout(
+        title=_text(title if title is not None else measured.name),
+        height=height,
+        margin=dict(l=60, r=20, t=40, b=40),
+        legend=dict(orientation="h", y=1.08, x=1, xanchor="right"),
+    )
     return fig
 
 
-def failure_map_figure(matrix, *, metric: str | None = None, title: str | None = None,
-                       zmin: float = 0.0, zmax: float = 1.0, colorscale: str = "RdYlGn"):
+def failure_map_figure(
+    matrix,
+    *,
+    metric: str | None = None,
+    title: str | None = None,
+    zmin: float = 0.0,
+    zmax: float = 1.0,
+    colorscale: str = "RdYlGn",
+):
     """The failure map: a heatmap of one score over run x channel x phase.
 
     Parameters
@@ -337,20 +419,39 @@ def failure_map_figure(matrix, *, metric: str | None = None, title: str | None =
     pivot = frame.pivot_table(index="row", columns=phase_col, values=value_col, aggfunc="first", sort=False)
     z = pivot.to_numpy(dtype=float)
     text = [["-" if not math.isfinite(v) else f"{v:.3g}" for v in row] for row in z]
-    fig = go.Figure(go.Heatmap(
-        z=np.where(np.isfinite(z), z, np.nan), x=[_text(c) for c in pivot.columns],
-        y=[_text(r) for r in pivot.index], zmin=zmin, zmax=zmax, colorscale=colorscale,
-        text=text, texttemplate="%{text}", colorbar=dict(title=_text(metric)),
-        hovertemplate="%{y}<br>phase %{x}<br>" + _text(metric) + " = %{z:.4g}<extra></extra>"))
-    fig.update_layout(title=_text(title) if title else None,
-                      height=max(260, 28 * len(pivot.index) + 120), margin=dict(l=160, r=20, t=40, b=60),
-                      xaxis=dict(title=axis_label("phase", "-"), side="bottom"),
-                      yaxis=dict(title=axis_label("run / channel", "-"), autorange="reversed"))
+    fig = go.Figure(
+        go.Heatmap(
+            z=np.where(np.isfinite(z), z, np.nan),
+            x=[_text(c) for c in pivot.columns],
+            y=[_text(r) for r in pivot.index],
+            zmin=zmin,
+            zmax=zmax,
+            colorscale=colorscale,
+            text=text,
+            texttemplate="%{text}",
+            colorbar=dict(title=_text(metric)),
+            hovertemplate="%{y}<br>phase %{x}<br>" + _text(metric) + " = %{z:.4g}<extra></extra>",
+        )
+    )
+    fig.update_layout(
+        title=_text(title) if title else None,
+        height=max(260, 28 * len(pivot.index) + 120),
+        margin=dict(l=160, r=20, t=40, b=60),
+        xaxis=dict(title=axis_label("phase", "-"), side="bottom"),
+        yaxis=dict(title=axis_label("run / channel", "-"), autorange="reversed"),
+    )
     return fig
 
 
-def ladder_figure(steps: Sequence[Mapping[str, Any]], *, error_key: str = "error", error_unit: str = "1",
-                  title: str | None = None, error_label: str | None = None, log: bool = False):
+def ladder_figure(
+    steps: Sequence[Mapping[str, Any]],
+    *,
+    error_key: str = "error",
+    error_unit: str = "1",
+    title: str | None = None,
+    error_label: str | None = None,
+    log: bool = False,
+):
     """The ladder of models: error against step.
 
     Parameters
@@ -373,18 +474,39 @@ def ladder_figure(steps: Sequence[Mapping[str, Any]], *, error_key: str = "error
     labels = [_text(s.get("label", f"step {i}")) for i, s in enumerate(steps)]
     x = list(range(len(steps)))
     err = [_finite_or_none(s.get(error_key)) for s in steps]
-    fig = go.Figure(go.Scatter(x=x, y=err, mode="lines+markers", name="fit runs", text=labels,
-                               hovertemplate="step %{x}: %{text}<br>error %{y:.4g}<extra></extra>"))
+    fig = go.Figure(
+        go.Scatter(
+            x=x,
+            y=err,
+            mode="lines+markers",
+            name="fit runs",
+            text=labels,
+            hovertemplate="step %{x}: %{text}<br>error %{y:.4g}<extra></extra>",
+        )
+    )
     if any(s.get("validation") is not None for s in steps):
         val = [_finite_or_none(s.get("validation")) for s in steps]
-        fig.add_trace(go.Scatter(x=x, y=val, mode="lines+markers", name="validation runs", text=labels,
-                                 line=dict(dash="dash"),
-                                 hovertemplate="step %{x}: %{text}<br>validation error %{y:.4g}<extra></extra>"))
-    fig.update_layout(title=_text(title) if title else None, height=340, margin=dict(l=60, r=20, t=40, b=80),
-                      xaxis=dict(title=axis_label("ladder step", "-"), tickmode="array", tickvals=x,
-                                 ticktext=labels),
-                      yaxis=dict(title=axis_label(error_label or error_key, error_unit), **({"type": "log"} if log else
-                                                                                {"rangemode": "tozero"})))
+        fig.add_trace(
+            go.Scatter(
+                x=x,
+                y=val,
+                mode="lines+markers",
+                name="validation runs",
+                text=labels,
+                line=dict(dash="dash"),
+                hovertemplate="step %{x}: %{text}<br>validation error %{y:.4g}<extra></extra>",
+            )
+        )
+    fig.update_layout(
+        title=_text(title) if title else None,
+        height=340,
+        margin=dict(l=60, r=20, t=40, b=80),
+        xaxis=dict(title=axis_label("ladder step", "-"), tickmode="array", tickvals=x, ticktext=labels),
+        yaxis=dict(
+            title=axis_label(error_label or error_key, error_unit),
+            **({"type": "log"} if log else {"rangemode": "tozero"}),
+        ),
+    )
     return fig
 
 
@@ -395,9 +517,13 @@ def scores_figure(scores: Mapping[str, float], *, title: str | None = None, scor
     names = [_text(k) for k in scores]
     vals = [_finite_or_none(v) for v in scores.values()]
     fig = go.Figure(go.Bar(x=names, y=vals, hovertemplate="%{x}: %{y:.4g}<extra></extra>"))
-    fig.update_layout(title=_text(title) if title else None, height=300, margin=dict(l=60, r=20, t=40, b=60),
-                      xaxis=dict(title=axis_label("channel", "-")),
-                      yaxis=dict(title=axis_label(score_name, "1"), range=[0, 1]))
+    fig.update_layout(
+        title=_text(title) if title else None,
+        height=300,
+        margin=dict(l=60, r=20, t=40, b=60),
+        xaxis=dict(title=axis_label("channel", "-")),
+        yaxis=dict(title=axis_label(score_name, "1"), range=[0, 1]),
+    )
     return fig
 
 
@@ -415,5 +541,6 @@ def figure_div(fig, *, div_id: str | None = None) -> str:
     The report embeds plotly.js once (``plotly.offline.get_plotlyjs()``);
     each figure is a div plus the script that draws it.
     """
-    return fig.to_html(full_html=False, include_plotlyjs=False, include_mathjax=False,
-                       config=PLOT_CONFIG, div_id=div_id)
+    return fig.to_html(
+        full_html=False, include_plotlyjs=False, include_mathjax=False, config=PLOT_CONFIG, div_id=div_id
+    )

@@ -34,10 +34,9 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from .constants import G0
 from .data import Channel, Run, Scalar
 from .units import to_si
-
-G0 = 9.80665  # standard gravity [m/s^2] (ISO 80000-3)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,8 +103,7 @@ class AnalyticDrop:
         """Vertical position z(t) [m] during contact, 0 at first contact."""
         tc, a = self.contact_duration, self.amplitude
         t = np.asarray(t, dtype=float)
-        return (-self.v_impact * t + a * tc / math.pi * (t - tc / math.pi * np.sin(math.pi * t / tc))
-                - 0.5 * G0 * t * t)
+        return -self.v_impact * t + a * tc / math.pi * (t - tc / math.pi * np.sin(math.pi * t / tc)) - 0.5 * G0 * t * t
 
     @property
     def rebound_velocity(self) -> float:
@@ -175,13 +173,26 @@ class AnalyticDrop:
         common = dict(dt=dt, t0=float(t[0]))
         chans = [
             Channel("accel_plate_z", "acceleration", accel, meta={"location": "plate", "direction": "z"}, **common),
-            Channel("P1", "pressure", pressure, meta={"location": "bag1", "bag": 1,
-                                                       "pressure_reference": "absolute"}, **common),
+            Channel(
+                "P1",
+                "pressure",
+                pressure,
+                meta={"location": "bag1", "bag": 1, "pressure_reference": "absolute"},
+                **common,
+            ),
             Channel("F1", "force", force, meta={"location": "tendon1", "tendon": 1}, **common),
             Channel("disp_plate_z", "displacement", z, meta={"location": "plate", "direction": "z"}, **common),
         ]
         v, _, _ = to_si([self.v_impact], "m/s")
         scalars = [Scalar("impact_velocity", float(v[0]), "velocity", meta={"source": "light gate"})]
-        return Run(run_id, chans, configuration=configuration, scalars=scalars,
-                   meta={"kind": "measured", "generator": "correlate.synthetic.AnalyticDrop",
-                         "parameters": dataclasses.asdict(self)})
+        return Run(
+            run_id,
+            chans,
+            configuration=configuration,
+            scalars=scalars,
+            meta={
+                "kind": "measured",
+                "generator": "correlate.synthetic.AnalyticDrop",
+                "parameters": dataclasses.asdict(self),
+            },
+        )

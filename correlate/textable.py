@@ -24,8 +24,10 @@ def format_value(v, digits: int = 5) -> str:
 def format_table(headers: Sequence[str], rows: Sequence[Sequence], digits: int = 5) -> str:
     """Align columns: text left, numbers right."""
     cells = [[format_value(v, digits) for v in row] for row in rows]
-    numeric = [all(isinstance(r[i], (int, float)) or r[i] is None for r in rows) if rows else False
-               for i in range(len(headers))]
+    numeric = [
+        all(isinstance(r[i], (int, float)) or r[i] is None for r in rows) if rows else False
+        for i in range(len(headers))
+    ]
     widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(headers)]
 
     def line(vals):

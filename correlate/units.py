@@ -44,7 +44,7 @@ QUANTITY_SI: dict[str, str] = {
 #: from pint's definitions.  Keys are compared after lower-casing and removing
 #: spaces, so "Deg C", "degC" and "deg c" are one entry.
 _SPELLINGS: dict[str, str] = {
-    "g": "standard_gravity",   # in a test lab "g" on an accelerometer is g0, never gram
+    "g": "standard_gravity",  # in a test lab "g" on an accelerometer is g0, never gram
     "gs": "standard_gravity",
     "g's": "standard_gravity",
     "gn": "standard_gravity",
@@ -55,8 +55,8 @@ _SPELLINGS: dict[str, str] = {
     "m/sec^2": "m/s**2",
     "ft/s2": "ft/s**2",
     "ft/s^2": "ft/s**2",
-    "psia": "psi",             # absolute: the reference is recorded separately
-    "psig": "psi",             # gauge: the reference is recorded separately
+    "psia": "psi",  # absolute: the reference is recorded separately
+    "psig": "psi",  # gauge: the reference is recorded separately
     "psid": "psi",
     "kpaa": "kPa",
     "kpag": "kPa",
@@ -76,7 +76,7 @@ _SPELLINGS: dict[str, str] = {
     "ft": "foot",
     "kn": "kilonewton",
     "lbf": "lbf",
-    "lb": "lbf",               # on a load cell "lb" is pound-force
+    "lb": "lbf",  # on a load cell "lb" is pound-force
     "kgf": "kilogram_force",
     "m/s": "m/s",
     "mps": "m/s",
@@ -96,11 +96,11 @@ _SPELLINGS: dict[str, str] = {
     "rad/s": "radian/second",
     "rpm": "revolution/minute",
     "kg/s": "kg/s",
-    "g/s": "gram/second",       # mass flow: here "g" is gram
+    "g/s": "gram/second",  # mass flow: here "g" is gram
     "l": "liter",
     "liter": "liter",
     "litre": "liter",
-    "nm": "newton*meter",      # torque, not nanometre, on a test channel
+    "nm": "newton*meter",  # torque, not nanometre, on a test channel
     "n.m": "newton*meter",
     "n*m": "newton*meter",
     "-": "dimensionless",
@@ -150,10 +150,17 @@ def _parse(unit: str):
     ureg = registry()
     try:
         return ureg.Unit(_pint_name(unit))
-    except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError,
-            AttributeError, TypeError, ValueError, AssertionError) as exc:
-        raise UnitError(f"unknown unit {unit!r}",
-                        expected="a unit such as g, m/s^2, kPa, psi, torr, N, lbf, mm, in, K or degC") from exc
+    except (
+        pint.errors.UndefinedUnitError,
+        pint.errors.DefinitionSyntaxError,
+        AttributeError,
+        TypeError,
+        ValueError,
+        AssertionError,
+    ) as exc:
+        raise UnitError(
+            f"unknown unit {unit!r}", expected="a unit such as g, m/s^2, kPa, psi, torr, N, lbf, mm, in, K or degC"
+        ) from exc
 
 
 def quantity_of_unit(unit: str) -> str:
@@ -179,8 +186,9 @@ def quantity_of_unit(unit: str) -> str:
         return "energy"
     if u.dimensionless:
         return "dimensionless"
-    raise UnitError(f"unit {unit!r} measures no quantity the workbench knows",
-                    expected="one of " + ", ".join(QUANTITY_SI))
+    raise UnitError(
+        f"unit {unit!r} measures no quantity the workbench knows", expected="one of " + ", ".join(QUANTITY_SI)
+    )
 
 
 def check_unit(unit: str, quantity: str) -> None:
@@ -190,8 +198,9 @@ def check_unit(unit: str, quantity: str) -> None:
     u = _parse(unit)
     si = _parse(QUANTITY_SI[quantity])
     if u.dimensionality != si.dimensionality:
-        raise UnitError(f"unit {unit!r} cannot measure {quantity}",
-                        expected=f"a unit of {quantity} such as {QUANTITY_SI[quantity]}")
+        raise UnitError(
+            f"unit {unit!r} cannot measure {quantity}", expected=f"a unit of {quantity} such as {QUANTITY_SI[quantity]}"
+        )
 
 
 def to_si(values, unit: str, quantity: str | None = None) -> tuple[np.ndarray, str, str]:
@@ -239,8 +248,7 @@ def conversion(unit: str, target: str) -> tuple[float, float]:
     ureg = registry()
     src, dst = _parse(unit), _parse(target)
     if src.dimensionality != dst.dimensionality:
-        raise UnitError(f"cannot convert {unit!r} to {target!r}",
-                        expected=f"a unit of the same dimension as {target}")
+        raise UnitError(f"cannot convert {unit!r} to {target!r}", expected=f"a unit of the same dimension as {target}")
     zero = ureg.Quantity(0.0, src).to(dst).magnitude
     one = ureg.Quantity(1.0, src).to(dst).magnitude
     return float(one - zero), float(zero)
@@ -252,7 +260,7 @@ def convert(values, unit: str, target: str) -> np.ndarray:
     return np.asarray(values, dtype=np.float64) * scale + offset
 
 
-#: Units a test engineer reads a correlation table in (seed 000, Tables 1-4).
+#: Units a test engineer reads a correlation table in (the JPL paper, Tables 1-4).
 #: Values are stored in SI; only tables and plots convert to these.
 DISPLAY_UNIT: dict[str, str] = {
     "acceleration": "g",

@@ -39,10 +39,10 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from correlate.io.csv import write_csv  # noqa: E402
-from correlate.io.hdf5 import write_runs  # noqa: E402
-from correlate.io.mme import write_mme  # noqa: E402
-from correlate.synthetic import AnalyticDrop  # noqa: E402
+from correlate.io.csv import write_csv
+from correlate.io.hdf5 import write_runs
+from correlate.io.mme import write_mme
+from correlate.synthetic import AnalyticDrop
 
 OUT = HERE / "analytic_drop"
 
@@ -65,16 +65,27 @@ def generate(out: Path = OUT) -> list[Path]:
     written = []
     for run_id, drop in RUNS.items():
         run = drop.run(run_id)
-        header = {"Laboratory": "correlate analytic generator", "Sample rate": f"{drop.sample_rate:g} Hz",
-                  "Comment": "time zero at first contact"}
-        csv_path = write_csv(out / f"{run_id}.csv", run, units=CSV_UNITS, time_unit="ms", digits=8,
-                             header=header, **CSV_STYLE[run_id])
+        header = {
+            "Laboratory": "correlate analytic generator",
+            "Sample rate": f"{drop.sample_rate:g} Hz",
+            "Comment": "time zero at first contact",
+        }
+        csv_path = write_csv(
+            out / f"{run_id}.csv", run, units=CSV_UNITS, time_unit="ms", digits=8, header=header, **CSV_STYLE[run_id]
+        )
         h5_path = write_runs(out / f"{run_id}.h5", [run])
-        mme_path = write_mme(out / f"{run_id}_mme", run, test_number=run_id, units=MME_UNITS,
-                             laboratory="correlate analytic generator",
-                             comments=["Time zero: first contact of plate and bag",
-                                       "Analytic half-sine pulse, correlate.synthetic.AnalyticDrop"],
-                             overwrite=True)
+        mme_path = write_mme(
+            out / f"{run_id}_mme",
+            run,
+            test_number=run_id,
+            units=MME_UNITS,
+            laboratory="correlate analytic generator",
+            comments=[
+                "Time zero: first contact of plate and bag",
+                "Analytic half-sine pulse, correlate.synthetic.AnalyticDrop",
+            ],
+            overwrite=True,
+        )
         written += [csv_path, h5_path, mme_path]
     return written
 

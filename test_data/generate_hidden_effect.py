@@ -66,22 +66,21 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
-from scipy import signal  # noqa: E402
+import hidden_truth as ht
+from scipy import signal
 
-from correlate.data import Channel, Run, Scalar  # noqa: E402
-from correlate.io.csv import write_csv  # noqa: E402
-from correlate.io.mme import write_mme  # noqa: E402
-from correlate.sim import Model, simulate  # noqa: E402
-
-import hidden_truth as ht  # noqa: E402
+from correlate.data import Channel, Run, Scalar
+from correlate.io.csv import write_csv
+from correlate.io.mme import write_mme
+from correlate.sim import Model, simulate
 
 G0 = 9.80665
 CONFIG = "plate_drop.toml"
-FS_SIM = 100_000.0      # simulation output rate [Hz]
-FS_DAQ = 10_000.0       # recorder rate [Hz]
-T_PRE = 0.020           # pre-trigger [s]
-T_POST = 0.150          # recorded after contact [s]
-CD_TRUE = 0.60          # nominal (configuration): 0.65
+FS_SIM = 100_000.0  # simulation output rate [Hz]
+FS_DAQ = 10_000.0  # recorder rate [Hz]
+T_PRE = 0.020  # pre-trigger [s]
+T_POST = 0.150  # recorded after contact [s]
+CD_TRUE = 0.60  # nominal (configuration): 0.65
 MOUNT_HZ, MOUNT_ZETA = 3500.0, 0.04
 NOISE = {"accel_plate_z": 0.3 * G0, "P1": 150.0, "stroke": 3e-4}
 BIAS = {"accel_plate_z": 0.6 * G0}
@@ -98,17 +97,19 @@ RUNS = {
 }
 
 #: campaign -> {run id: (nominal speed, true/nominal speed, pressure abs [Pa], role, extra overrides, description)}:
-#: runs a lab adds to separate look-alikes (diagnosis.md, "Separating look-alikes")
+#: runs a lab adds to separate look-alikes (docs/diagnosis.md, "Separating look-alikes")
 EXTRA_RUNS = {
     # a leak and a vent whose discharge grows with pressure are both outflows that rise with p - p_amb;
     # a drop with the vent taped shut has no vent flow at all, so only a leak acts there
-    "hidden_leak": {"drop05": (4.0, 0.984, 1.10e5, "fit", {"config.vents.vent.area": 0.0},
-                               "vent taped shut")},
+    "hidden_leak": {"drop05": (4.0, 0.984, 1.10e5, "fit", {"config.vents.vent.area": 0.0}, "vent taped shut")},
 }
 
 #: campaign -> (truth effect class or None, its parameters, TRUTH.md text)
 CAMPAIGNS = {
-    "hidden_heat_loss": (ht.NaturalConvectionHeatLoss, {"C": 350.0}, """\
+    "hidden_heat_loss": (
+        ht.NaturalConvectionHeatLoss,
+        {"C": 350.0},
+        """\
 Hidden effect: heat loss from the gas to the fabric, in the natural-convection-like form
 dU/dt -= C A_wall |T - T_w|^(1/3) (T - T_w) with C = 350 W/m^2/K^(4/3), T_w = 293.15 K.
 With the temperature rises of these drops (5-25 K) the effective coefficient
@@ -116,8 +117,12 @@ h = C |dT|^(1/3) is 600-1000 W/m^2/K at the pressure peak, falling toward zero a
 returns to the wall temperature. The library's heat_loss uses a constant h.
 Visible failure of the adiabatic model: after separation the measured pressure relaxes to a
 plateau several kPa below the model's; the rebound of the model is too high.
-Expected verdict: heat_loss (constant-h equivalent several hundred W/m^2/K)."""),
-    "hidden_leak": (ht.LaminarLeak, {"kappa": 1.5e-6}, """\
+Expected verdict: heat_loss (constant-h equivalent several hundred W/m^2/K).""",
+    ),
+    "hidden_leak": (
+        ht.LaminarLeak,
+        {"kappa": 1.5e-6},
+        """\
 Hidden effect: gas leak through the fabric in the Darcy (laminar) form
 dm/dt = -kappa A_wall rho (p - p_amb), kappa = 1.5e-6 m/s/Pa: the bag loses
 kappa A_wall (p - p_amb) / V = 1.5-3 % of its gas per 100 ms at 10-20 kPa gauge.
@@ -127,8 +132,12 @@ Run drop05 was made with the vent taped shut (overrides config.vents.vent.area =
 there a vent whose discharge grows with pressure (pressure_dependent_cd, the look-alike of a
 leak when the vent is open all the time) does nothing, while the leak makes the pressure decay
 after the rebound with no plateau.
-Expected verdict: porosity_leak, separated from pressure_dependent_cd by drop05."""),
-    "hidden_fabric_elasticity": (ht.StiffeningFabric, {"k": 1.0, "p_s": 2.0e4}, """\
+Expected verdict: porosity_leak, separated from pressure_dependent_cd by drop05.""",
+    ),
+    "hidden_fabric_elasticity": (
+        ht.StiffeningFabric,
+        {"k": 1.0, "p_s": 2.0e4},
+        """\
 Hidden effect: elastic fabric with a stiffening (saturating) volume compliance
 V = V_geom + k C_m dp / (1 + |dp| / p_s), k = 1.0, p_s = 20 kPa, C_m the thin-membrane
 compliance of the bag (E = 200 MPa, t = 0.3 mm, nu = 0.4; C_m = 5.1e-7 m^3/Pa): the volume
@@ -137,11 +146,16 @@ fabric_elasticity is linear: V = V_geom + k C_m dp.
 Visible failure of the rigid-bag model: the acceleration and pressure peaks are too high and
 too early, the contact too short.
 Expected verdict: fabric_elasticity with k between 0.3 and 1.0 (the secant over the pressure
-swing of these drops)."""),
-    "no_hidden_effect": (None, {}, """\
+swing of these drops).""",
+    ),
+    "no_hidden_effect": (
+        None,
+        {},
+        """\
 No hidden effect: the measured data come from the starting model itself (core: adiabatic
 gas, vent, cap contact) with the true vent Cd and impact velocities.
-Expected verdict: no missing effect found at this noise level."""),
+Expected verdict: no missing effect found at this noise level.""",
+    ),
 }
 
 MANIFEST = """\
@@ -194,10 +208,19 @@ def run_specs(name: str) -> dict:
 def measured_run(run_id: str, model: Model, config: Path, seed: int, spec: tuple | None = None) -> Run:
     """One instrumented "measured" run of the truth model."""
     v_nom, ratio, p0, _, extra, _ = spec if spec is not None else (*RUNS[run_id], {}, "")
-    sim = simulate(config, model, overrides={"config.impact.speed": v_nom * ratio,
-                                             "config.bags.bag.pressure": p0,
-                                             "config.vents.vent.cd": CD_TRUE, **extra},
-                   t_end=T_POST, sample_rate=FS_SIM, run_id=run_id)
+    sim = simulate(
+        config,
+        model,
+        overrides={
+            "config.impact.speed": v_nom * ratio,
+            "config.bags.bag.pressure": p0,
+            "config.vents.vent.cd": CD_TRUE,
+            **extra,
+        },
+        t_end=T_POST,
+        sample_rate=FS_SIM,
+        run_id=run_id,
+    )
     rng = np.random.default_rng(seed)
     n_pre = int(round(T_PRE * FS_SIM))
     q = int(FS_SIM / FS_DAQ)
@@ -211,11 +234,23 @@ def measured_run(run_id: str, model: Model, config: Path, seed: int, spec: tuple
         y = y + BIAS.get(name, 0.0)
         y = signal.sosfiltfilt(AA_SOS, y)[::q]
         y = y + NOISE[name] * rng.standard_normal(y.size)
-        chans.append(Channel(name, ch.quantity, y, dt=1.0 / FS_DAQ, t0=-T_PRE,
-                             meta={k: v for k, v in ch.meta.items() if k in ("location", "bag", "direction",
-                                                                             "pressure_reference")}))
-    return Run(run_id, chans, configuration="plate_drop",
-               scalars=[Scalar("impact_velocity", v_nom, "velocity")], meta={"kind": "measured"})
+        chans.append(
+            Channel(
+                name,
+                ch.quantity,
+                y,
+                dt=1.0 / FS_DAQ,
+                t0=-T_PRE,
+                meta={k: v for k, v in ch.meta.items() if k in ("location", "bag", "direction", "pressure_reference")},
+            )
+        )
+    return Run(
+        run_id,
+        chans,
+        configuration="plate_drop",
+        scalars=[Scalar("impact_velocity", v_nom, "velocity")],
+        meta={"kind": "measured"},
+    )
 
 
 def _overrides_toml(v: float, p: float, extra: dict) -> str:
@@ -224,8 +259,9 @@ def _overrides_toml(v: float, p: float, extra: dict) -> str:
     return "{ " + ", ".join(items) + " }"
 
 
-def generate(root: Path = HERE, names=None, *, seed_offset: int = 0, params: dict | None = None,
-             folder_name: str | None = None) -> list[Path]:
+def generate(
+    root: Path = HERE, names=None, *, seed_offset: int = 0, params: dict | None = None, folder_name: str | None = None
+) -> list[Path]:
     """Write campaigns; returns the campaign folders.
 
     Parameters
@@ -258,23 +294,41 @@ def generate(root: Path = HERE, names=None, *, seed_offset: int = 0, params: dic
         manifest = MANIFEST.format(name=name)
         for i, (rid, spec) in enumerate(run_specs(name).items()):
             run = measured_run(rid, model, folder / CONFIG, seed=1000 * ci + i + seed_offset, spec=spec)
-            header = {"Laboratory": "correlate hidden-effect generator", "Sample rate": "10000 Hz",
-                      "Comment": "time zero at first contact (contact switch)"}
+            header = {
+                "Laboratory": "correlate hidden-effect generator",
+                "Sample rate": "10000 Hz",
+                "Comment": "time zero at first contact (contact switch)",
+            }
             if rid == "drop03":
-                write_mme(folder / f"{rid}_mme", run, test_number=rid, units=UNITS, digits=7,
-                          laboratory="correlate hidden-effect generator",
-                          comments=["Time zero: contact switch"], overwrite=True)
+                write_mme(
+                    folder / f"{rid}_mme",
+                    run,
+                    test_number=rid,
+                    units=UNITS,
+                    digits=7,
+                    laboratory="correlate hidden-effect generator",
+                    comments=["Time zero: contact switch"],
+                    overwrite=True,
+                )
                 fname = f"{rid}_mme"
             else:
                 write_csv(folder / f"{rid}.csv", run, units=UNITS, time_unit="ms", digits=7, header=header)
                 fname = f"{rid}.csv"
             v_nom, _, p0, role, extra, desc = spec
             description = f"{v_nom:.1f} m/s, {(p0 - 1e5) / 1e3:.0f} kPa gauge" + (f", {desc}" if desc else "")
-            manifest += RUN_TOML.format(rid=rid, file=fname, role=role, v=v_nom, description=description,
-                                        overrides=_overrides_toml(v_nom, p0, extra))
+            manifest += RUN_TOML.format(
+                rid=rid,
+                file=fname,
+                role=role,
+                v=v_nom,
+                description=description,
+                overrides=_overrides_toml(v_nom, p0, extra),
+            )
         (folder / "campaign.toml").write_text(manifest)
-        (folder / "TRUTH.md").write_text(f"# {name}: the truth (for humans; the workbench never reads this)\n\n"
-                                         f"{truth}\n\nGenerated by test_data/generate_hidden_effect.py.\n")
+        (folder / "TRUTH.md").write_text(
+            f"# {name}: the truth (for humans; the workbench never reads this)\n\n"
+            f"{truth}\n\nGenerated by test_data/generate_hidden_effect.py.\n"
+        )
         out.append(folder)
     return out
 

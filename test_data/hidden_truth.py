@@ -123,8 +123,10 @@ class StiffeningFabric(Effect):
     name = "truth_stiffening_fabric"
     source = "truth form for the hidden_fabric_elasticity campaign (yarn crimp interchange)"
     equation = "V = V_geom + k C_m dp / (1 + |dp| / p_s)"
-    parameters = (Parameter("k", "-", 0.0, (0.0, 50.0), 0.0, "linear", "compliance multiplier at dp = 0"),
-                  Parameter("p_s", "Pa", 1e4, (1.0, 1e7), None, "log", "stiffening pressure"))
+    parameters = (
+        Parameter("k", "-", 0.0, (0.0, 50.0), 0.0, "linear", "compliance multiplier at dp = 0"),
+        Parameter("p_s", "Pa", 1e4, (1.0, 1e7), None, "log", "stiffening pressure"),
+    )
     geometry = stiffening_geometry
 
 

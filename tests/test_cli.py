@@ -30,8 +30,9 @@ def test_top_level_help_lists_commands(capsys):
 
 def test_user_error_exits_2_without_traceback(tmp_path):
     missing = tmp_path / "nope.csv"
-    proc = subprocess.run([sys.executable, "-m", "correlate.cli", "inspect", str(missing)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "correlate.cli", "inspect", str(missing)], capture_output=True, text=True
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert str(missing) in proc.stderr and proc.stderr.startswith("error: ")

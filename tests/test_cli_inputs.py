@@ -12,7 +12,6 @@ import json
 import shutil
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import h5py
@@ -66,8 +65,7 @@ def _bad_files(tmp: Path) -> dict[str, tuple[Path, str]]:
     write_mme(folder, run, test_number="t2")
     chan = sorted((folder / "Channel").glob("*.001"))[0]
     lines = chan.read_text(encoding="latin-1").splitlines(keepends=True)
-    chan.write_text("".join(l for l in lines if not l.lower().startswith("sampling interval")),
-                    encoding="latin-1")
+    chan.write_text("".join(l for l in lines if not l.lower().startswith("sampling interval")), encoding="latin-1")
     files["MME header missing keys"] = (folder, "Sampling interval")
     return files
 
@@ -80,25 +78,36 @@ def _digest(p: Path) -> str:
     return h.hexdigest()
 
 
-BAD_NAMES = ["empty", "no time column", "non-monotonic time", "duplicate time", "text in a number column",
-             "NaN in a number column", "unknown unit", "mismatched column lengths", "truncated HDF5",
-             "truncated zip", "MME header missing keys"]
+BAD_NAMES = [
+    "empty",
+    "no time column",
+    "non-monotonic time",
+    "duplicate time",
+    "text in a number column",
+    "NaN in a number column",
+    "unknown unit",
+    "mismatched column lengths",
+    "truncated HDF5",
+    "truncated zip",
+    "MME header missing keys",
+]
 
 
 @pytest.mark.parametrize("case", BAD_NAMES)
 def test_inspect_bad_input(tmp_path, case):
     path, phrase = _bad_files(tmp_path)[case]
     before = _digest(path)
-    proc = subprocess.run([sys.executable, "-m", "correlate.cli", "inspect", str(path)],
-                          capture_output=True, text=True, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "correlate.cli", "inspect", str(path)], capture_output=True, text=True, cwd=tmp_path
+    )
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr
     err = proc.stderr.strip()
     assert err.startswith("error: ") and len(err.splitlines()) == 1, err
     assert path.name in err
     assert phrase.lower() in err.lower()
-    assert _digest(path) == before          # the input is never modified
-    assert proc.stdout == ""                # nothing half-printed
+    assert _digest(path) == before  # the input is never modified
+    assert proc.stdout == ""  # nothing half-printed
 
 
 def test_inspect_lists_channels_and_features(capsys):
@@ -137,5 +146,6 @@ def test_reduce_writes_store_atomically(tmp_path, capsys):
     manifest.write_text(manifest.read_text().replace('files = ["drop01.csv"]', 'files = ["gone.csv"]'))
     assert main(["reduce", str(camp)]) == 2
     assert store.read_bytes() == good_store
-    assert {p.name: _digest(p) for p in camp.iterdir() if p.name not in ("campaign.toml", ".correlate")} == \
-        {k: v for k, v in before.items() if k not in ("campaign.toml", ".correlate")}
+    assert {p.name: _digest(p) for p in camp.iterdir() if p.name not in ("campaign.toml", ".correlate")} == {
+        k: v for k, v in before.items() if k not in ("campaign.toml", ".correlate")
+    }

@@ -7,14 +7,17 @@ import pandas as pd
 import pytest
 
 from correlate import plots
+from correlate.constants import G0
 from correlate.data import Channel
-from correlate.synthetic import G0
 
 
 def _axes_titles(fig):
     lay = fig.to_plotly_json()["layout"]
-    return {k: (v.get("title") or {}).get("text") for k, v in lay.items()
-            if k.startswith(("xaxis", "yaxis")) and isinstance(v, dict)}
+    return {
+        k: (v.get("title") or {}).get("text")
+        for k, v in lay.items()
+        if k.startswith(("xaxis", "yaxis")) and isinstance(v, dict)
+    }
 
 
 def _accel(values, t0=0.0, dt=1e-3, name="accel_plate_z"):
@@ -24,21 +27,23 @@ def _accel(values, t0=0.0, dt=1e-3, name="accel_plate_z"):
 def test_overlay_units_and_residual():
     t = np.arange(100) * 1e-3
     test = _accel(G0 * np.sin(40 * t))
-    model = _accel(G0 * np.sin(40 * t) + 0.5 * G0)          # half a g above the test everywhere
+    model = _accel(G0 * np.sin(40 * t) + 0.5 * G0)  # half a g above the test everywhere
     fig = plots.overlay_figure(test, model)
     titles = _axes_titles(fig)
     assert titles["xaxis2"] == "time [ms]"
     assert titles["yaxis"] == "acceleration [g]" and titles["yaxis2"] == "residual [g]"
     data = fig.data
     # curves in g (1 g = 9.80665 m/s^2, ISO 80000-3) and time in ms
-    assert np.max(np.asarray(data[0].y, float)) == pytest.approx(np.max(np.sin(40 * t)), rel=1e-6)  # drawn as float32 (plots._xy)
+    assert np.max(np.asarray(data[0].y, float)) == pytest.approx(
+        np.max(np.sin(40 * t)), rel=1e-6
+    )  # drawn as float32 (plots._xy)
     assert np.asarray(data[0].x, float)[-1] == pytest.approx(99.0)
     assert np.allclose(np.asarray(data[2].y, float), 0.5, rtol=1e-6)  # float32
 
 
 def test_residual_only_where_both_exist():
-    test = _accel(np.zeros(50), t0=-0.01)                    # -10 ms .. 39 ms
-    model = _accel(np.ones(20), t0=0.0)                      # 0 .. 19 ms
+    test = _accel(np.zeros(50), t0=-0.01)  # -10 ms .. 39 ms
+    model = _accel(np.ones(20), t0=0.0)  # 0 .. 19 ms
     t, r = plots.residual(test, model)
     assert t[0] == pytest.approx(0.0) and t[-1] == pytest.approx(0.019)
     assert np.all(r == 1.0)
@@ -59,8 +64,9 @@ def test_channels_figure_two_quantities_two_axes():
 
 
 def test_failure_map_layout():
-    idx = pd.MultiIndex.from_tuples([("r1", "P1", "whole"), ("r1", "P1", "compression"), ("r2", "F1", "whole")],
-                                    names=["run", "channel", "phase"])
+    idx = pd.MultiIndex.from_tuples(
+        [("r1", "P1", "whole"), ("r1", "P1", "compression"), ("r2", "F1", "whole")], names=["run", "channel", "phase"]
+    )
     m = pd.DataFrame({"iso_rating": [0.9, 0.4, 0.7]}, index=idx)
     fig = plots.failure_map_figure(m, metric="iso_rating")
     heat = fig.data[0]
@@ -93,7 +99,7 @@ def test_decimate_keeps_extremes_and_bounds_the_size():
     assert td.size <= 4002 and td[0] == t[0] and td[-1] == t[-1]
     assert yd.max() == y.max() and yd.min() == y.min()
     assert np.all(np.diff(td) > 0)
-    short_t, short_y = plots.decimate(t[:100], y[:100], 4000)
+    short_t, _short_y = plots.decimate(t[:100], y[:100], 4000)
     assert short_t.size == 100
 
 

@@ -31,7 +31,7 @@ CASES = [
 
 @pytest.mark.parametrize("unit,quantity,factor", CASES)
 def test_to_si_factor(unit, quantity, factor):
-    v, si, q = to_si([1.0, 2.5], unit)
+    v, _si, q = to_si([1.0, 2.5], unit)
     assert q == quantity
     np.testing.assert_allclose(v, [factor, 2.5 * factor], rtol=1e-9)
 
@@ -43,7 +43,7 @@ def test_celsius_is_affine():
 
 
 def test_g_on_mass_flow_is_gram():
-    v, si, q = to_si([1.0], "g/s")
+    v, _si, q = to_si([1.0], "g/s")
     assert q == "mass_flow"
     np.testing.assert_allclose(v, [1e-3])
 

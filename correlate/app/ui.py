@@ -84,8 +84,9 @@ def table_frame(table: Table):
         headers.append(h if n == 0 else f"{h} ({n + 1})")
     frame = pd.DataFrame([[c.text for c in row] for row in table.rows], columns=headers)
     css = pd.DataFrame([[c.css for c in row] for row in table.rows], columns=headers)
-    return frame.style.apply(lambda _: css.map(lambda k: f"background-color: {CELL_COLOURS[k]}"
-                                               if k in CELL_COLOURS else ""), axis=None)
+    return frame.style.apply(
+        lambda _: css.map(lambda k: f"background-color: {CELL_COLOURS[k]}" if k in CELL_COLOURS else ""), axis=None
+    )
 
 
 def show_table(table: Table, *, key: str | None = None):
@@ -115,8 +116,14 @@ def window_control(runs: Sequence[Run]):
     def _copy():
         st.session_state[state.WINDOW] = tuple(st.session_state[widget])
 
-    st.sidebar.slider("time window [ms]", min_value=lo, max_value=hi, key=widget, on_change=_copy,
-                      help="Shared by every plot of every page.")
+    st.sidebar.slider(
+        "time window [ms]",
+        min_value=lo,
+        max_value=hi,
+        key=widget,
+        on_change=_copy,
+        help="Shared by every plot of every page.",
+    )
     return state.window_s()
 
 

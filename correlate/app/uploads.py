@@ -65,7 +65,7 @@ def safe_name(name: str, *, default: str = "upload") -> str:
     name = _SAFE.sub("_", name).lstrip(".")
     if len(name) > 120:
         stem, dot, suffix = name.rpartition(".")
-        name = (stem[: 110] + dot + suffix[:9]) if dot else name[:120]
+        name = (stem[:110] + dot + suffix[:9]) if dot else name[:120]
     return name or default
 
 
@@ -77,18 +77,23 @@ def check_upload(name: str, size: int) -> None:
     """Refuse a file of a type the workbench does not read, or too large."""
     kind = suffix_of(name)
     if kind not in ALLOWED_TYPES:
-        raise InputError(f"file type '.{kind}' is not accepted" if kind else "the file has no type suffix",
-                         source=name, expected="one of " + ", ".join("." + t for t in ALLOWED_TYPES))
+        raise InputError(
+            f"file type '.{kind}' is not accepted" if kind else "the file has no type suffix",
+            source=name,
+            expected="one of " + ", ".join("." + t for t in ALLOWED_TYPES),
+        )
     if size > MAX_FILE_BYTES:
-        raise InputError(f"file is {size / 1e6:.1f} MB", source=name,
-                         expected=f"at most {MAX_FILE_BYTES / 1e6:.0f} MB per file")
+        raise InputError(
+            f"file is {size / 1e6:.1f} MB", source=name, expected=f"at most {MAX_FILE_BYTES / 1e6:.0f} MB per file"
+        )
 
 
 def _inside(folder: Path, target: Path) -> Path:
     folder_r, target_r = folder.resolve(), target.resolve()
     if not target_r.is_relative_to(folder_r) or target_r == folder_r:
-        raise InputError("the file name points outside the workspace", source=str(target.name),
-                         expected="a plain file name")
+        raise InputError(
+            "the file name points outside the workspace", source=str(target.name), expected="a plain file name"
+        )
     return target_r
 
 
@@ -118,13 +123,13 @@ def save_uploads(files: Iterable[tuple[str, bytes]], folder: Path) -> list[Path]
         check_upload(original, len(data))
         total += len(data)
         if safe in seen:
-            raise InputError("two uploaded files have the same name", source=original,
-                             expected="distinct file names")
+            raise InputError("two uploaded files have the same name", source=original, expected="distinct file names")
         seen.add(safe)
         _inside(folder, folder / safe)
     if total > MAX_TOTAL_BYTES:
-        raise InputError(f"the upload is {total / 1e6:.1f} MB in all",
-                         expected=f"at most {MAX_TOTAL_BYTES / 1e6:.0f} MB")
+        raise InputError(
+            f"the upload is {total / 1e6:.1f} MB in all", expected=f"at most {MAX_TOTAL_BYTES / 1e6:.0f} MB"
+        )
     for safe, original, data in items:
         if suffix_of(safe) == "zip":
             _check_zip(data, original)
@@ -132,7 +137,9 @@ def save_uploads(files: Iterable[tuple[str, bytes]], folder: Path) -> list[Path]
     for safe, original, data in items:
         target = _inside(folder, folder / safe)
         if suffix_of(safe) == "zip":
-            written.append(_unzip(data, folder / safe[: -len(".zip")] if len(safe) > 4 else folder / "archive", original))
+            written.append(
+                _unzip(data, folder / safe[: -len(".zip")] if len(safe) > 4 else folder / "archive", original)
+            )
         else:
             tmp = target.with_name(f".{target.name}.part")
             tmp.write_bytes(data)
@@ -144,16 +151,21 @@ def save_uploads(files: Iterable[tuple[str, bytes]], folder: Path) -> list[Path]
 def _member_parts(info: zipfile.ZipInfo, original: str) -> list[str]:
     name = info.filename.replace("\\", "/")
     if name.startswith("/") or re.match(r"^[A-Za-z]:", name):
-        raise InputError(f"zip member {info.filename!r} has an absolute path", source=original,
-                         expected="relative member names")
+        raise InputError(
+            f"zip member {info.filename!r} has an absolute path", source=original, expected="relative member names"
+        )
     parts = [p for p in name.split("/") if p not in ("", ".")]
     if any(p == ".." for p in parts):
-        raise InputError(f"zip member {info.filename!r} climbs out of the archive", source=original,
-                         expected="member names without '..'")
+        raise InputError(
+            f"zip member {info.filename!r} climbs out of the archive",
+            source=original,
+            expected="member names without '..'",
+        )
     mode = info.external_attr >> 16
     if stat.S_ISLNK(mode):
-        raise InputError(f"zip member {info.filename!r} is a symbolic link", source=original,
-                         expected="plain files only")
+        raise InputError(
+            f"zip member {info.filename!r} is a symbolic link", source=original, expected="plain files only"
+        )
     return [safe_name(p) for p in parts]
 
 
@@ -167,15 +179,19 @@ def _check_zip(data: bytes, original: str) -> None:
     with zf:
         infos = zf.infolist()
         if len(infos) > MAX_ZIP_MEMBERS:
-            raise InputError(f"the archive holds {len(infos)} members", source=original,
-                             expected=f"at most {MAX_ZIP_MEMBERS}")
+            raise InputError(
+                f"the archive holds {len(infos)} members", source=original, expected=f"at most {MAX_ZIP_MEMBERS}"
+            )
         size = 0
         for info in infos:
             _member_parts(info, original)
             size += info.file_size
         if size > MAX_TOTAL_BYTES:
-            raise InputError(f"the archive unpacks to {size / 1e6:.1f} MB", source=original,
-                             expected=f"at most {MAX_TOTAL_BYTES / 1e6:.0f} MB")
+            raise InputError(
+                f"the archive unpacks to {size / 1e6:.1f} MB",
+                source=original,
+                expected=f"at most {MAX_TOTAL_BYTES / 1e6:.0f} MB",
+            )
 
 
 def _unzip(data: bytes, dest: Path, original: str) -> Path:
@@ -199,8 +215,11 @@ def _unzip(data: bytes, dest: Path, original: str) -> Path:
                             break
                         budget -= len(block)
                         if budget < 0:
-                            raise InputError("the archive unpacks to more than it declares", source=original,
-                                             expected=f"at most {MAX_TOTAL_BYTES / 1e6:.0f} MB")
+                            raise InputError(
+                                "the archive unpacks to more than it declares",
+                                source=original,
+                                expected=f"at most {MAX_TOTAL_BYTES / 1e6:.0f} MB",
+                            )
                         out.write(block)
         if dest.exists():
             shutil.rmtree(dest) if dest.is_dir() else dest.unlink()

@@ -14,6 +14,25 @@ from .phases import PHASES, PhaseEvents, find_events
 from .problem import FitProblem
 from .targets import ChannelTarget, ScalarTarget, estimate_noise, extract_scalar
 
-__all__ = ["CrossValidation", "cross_validate", "FailureMap", "failure_map", "Ladder", "LadderStep", "ladder_path",
-           "CalibrationResult", "ChannelTarget", "FitParameter", "FitProblem", "FittedParameter", "PHASES",
-           "PhaseEvents", "ScalarTarget", "calibrate", "estimate_noise", "evaluate", "extract_scalar", "find_events"]
+__all__ = [
+    "PHASES",
+    "CalibrationResult",
+    "ChannelTarget",
+    "CrossValidation",
+    "FailureMap",
+    "FitParameter",
+    "FitProblem",
+    "FittedParameter",
+    "Ladder",
+    "LadderStep",
+    "PhaseEvents",
+    "ScalarTarget",
+    "calibrate",
+    "cross_validate",
+    "estimate_noise",
+    "evaluate",
+    "extract_scalar",
+    "failure_map",
+    "find_events",
+    "ladder_path",
+]

@@ -17,7 +17,7 @@ After the fit (``th^``, residual ``r``, ``X = W^(1/2) df/dth``):
   standard errors are inflated by ``sqrt(n / n_eff)``.  The residual itself is
   *not* used for that when the noise is known: its autocorrelation contains
   the systematic misfit of a model that lacks physics and would make a large
-  missing effect look like "few independent samples" (diagnosis.md, pitfalls).
+  missing effect look like "few independent samples" (docs/diagnosis.md, pitfalls).
   A channel without a pre-trigger falls back to the residual's lag-1
   autocorrelation, ``n_eff = n (1 - rho) / (1 + rho)`` (conservative);
 - the residual's pooled lag-1 autocorrelation ``rho`` is still reported, as a
@@ -28,7 +28,7 @@ After the fit (``th^``, residual ``r``, ``X = W^(1/2) df/dth``):
   lower bounds;
 - collinearity index ``gamma = 1 / sqrt(min eig(S'S))`` of the unit-length
   sensitivity columns; ``gamma > 20`` names the parameters of the weakest
-  direction as not identifiable (Brun et al. 2001, diagnosis.md);
+  direction as not identifiable (Brun et al. 2001, docs/diagnosis.md);
 - parameters at a bound are named (their standard error is not meaningful).
 """
 
@@ -110,9 +110,15 @@ def noise_effective_size(problem: FitProblem, r: np.ndarray) -> tuple[float, flo
         rows += k
         total += k / max(tau, 1e-12)
     n_eff = float(min(max(total, 1.0), problem.n / 0.2))
-    source = "pre-trigger noise" if not fallback else (
-        "residual (no pre-trigger: " + ", ".join(fallback) + ")" if len(fallback) < len(problem.blocks)
-        else "residual (no pre-trigger)")
+    source = (
+        "pre-trigger noise"
+        if not fallback
+        else (
+            "residual (no pre-trigger: " + ", ".join(fallback) + ")"
+            if len(fallback) < len(problem.blocks)
+            else "residual (no pre-trigger)"
+        )
+    )
     return n_eff, (rho_sum / rows if rows else 0.0), source
 
 
@@ -167,7 +173,7 @@ class FittedParameter:
     stderr: float | None
     unit: str
     bounds: tuple[float, float]
-    at_bound: str | None = None        # "lower" / "upper" / None
+    at_bound: str | None = None  # "lower" / "upper" / None
     identifiable: bool = True
 
     def to_dict(self) -> dict:
@@ -279,8 +285,12 @@ class CalibrationResult:
             "cost_before": float(self.cost_before),
             "cost_after": float(self.cost_after),
             "improvement": float(self.improvement),
-            "n": int(self.n), "n_eff": float(self.n_eff), "rho": float(self.rho), "s2": fin(self.s2),
-            "rho_noise": float(self.rho_noise), "n_eff_source": self.n_eff_source,
+            "n": int(self.n),
+            "n_eff": float(self.n_eff),
+            "rho": float(self.rho),
+            "s2": fin(self.s2),
+            "rho_noise": float(self.rho_noise),
+            "n_eff_source": self.n_eff_source,
             "structured_misfit": bool(self.structured_misfit),
             "correlation": [[fin(v) for v in row] for row in self.correlation],
             "gamma": fin(self.gamma),
@@ -299,16 +309,23 @@ class CalibrationResult:
         }
 
     def __str__(self) -> str:
-        lines = [f"Calibration of {len(self.parameters)} parameter(s) on {len(self.problem.run_ids)} run(s) "
-                 f"({self.n} residuals)"]
-        lines.append(f"  status: {'converged' if self.converged else 'NOT CONVERGED'} ({self.status}); "
-                     f"{self.n_simulations} simulations, {self.elapsed:.1f} s")
-        lines.append(f"  weighted SSE: {self.cost_before:.4g} -> {self.cost_after:.4g} "
-                     f"({100 * self.improvement:.1f} % lower)")
+        lines = [
+            f"Calibration of {len(self.parameters)} parameter(s) on {len(self.problem.run_ids)} run(s) "
+            f"({self.n} residuals)"
+        ]
+        lines.append(
+            f"  status: {'converged' if self.converged else 'NOT CONVERGED'} ({self.status}); "
+            f"{self.n_simulations} simulations, {self.elapsed:.1f} s"
+        )
+        lines.append(
+            f"  weighted SSE: {self.cost_before:.4g} -> {self.cost_after:.4g} ({100 * self.improvement:.1f} % lower)"
+        )
         approx = " (approximate)" if self.approximate else ""
-        lines.append(f"  effective sample size {self.n_eff:.0f} of {self.n} (from the {self.n_eff_source}; noise "
-                     f"lag-1 rho {self.rho_noise:.3f}); residual lag-1 rho {self.rho:.3f}"
-                     + (" (structured misfit)" if self.structured_misfit else ""))
+        lines.append(
+            f"  effective sample size {self.n_eff:.0f} of {self.n} (from the {self.n_eff_source}; noise "
+            f"lag-1 rho {self.rho_noise:.3f}); residual lag-1 rho {self.rho:.3f}"
+            + (" (structured misfit)" if self.structured_misfit else "")
+        )
         lines.append(f"  {'parameter':<28s} {'start':>11s} {'fitted':>11s} {'std. error' + approx:>24s}  unit")
         for p in self.parameters:
             se = "n/a" if p.stderr is None or not math.isfinite(p.stderr) else f"{p.stderr:.3g}"
@@ -317,18 +334,26 @@ class CalibrationResult:
                 flags.append(f"at {p.at_bound} bound")
             if not p.identifiable:
                 flags.append("not identifiable")
-            lines.append(f"  {p.key:<28s} {p.initial:>11.4g} {p.value:>11.4g} {se:>24s}  {p.unit}"
-                         + (f"   [{', '.join(flags)}]" if flags else ""))
-        lines.append(f"  collinearity index gamma = {self.gamma:.3g}"
-                     + (" -> not identifiable: " + ", ".join(self.not_identifiable) if self.not_identifiable else
-                        " (identifiable)"))
+            lines.append(
+                f"  {p.key:<28s} {p.initial:>11.4g} {p.value:>11.4g} {se:>24s}  {p.unit}"
+                + (f"   [{', '.join(flags)}]" if flags else "")
+            )
+        lines.append(
+            f"  collinearity index gamma = {self.gamma:.3g}"
+            + (
+                " -> not identifiable: " + ", ".join(self.not_identifiable)
+                if self.not_identifiable
+                else " (identifiable)"
+            )
+        )
         k = len(self.parameters)
         for i in range(k):
             for j in range(i + 1, k):
                 c = self.correlation[i, j]
                 if math.isfinite(c) and abs(c) > 0.9:
-                    lines.append(f"  strongly correlated: {self.parameters[i].key} ~ {self.parameters[j].key} "
-                                 f"(r = {c:+.3f})")
+                    lines.append(
+                        f"  strongly correlated: {self.parameters[i].key} ~ {self.parameters[j].key} (r = {c:+.3f})"
+                    )
         for w in self.warnings:
             lines.append(f"  WARNING: {w}")
         return "\n".join(lines)
@@ -348,9 +373,17 @@ def _fd_steps(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, scales: np.nd
     return h
 
 
-def calibrate(problem: FitProblem, *, max_nfev: int | None = None, diff_step: float = DIFF_STEP,
-              ftol: float = 1e-6, xtol: float = 1e-6, gtol: float = 1e-8, scores: bool = True,
-              progress: Progress | None = None) -> CalibrationResult:
+def calibrate(  # noqa: C901  (to split: issue 10)
+    problem: FitProblem,
+    *,
+    max_nfev: int | None = None,
+    diff_step: float = DIFF_STEP,
+    ftol: float = 1e-6,
+    xtol: float = 1e-6,
+    gtol: float = 1e-8,
+    scores: bool = True,
+    progress: Progress | None = None,
+) -> CalibrationResult:
     """Fit the free parameters of ``problem`` by weighted least squares.
 
     Parameters
@@ -426,15 +459,27 @@ def calibrate(problem: FitProblem, *, max_nfev: int | None = None, diff_step: fl
     notes: list[str] = []
     converged, status = False, ""
     try:
-        res = least_squares(fun, x0, jac=jac, bounds=(lower, upper), method="trf", x_scale=scales,
-                            ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev)
+        res = least_squares(
+            fun,
+            x0,
+            jac=jac,
+            bounds=(lower, upper),
+            method="trf",
+            x_scale=scales,
+            ftol=ftol,
+            xtol=xtol,
+            gtol=gtol,
+            max_nfev=max_nfev,
+        )
         x_hat = np.asarray(res.x, dtype=float)
         converged = bool(res.status > 0)
         status = str(res.message)
         active = np.asarray(res.active_mask)
         if not converged:
-            notes.append(f"the fit did not converge within {max_nfev} evaluations ({res.message}); the values are the "
-                         "best found, not a minimum")
+            notes.append(
+                f"the fit did not converge within {max_nfev} evaluations ({res.message}); the values are the "
+                "best found, not a minimum"
+            )
     except _Abort:
         x_hat = state["best_x"]
         active = np.zeros(p, dtype=int)
@@ -482,23 +527,41 @@ def calibrate(problem: FitProblem, *, max_nfev: int | None = None, diff_step: fl
             side = "upper"
         if side:
             at_bound.append(e.key)
-        fitted.append(FittedParameter(e.key, e.name, e.run_id, e.value, float(x_hat[i]),
-                                      float(sd[i]) if math.isfinite(sd[i]) else None, e.parameter.unit,
-                                      e.parameter.bounds, side, e.key not in weak))
+        fitted.append(
+            FittedParameter(
+                e.key,
+                e.name,
+                e.run_id,
+                e.value,
+                float(x_hat[i]),
+                float(sd[i]) if math.isfinite(sd[i]) else None,
+                e.parameter.unit,
+                e.parameter.bounds,
+                side,
+                e.key not in weak,
+            )
+        )
     if weak:
-        notes.append(f"not identifiable (collinearity index {gamma:.3g} > {GAMMA_LIMIT:g}): " + ", ".join(weak)
-                     + (" (no effect on the residuals)" if insensitive else ""))
+        notes.append(
+            f"not identifiable (collinearity index {gamma:.3g} > {GAMMA_LIMIT:g}): "
+            + ", ".join(weak)
+            + (" (no effect on the residuals)" if insensitive else "")
+        )
     if at_bound:
         notes.append("at a bound (standard error not meaningful): " + ", ".join(at_bound))
     if n_eff_source.startswith("residual"):
         if rho > RHO_APPROXIMATE:
-            notes.append(f"residuals are autocorrelated (lag-1 rho = {rho:.2f}) and the noise correlation is "
-                         f"unknown ({n_eff_source}): standard errors are approximate, inflated by {inflate:.2f} "
-                         f"for an effective sample size of {n_eff:.0f}")
+            notes.append(
+                f"residuals are autocorrelated (lag-1 rho = {rho:.2f}) and the noise correlation is "
+                f"unknown ({n_eff_source}): standard errors are approximate, inflated by {inflate:.2f} "
+                f"for an effective sample size of {n_eff:.0f}"
+            )
     elif structured:
-        notes.append(f"the residual is much more correlated than the measurement noise (lag-1 rho {rho:.3f} "
-                     f"against {rho_noise:.3f} in the pre-trigger): structured misfit, the model lacks something; "
-                     f"the standard errors (noise n_eff {n_eff:.0f} of {n}) are approximate lower bounds")
+        notes.append(
+            f"the residual is much more correlated than the measurement noise (lag-1 rho {rho:.3f} "
+            f"against {rho_noise:.3f} in the pre-trigger): structured misfit, the model lacks something; "
+            f"the standard errors (noise n_eff {n_eff:.0f} of {n}) are approximate lower bounds"
+        )
     notes.extend(w for w in problem.warnings if w not in notes)
     for w in notes:
         if "did not converge" in w or "stopped" in w:
@@ -507,13 +570,36 @@ def calibrate(problem: FitProblem, *, max_nfev: int | None = None, diff_step: fl
     sa = block_scores(problem, runs_after) if scores else []
     progress(total, total, "calibration done")
     return CalibrationResult(
-        problem=problem, parameters=fitted, values=values, cost_before=cost_before, cost_after=cost_after,
-        n=n, n_eff=n_eff, rho=rho, s2=s2, covariance=cov, correlation=corr, gamma=gamma,
-        not_identifiable=weak, at_bound=at_bound, converged=converged, status=status,
-        n_simulations=problem.n_simulations - sims_start, n_evaluations=state["nfev"],
-        elapsed=_time.perf_counter() - t_start, warnings=notes, jacobian=X, residual=r,
-        scores_before=sb, scores_after=sa, runs_before=runs_before, runs_after=runs_after,
-        rho_noise=rho_noise, n_eff_source=n_eff_source, structured_misfit=bool(structured))
+        problem=problem,
+        parameters=fitted,
+        values=values,
+        cost_before=cost_before,
+        cost_after=cost_after,
+        n=n,
+        n_eff=n_eff,
+        rho=rho,
+        s2=s2,
+        covariance=cov,
+        correlation=corr,
+        gamma=gamma,
+        not_identifiable=weak,
+        at_bound=at_bound,
+        converged=converged,
+        status=status,
+        n_simulations=problem.n_simulations - sims_start,
+        n_evaluations=state["nfev"],
+        elapsed=_time.perf_counter() - t_start,
+        warnings=notes,
+        jacobian=X,
+        residual=r,
+        scores_before=sb,
+        scores_after=sa,
+        runs_before=runs_before,
+        runs_after=runs_after,
+        rho_noise=rho_noise,
+        n_eff_source=n_eff_source,
+        structured_misfit=bool(structured),
+    )
 
 
 def evaluate(problem: FitProblem, values: Mapping[str, float] | None = None, *, scores: bool = True) -> dict:

@@ -24,16 +24,17 @@ class CrossValidation:
     fit_runs: list[str]
     test_runs: list[str]
     calibration: CalibrationResult
-    sse_before: dict[str, float]        # held-out run -> weighted SSE at the starting values
-    sse_after: dict[str, float]         # at the fitted shared values
+    sse_before: dict[str, float]  # held-out run -> weighted SSE at the starting values
+    sse_after: dict[str, float]  # at the fitted shared values
     scores_before: list[dict]
     scores_after: list[dict]
     notes: list[str]
 
     @property
     def improvement(self) -> dict[str, float]:
-        return {r: 1.0 - self.sse_after[r] / self.sse_before[r] if self.sse_before[r] > 0 else 0.0
-                for r in self.test_runs}
+        return {
+            r: 1.0 - self.sse_after[r] / self.sse_before[r] if self.sse_before[r] > 0 else 0.0 for r in self.test_runs
+        }
 
     @property
     def improved(self) -> bool:
@@ -41,24 +42,39 @@ class CrossValidation:
         return all(self.sse_after[r] < self.sse_before[r] for r in self.test_runs)
 
     def to_dict(self) -> dict:
-        return {"fit_runs": self.fit_runs, "test_runs": self.test_runs, "sse_before": self.sse_before,
-                "sse_after": self.sse_after, "improvement": self.improvement, "notes": self.notes,
-                "summary_before": summarise_scores(self.scores_before),
-                "summary_after": summarise_scores(self.scores_after),
-                "scores_before": self.scores_before, "scores_after": self.scores_after,
-                "calibration": self.calibration.to_dict()}
+        return {
+            "fit_runs": self.fit_runs,
+            "test_runs": self.test_runs,
+            "sse_before": self.sse_before,
+            "sse_after": self.sse_after,
+            "improvement": self.improvement,
+            "notes": self.notes,
+            "summary_before": summarise_scores(self.scores_before),
+            "summary_after": summarise_scores(self.scores_after),
+            "scores_before": self.scores_before,
+            "scores_after": self.scores_after,
+            "calibration": self.calibration.to_dict(),
+        }
 
     def __str__(self) -> str:
         lines = [f"Cross-validation: fitted on {', '.join(self.fit_runs)}; held out {', '.join(self.test_runs)}"]
         for r in self.test_runs:
-            lines.append(f"  {r:<16s} weighted SSE {self.sse_before[r]:.4g} -> {self.sse_after[r]:.4g} "
-                         f"({100 * self.improvement[r]:+.1f} %)")
+            lines.append(
+                f"  {r:<16s} weighted SSE {self.sse_before[r]:.4g} -> {self.sse_after[r]:.4g} "
+                f"({100 * self.improvement[r]:+.1f} %)"
+            )
         lines.extend(f"  note: {n}" for n in self.notes)
         return "\n".join(lines)
 
 
-def cross_validate(problem: FitProblem, fit_runs: Sequence[str], test_runs: Sequence[str] | None = None, *,
-                   progress: Callable[[int, int, str], None] | None = None, **calibrate_options) -> CrossValidation:
+def cross_validate(
+    problem: FitProblem,
+    fit_runs: Sequence[str],
+    test_runs: Sequence[str] | None = None,
+    *,
+    progress: Callable[[int, int, str], None] | None = None,
+    **calibrate_options,
+) -> CrossValidation:
     """Calibrate on ``fit_runs`` and predict ``test_runs`` (default: all the others).
 
     Raises
@@ -70,11 +86,17 @@ def cross_validate(problem: FitProblem, fit_runs: Sequence[str], test_runs: Sequ
     test_runs = [r for r in problem.run_ids if r not in fit_runs] if test_runs is None else list(test_runs)
     unknown = [r for r in fit_runs + test_runs if r not in problem.run_ids]
     if unknown:
-        raise InputError("unknown run(s) " + ", ".join(unknown), field="cross-validation",
-                         expected="runs among " + ", ".join(problem.run_ids))
+        raise InputError(
+            "unknown run(s) " + ", ".join(unknown),
+            field="cross-validation",
+            expected="runs among " + ", ".join(problem.run_ids),
+        )
     if set(fit_runs) & set(test_runs):
-        raise InputError("a run is both fitted and held out: " + ", ".join(sorted(set(fit_runs) & set(test_runs))),
-                         field="cross-validation", expected="disjoint fit and test runs")
+        raise InputError(
+            "a run is both fitted and held out: " + ", ".join(sorted(set(fit_runs) & set(test_runs))),
+            field="cross-validation",
+            expected="disjoint fit and test runs",
+        )
     if not test_runs or not fit_runs:
         raise InputError("cross-validation needs at least one fitted and one held-out run", field="cross-validation")
     fit_problem = problem.subset(fit_runs)

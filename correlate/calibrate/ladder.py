@@ -19,6 +19,7 @@ File layout::
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime as _dt
 import json
@@ -26,7 +27,6 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
 
 from ..errors import InputError, SchemaError
 from .scores import summarise_scores
@@ -61,7 +61,7 @@ def _clean(obj):
 
 
 def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 @dataclasses.dataclass
@@ -84,35 +84,88 @@ class LadderStep:
         return _clean(dataclasses.asdict(self))
 
     @classmethod
-    def from_dict(cls, d: dict, source: Path | None = None) -> "LadderStep":
+    def from_dict(cls, d: dict, source: Path | None = None) -> LadderStep:
         try:
-            return cls(index=int(d["index"]), label=str(d["label"]), effect_added=d.get("effect_added"),
-                       effects=list(d.get("effects", [])), parameters=dict(d.get("parameters", {})),
-                       calibration=dict(d.get("calibration", {})), scores=list(d.get("scores", [])),
-                       summary=dict(d.get("summary", {})), diagnosis=d.get("diagnosis"),
-                       created=str(d.get("created", "")), meta=dict(d.get("meta", {})))
+            return cls(
+                index=int(d["index"]),
+                label=str(d["label"]),
+                effect_added=d.get("effect_added"),
+                effects=list(d.get("effects", [])),
+                parameters=dict(d.get("parameters", {})),
+                calibration=dict(d.get("calibration", {})),
+                scores=list(d.get("scores", [])),
+                summary=dict(d.get("summary", {})),
+                diagnosis=d.get("diagnosis"),
+                created=str(d.get("created", "")),
+                meta=dict(d.get("meta", {})),
+            )
         except (KeyError, TypeError, ValueError) as exc:
-            raise SchemaError(f"a ladder step is malformed ({exc})", source=source, field="steps",
-                              expected="the layout of docs/calibration.md (Ladder)") from None
+            raise SchemaError(
+                f"a ladder step is malformed ({exc})",
+                source=source,
+                field="steps",
+                expected="the layout of docs/calibration.md (Ladder)",
+            ) from None
 
     @classmethod
-    def from_calibration(cls, result, *, label: str, effects: list[str], effect_added: str | None = None,
-                         diagnosis=None, meta: dict | None = None) -> "LadderStep":
+    def from_calibration(
+        cls,
+        result,
+        *,
+        label: str,
+        effects: list[str],
+        effect_added: str | None = None,
+        diagnosis=None,
+        meta: dict | None = None,
+    ) -> LadderStep:
         """A step from a CalibrationResult (and optionally the Diagnosis that suggested it)."""
         params = {}
         fitted = {p.key: p for p in result.parameters}
         for k, v in result.values.items():
             fp = fitted.get(k)
-            params[k] = {"value": v, "stderr": None if fp is None else fp.stderr,
-                         "unit": "" if fp is None else fp.unit, "free": fp is not None,
-                         "at_bound": None if fp is None else fp.at_bound}
-        cal = {k: v for k, v in result.to_dict().items()
-               if k in ("cost_before", "cost_after", "improvement", "n", "n_eff", "rho", "rho_noise", "n_eff_source", "gamma", "not_identifiable",
-                        "at_bound", "approximate", "converged", "status", "n_simulations", "elapsed_s", "warnings")}
-        return cls(index=-1, label=label, effect_added=effect_added, effects=list(effects), parameters=params,
-                   calibration=cal, scores=list(result.scores_after),
-                   summary=summarise_scores(result.scores_after),
-                   diagnosis=None if diagnosis is None else diagnosis.to_dict(), meta=dict(meta or {}))
+            params[k] = {
+                "value": v,
+                "stderr": None if fp is None else fp.stderr,
+                "unit": "" if fp is None else fp.unit,
+                "free": fp is not None,
+                "at_bound": None if fp is None else fp.at_bound,
+            }
+        cal = {
+            k: v
+            for k, v in result.to_dict().items()
+            if k
+            in (
+                "cost_before",
+                "cost_after",
+                "improvement",
+                "n",
+                "n_eff",
+                "rho",
+                "rho_noise",
+                "n_eff_source",
+                "gamma",
+                "not_identifiable",
+                "at_bound",
+                "approximate",
+                "converged",
+                "status",
+                "n_simulations",
+                "elapsed_s",
+                "warnings",
+            )
+        }
+        return cls(
+            index=-1,
+            label=label,
+            effect_added=effect_added,
+            effects=list(effects),
+            parameters=params,
+            calibration=cal,
+            scores=list(result.scores_after),
+            summary=summarise_scores(result.scores_after),
+            diagnosis=None if diagnosis is None else diagnosis.to_dict(),
+            meta=dict(meta or {}),
+        )
 
 
 class Ladder:
@@ -138,19 +191,27 @@ class Ladder:
         try:
             raw = json.loads(self.path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise SchemaError(f"the ladder file cannot be read ({exc}); it is left as it is", source=self.path,
-                              expected="a ladder written by correlate (JSON)") from None
+            raise SchemaError(
+                f"the ladder file cannot be read ({exc}); it is left as it is",
+                source=self.path,
+                expected="a ladder written by correlate (JSON)",
+            ) from None
         if not isinstance(raw, dict) or raw.get("schema") != SCHEMA:
-            raise SchemaError("not a correlate ladder file; it is left as it is", source=self.path, field="schema",
-                              expected=SCHEMA)
+            raise SchemaError(
+                "not a correlate ladder file; it is left as it is", source=self.path, field="schema", expected=SCHEMA
+            )
         self.campaign = raw.get("campaign", self.campaign)
         self.steps = [LadderStep.from_dict(d, self.path) for d in raw.get("steps", [])]
         self.attempts = list(raw.get("attempts", []))
 
     # --- writing ---------------------------------------------------------------
     def to_dict(self) -> dict:
-        return {"schema": SCHEMA, "campaign": self.campaign, "steps": [s.to_dict() for s in self.steps],
-                "attempts": _clean(self.attempts)}
+        return {
+            "schema": SCHEMA,
+            "campaign": self.campaign,
+            "steps": [s.to_dict() for s in self.steps],
+            "attempts": _clean(self.attempts),
+        }
 
     def _write(self) -> None:
         folder = self.path.parent
@@ -167,10 +228,8 @@ class Ladder:
                 os.fsync(fh.fileno())
             os.replace(tmp, self.path)
         except BaseException:
-            try:
+            with contextlib.suppress(OSError):
                 os.unlink(tmp)
-            except OSError:
-                pass
             raise
 
     def append(self, step: LadderStep) -> LadderStep:
@@ -211,12 +270,22 @@ class Ladder:
         """One row per step: index, label, effect added, weighted SSE, mean NRMSE, mean ISO rating, simulations."""
         import pandas as pd
 
-        return pd.DataFrame([{"step": s.index, "label": s.label, "effect_added": s.effect_added,
-                              "effects": "+".join(s.effects) or "-", "sse": s.summary.get("sse"),
-                              "mean_nrmse": s.summary.get("mean_nrmse"),
-                              "mean_iso18571": s.summary.get("mean_iso18571"),
-                              "converged": s.calibration.get("converged"),
-                              "n_simulations": s.calibration.get("n_simulations")} for s in self.steps])
+        return pd.DataFrame(
+            [
+                {
+                    "step": s.index,
+                    "label": s.label,
+                    "effect_added": s.effect_added,
+                    "effects": "+".join(s.effects) or "-",
+                    "sse": s.summary.get("sse"),
+                    "mean_nrmse": s.summary.get("mean_nrmse"),
+                    "mean_iso18571": s.summary.get("mean_iso18571"),
+                    "converged": s.calibration.get("converged"),
+                    "n_simulations": s.calibration.get("n_simulations"),
+                }
+                for s in self.steps
+            ]
+        )
 
     def scores_table(self):
         """One row per step, run and target."""
@@ -253,11 +322,15 @@ class Ladder:
         t = self.table()
         labels = [f"{i}: {lab}" for i, lab in zip(t["step"], t["label"])] if len(t) else []
         fig = make_subplots(specs=[[{"secondary_y": True}]])
-        fig.add_trace(go.Scatter(x=labels, y=list(t["sse"]) if len(t) else [], mode="lines+markers",
-                                 name="weighted SSE"), secondary_y=False)
+        fig.add_trace(
+            go.Scatter(x=labels, y=list(t["sse"]) if len(t) else [], mode="lines+markers", name="weighted SSE"),
+            secondary_y=False,
+        )
         if len(t) and t["mean_iso18571"].notna().any():
-            fig.add_trace(go.Scatter(x=labels, y=list(t["mean_iso18571"]), mode="lines+markers",
-                                     name="mean ISO/TS 18571 rating"), secondary_y=True)
+            fig.add_trace(
+                go.Scatter(x=labels, y=list(t["mean_iso18571"]), mode="lines+markers", name="mean ISO/TS 18571 rating"),
+                secondary_y=True,
+            )
         fig.update_yaxes(title_text="weighted SSE [-]", type="log", secondary_y=False)
         fig.update_yaxes(title_text="ISO/TS 18571 rating [-]", range=[0, 1], secondary_y=True)
         fig.update_layout(title=f"Model ladder {self.campaign}".strip(), xaxis_title="step (effect added)")
@@ -267,8 +340,10 @@ class Ladder:
         lines = [f"Model ladder {self.campaign} ({len(self.steps)} step(s)) - {self.path}"]
         for s in self.steps:
             iso = s.summary.get("mean_iso18571")
-            lines.append(f"  {s.index}: {s.label:<28s} +{s.effect_added or '-':<22s} SSE {s.summary.get('sse', 0):.4g}"
-                         + (f"  ISO {iso:.3f}" if iso is not None else ""))
+            lines.append(
+                f"  {s.index}: {s.label:<28s} +{s.effect_added or '-':<22s} SSE {s.summary.get('sse', 0):.4g}"
+                + (f"  ISO {iso:.3f}" if iso is not None else "")
+            )
         for a in self.attempts:
             lines.append(f"  failed: {a['label']} ({a['error']})")
         return "\n".join(lines)

@@ -66,13 +66,19 @@ class FitParameter:
     def __post_init__(self):
         lo, hi = (float(b) for b in self.bounds)
         if math.isnan(lo) or math.isnan(hi) or not lo < hi:
-            raise ParameterError(f"bounds {self.bounds!r} are not an interval", field=f"parameter '{self.name}'",
-                                 expected="lower bound < upper bound")
+            raise ParameterError(
+                f"bounds {self.bounds!r} are not an interval",
+                field=f"parameter '{self.name}'",
+                expected="lower bound < upper bound",
+            )
         object.__setattr__(self, "bounds", (lo, hi))
         if isinstance(self.value, Mapping):
             if not self.per_run:
-                raise ParameterError("a value per run was given for a shared parameter",
-                                     field=f"parameter '{self.name}'", expected="a single number, or per_run=True")
+                raise ParameterError(
+                    "a value per run was given for a shared parameter",
+                    field=f"parameter '{self.name}'",
+                    expected="a single number, or per_run=True",
+                )
             values = {str(k): float(v) for k, v in self.value.items()}
             object.__setattr__(self, "value", values)
         else:
@@ -83,8 +89,9 @@ class FitParameter:
             if not math.isfinite(v):
                 raise ParameterError(f"value {v!r} is not a finite number", field=where)
             if not lo <= v <= hi:
-                raise ParameterError(f"value {v:g} {self.unit} is outside its bounds", field=where,
-                                     expected=f"{lo:g} <= value <= {hi:g}")
+                raise ParameterError(
+                    f"value {v:g} {self.unit} is outside its bounds", field=where, expected=f"{lo:g} <= value <= {hi:g}"
+                )
         if self.scale is None:
             typical = max(abs(v) for v in values.values())
             if typical > 0:
@@ -104,11 +111,14 @@ class FitParameter:
             try:
                 return self.value[run_id]
             except KeyError:
-                raise ParameterError(f"no starting value for run {run_id!r}", field=f"parameter '{self.name}'",
-                                     expected="a value for every run of the fit") from None
+                raise ParameterError(
+                    f"no starting value for run {run_id!r}",
+                    field=f"parameter '{self.name}'",
+                    expected="a value for every run of the fit",
+                ) from None
         return float(self.value)
 
-    def replace(self, **changes) -> "FitParameter":
+    def replace(self, **changes) -> FitParameter:
         return dataclasses.replace(self, **changes)
 
 
@@ -140,8 +150,9 @@ class ParameterSet:
         seen = set()
         for p in parameters:
             if p.name in seen:
-                raise ParameterError("parameter given twice", field=f"parameter '{p.name}'",
-                                     expected="each parameter once")
+                raise ParameterError(
+                    "parameter given twice", field=f"parameter '{p.name}'", expected="each parameter once"
+                )
             seen.add(p.name)
         self.parameters = list(parameters)
         self.run_ids = list(run_ids)
@@ -213,8 +224,11 @@ class ParameterSet:
             v = values[e.key]
             lo, hi = e.parameter.bounds
             if not (math.isfinite(v) and lo <= v <= hi):
-                raise ParameterError(f"value {v:g} {e.parameter.unit} is outside its bounds",
-                                     field=f"parameter '{e.key}'", expected=f"{lo:g} <= value <= {hi:g}")
+                raise ParameterError(
+                    f"value {v:g} {e.parameter.unit} is outside its bounds",
+                    field=f"parameter '{e.key}'",
+                    expected=f"{lo:g} <= value <= {hi:g}",
+                )
 
 
 def merge_parameters(base: Iterable[FitParameter], extra: Iterable[FitParameter]) -> list[FitParameter]:

@@ -89,8 +89,11 @@ def find_events(run: Run) -> PhaseEvents:
         if best is None or amp > best[1]:
             best = (pulse, amp)
     if best is None:
-        raise ReductionError(f"run {run.id!r} has no acceleration, pressure or force pulse to find its phases in",
-                             field="channels", expected="an accel_*, P* or F* channel")
+        raise ReductionError(
+            f"run {run.id!r} has no acceleration, pressure or force pulse to find its phases in",
+            field="channels",
+            expected="an accel_*, P* or F* channel",
+        )
     pulse = best[0]
     t_max = min(max(pulse.peak_time, pulse.start), pulse.end)
     return PhaseEvents(pulse.start, t_max, pulse.end, source=pulse.channel)

@@ -56,15 +56,15 @@ class Block:
 
     target: ChannelTarget | ScalarTarget
     rows: slice
-    time: np.ndarray | None          # measured sample times [s] (None for a scalar)
-    y: np.ndarray                    # measured values [SI]
-    sigma: float                     # noise standard deviation [SI]
-    sqrt_w: float                    # sqrt(weight) / sigma
-    phase: np.ndarray                # phase index per row (len(PHASES) for a scalar)
+    time: np.ndarray | None  # measured sample times [s] (None for a scalar)
+    y: np.ndarray  # measured values [SI]
+    sigma: float  # noise standard deviation [SI]
+    sqrt_w: float  # sqrt(weight) / sigma
+    phase: np.ndarray  # phase index per row (len(PHASES) for a scalar)
     noise_method: str
-    tau: float | None = 1.0          # integrated autocorrelation time of the noise [rows]; None: unknown
-    rho_noise: float = 0.0           # lag-1 autocorrelation of the noise (rows)
-    tau_method: str = "scalar"       # "pre-trigger (k runs)", "scalar", "given", "unknown"
+    tau: float | None = 1.0  # integrated autocorrelation time of the noise [rows]; None: unknown
+    rho_noise: float = 0.0  # lag-1 autocorrelation of the noise (rows)
+    tau_method: str = "scalar"  # "pre-trigger (k runs)", "scalar", "given", "unknown"
 
     @property
     def run_id(self) -> str:
@@ -100,16 +100,24 @@ class FitProblem:
         For reports.
     """
 
-    def __init__(self, measured: Mapping[str, Run], targets: Sequence[ChannelTarget | ScalarTarget],
-                 parameters: Sequence[FitParameter], *, predict_run: Callable[[str, dict], Run] | None = None,
-                 predict: Callable[[dict], Mapping[str, Run]] | None = None,
-                 events: Mapping[str, PhaseEvents] | None = None, executor=None, name: str = "",
-                 _counter: SimulationCounter | None = None, _cache=None):
+    def __init__(
+        self,
+        measured: Mapping[str, Run],
+        targets: Sequence[ChannelTarget | ScalarTarget],
+        parameters: Sequence[FitParameter],
+        *,
+        predict_run: Callable[[str, dict], Run] | None = None,
+        predict: Callable[[dict], Mapping[str, Run]] | None = None,
+        events: Mapping[str, PhaseEvents] | None = None,
+        executor=None,
+        name: str = "",
+        _counter: SimulationCounter | None = None,
+        _cache=None,
+    ):
         if (predict_run is None) == (predict is None):
             raise InputError("give exactly one of predict_run and predict", field="FitProblem")
         if not targets:
-            raise InputError("a fit needs at least one target", field="targets",
-                             expected="channel or scalar targets")
+            raise InputError("a fit needs at least one target", field="targets", expected="channel or scalar targets")
         self.measured = dict(measured)
         self.targets = list(targets)
         self.predict_run_fn = predict_run
@@ -123,8 +131,11 @@ class FitProblem:
         run_ids: list[str] = []
         for tg in self.targets:
             if tg.run_id not in self.measured:
-                raise InputError(f"target {tg.label!r} names run {tg.run_id!r}, which is not among the measured runs",
-                                 field=f"target '{tg.label}'", expected="one of " + ", ".join(self.measured))
+                raise InputError(
+                    f"target {tg.label!r} names run {tg.run_id!r}, which is not among the measured runs",
+                    field=f"target '{tg.label}'",
+                    expected="one of " + ", ".join(self.measured),
+                )
             if tg.run_id not in run_ids:
                 run_ids.append(tg.run_id)
         self.run_ids = run_ids
@@ -152,22 +163,29 @@ class FitProblem:
             run = self.measured[tg.run_id]
             if isinstance(tg, ChannelTarget):
                 if tg.channel not in run:
-                    raise ComparisonError(f"run {tg.run_id!r} has no measured channel {tg.channel!r}",
-                                          field=f"target '{tg.label}'", expected="one of " + ", ".join(run.names))
+                    raise ComparisonError(
+                        f"run {tg.run_id!r} has no measured channel {tg.channel!r}",
+                        field=f"target '{tg.label}'",
+                        expected="one of " + ", ".join(run.names),
+                    )
                 ch = run[tg.channel]
                 t_all = ch.time
                 lo, hi = tg.window if tg.window is not None else (t_all[0], t_all[-1])
                 sel = (t_all >= lo - 1e-12) & (t_all <= hi + 1e-12) & np.isfinite(ch.values)
                 idx = np.flatnonzero(sel)[:: int(tg.stride)]
                 if idx.size < 3:
-                    raise ComparisonError(f"channel {tg.channel!r} of run {tg.run_id!r} has {idx.size} samples in the "
-                                          f"window {lo:g} .. {hi:g} s", field=f"target '{tg.label}'",
-                                          expected="a window that overlaps the measured channel")
+                    raise ComparisonError(
+                        f"channel {tg.channel!r} of run {tg.run_id!r} has {idx.size} samples in the "
+                        f"window {lo:g} .. {hi:g} s",
+                        field=f"target '{tg.label}'",
+                        expected="a window that overlaps the measured channel",
+                    )
                 if tg.sigma is None:
                     ev = self.events[tg.run_id]
                     # stay clear of the pulse foot: the 5 % threshold fires after the true first contact
-                    quiet_end = (ev.contact - max(2e-3, 0.05 * (ev.separation - ev.contact))
-                                 if ev.source != "none" else 0.0)
+                    quiet_end = (
+                        ev.contact - max(2e-3, 0.05 * (ev.separation - ev.contact)) if ev.source != "none" else 0.0
+                    )
                     sigma, method = estimate_noise(ch, pre_trigger_end=quiet_end)
                 else:
                     sigma, method = float(tg.sigma), "given"
@@ -182,8 +200,7 @@ class FitProblem:
             blocks.append(Block(tg, rows, t, y, sigma, math.sqrt(tg.weight) / sigma, phase, method))
             if isinstance(tg, ChannelTarget):
                 ev = self.events[tg.run_id]
-                quiet_end = (ev.contact - max(2e-3, 0.05 * (ev.separation - ev.contact))
-                             if ev.source != "none" else 0.0)
+                quiet_end = ev.contact - max(2e-3, 0.05 * (ev.separation - ev.contact)) if ev.source != "none" else 0.0
                 seg = pre_trigger_segment(run[tg.channel], pre_trigger_end=quiet_end)
                 if seg is not None:
                     segments.setdefault(tg.channel, []).append(seg)
@@ -221,24 +238,36 @@ class FitProblem:
             return None
         return float(sum(b.y.size / b.tau for b in self.blocks))
 
-    def derive(self, *, parameters: Sequence[FitParameter] | None = None,
-               targets: Sequence[ChannelTarget | ScalarTarget] | None = None, name: str | None = None) -> "FitProblem":
+    def derive(
+        self,
+        *,
+        parameters: Sequence[FitParameter] | None = None,
+        targets: Sequence[ChannelTarget | ScalarTarget] | None = None,
+        name: str | None = None,
+    ) -> FitProblem:
         """A problem with other parameters or targets, sharing prediction, cache and simulation counter."""
         measured = self.measured
         if targets is not None:
             wanted = {t.run_id for t in targets}
             measured = {k: v for k, v in self.measured.items() if k in wanted}
-        return FitProblem(measured, list(self.targets if targets is None else targets),
-                          list(self.parameters if parameters is None else parameters),
-                          predict_run=self.predict_run_fn, predict=self.predict_fn,
-                          events=self.events, executor=self.executor, name=self.name if name is None else name,
-                          _counter=self.counter, _cache=self._cache)
+        return FitProblem(
+            measured,
+            list(self.targets if targets is None else targets),
+            list(self.parameters if parameters is None else parameters),
+            predict_run=self.predict_run_fn,
+            predict=self.predict_fn,
+            events=self.events,
+            executor=self.executor,
+            name=self.name if name is None else name,
+            _counter=self.counter,
+            _cache=self._cache,
+        )
 
-    def with_parameters(self, extra: Sequence[FitParameter]) -> "FitProblem":
+    def with_parameters(self, extra: Sequence[FitParameter]) -> FitProblem:
         """This problem with parameters added (or replaced by name)."""
         return self.derive(parameters=merge_parameters(self.parameters, extra))
 
-    def with_values(self, values: Mapping[str, float], *, free: Mapping[str, bool] | None = None) -> "FitProblem":
+    def with_values(self, values: Mapping[str, float], *, free: Mapping[str, bool] | None = None) -> FitProblem:
         """Starting values (vector keys, e.g. from a calibration) and free flags changed."""
         params = []
         for p in self.parameters:
@@ -253,13 +282,16 @@ class FitProblem:
             params.append(p.replace(**changes) if changes else p)
         return self.derive(parameters=params)
 
-    def subset(self, run_ids: Sequence[str]) -> "FitProblem":
+    def subset(self, run_ids: Sequence[str]) -> FitProblem:
         """The same problem restricted to the targets of some runs."""
         wanted = set(run_ids)
         targets = [t for t in self.targets if t.run_id in wanted]
         if not targets:
-            raise InputError("none of the runs " + ", ".join(run_ids) + " has a target", field="run_ids",
-                             expected="runs among " + ", ".join(self.run_ids))
+            raise InputError(
+                "none of the runs " + ", ".join(run_ids) + " has a target",
+                field="run_ids",
+                expected="runs among " + ", ".join(self.run_ids),
+            )
         params = []
         for p in self.parameters:
             if p.per_run and isinstance(p.value, Mapping):
@@ -314,8 +346,11 @@ class FitProblem:
                 self.counter.simulations += len(runs)
                 missing = [r for r in self.run_ids if r not in runs]
                 if missing:
-                    raise SolverError("the prediction returned no run " + ", ".join(map(repr, missing)),
-                                      field="predict", expected="one simulated run per measured run")
+                    raise SolverError(
+                        "the prediction returned no run " + ", ".join(map(repr, missing)),
+                        field="predict",
+                        expected="one simulated run per measured run",
+                    )
                 self._remember(key, runs)
                 out.append(runs)
             return out
@@ -371,24 +406,32 @@ class FitProblem:
                 f[b.rows] = b.target.evaluate(run)
                 continue
             if b.name not in run:
-                raise ComparisonError(f"the simulation of run {b.run_id!r} has no channel {b.name!r}",
-                                      field=f"target '{b.target.label}'",
-                                      expected="a channel the simulator produces: " + ", ".join(run.names))
+                raise ComparisonError(
+                    f"the simulation of run {b.run_id!r} has no channel {b.name!r}",
+                    field=f"target '{b.target.label}'",
+                    expected="a channel the simulator produces: " + ", ".join(run.names),
+                )
             ch = run[b.name]
             t = ch.time
             if t[0] > b.time[0] + 1e-9 or t[-1] < b.time[-1] - 1e-9:
                 self._short.add(b.target.label)
             f[b.rows] = np.interp(b.time, t, ch.values)
         if self._short:
-            msg = ("the simulation does not cover the whole measured window of " + ", ".join(sorted(self._short))
-                   + ": its first/last values are held there")
+            msg = (
+                "the simulation does not cover the whole measured window of "
+                + ", ".join(sorted(self._short))
+                + ": its first/last values are held there"
+            )
             if msg not in self.warnings:
                 self.warnings = [w for w in self.warnings if not w.startswith("the simulation does not cover")]
                 self.warnings.append(msg)
         if not np.all(np.isfinite(f)):
             bad = [b.target.label for b in self.blocks if not np.all(np.isfinite(f[b.rows]))]
-            raise SolverError("the simulation produced non-finite values in " + ", ".join(bad), field="predict",
-                              expected="finite simulated channels")
+            raise SolverError(
+                "the simulation produced non-finite values in " + ", ".join(bad),
+                field="predict",
+                expected="finite simulated channels",
+            )
         return f
 
     def residual_from_runs(self, runs: Mapping[str, Run]) -> np.ndarray:
@@ -405,8 +448,9 @@ class FitProblem:
         r = self.residual(values)
         return float(r @ r)
 
-    def sensitivities(self, values: Mapping[str, float], keys: Sequence[str], steps: Sequence[float],
-                      r0: np.ndarray | None = None) -> np.ndarray:
+    def sensitivities(
+        self, values: Mapping[str, float], keys: Sequence[str], steps: Sequence[float], r0: np.ndarray | None = None
+    ) -> np.ndarray:
         """Forward differences X = W^(1/2) df/dk (n x len(keys)) at ``values``.
 
         ``steps`` are signed parameter increments (negative for a backward
@@ -438,10 +482,14 @@ class FitProblem:
         return {"run": np.concatenate(runs), "target": np.concatenate(names), "phase": np.concatenate(phases)}
 
     def describe(self) -> str:
-        lines = [f"FitProblem {self.name or ''}: {len(self.run_ids)} run(s), {len(self.targets)} target(s), "
-                 f"{self.n} residuals, {len(self.free_keys)} free parameter(s)"]
+        lines = [
+            f"FitProblem {self.name or ''}: {len(self.run_ids)} run(s), {len(self.targets)} target(s), "
+            f"{self.n} residuals, {len(self.free_keys)} free parameter(s)"
+        ]
         for b in self.blocks:
             tau = "?" if b.tau is None else f"{b.tau:.3g}"
-            lines.append(f"  {b.target.label:<28s} n={b.y.size:<6d} sigma={b.sigma:.4g} ({b.noise_method}), "
-                         f"noise tau={tau} ({b.tau_method})")
+            lines.append(
+                f"  {b.target.label:<28s} n={b.y.size:<6d} sigma={b.sigma:.4g} ({b.noise_method}), "
+                f"noise tau={tau} ({b.tau_method})"
+            )
         return "\n".join(lines)

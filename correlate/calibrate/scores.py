@@ -2,8 +2,7 @@
 
 The weighted sum of squares is what the calibration minimises; the
 normalised RMS error (NRMSE = rms(f - y) / range(y)) is what an engineer
-reads; the ISO/TS 18571 rating comes from :mod:`correlate.metrics` when that
-package is available (it is optional here: the numerical core never needs it).
+reads; the ISO/TS 18571 rating comes from :mod:`correlate.metrics.iso18571`.
 """
 
 from __future__ import annotations
@@ -14,6 +13,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..data import Run
+from ..errors import CorrelateError
+from ..metrics.iso18571 import iso18571
 from .phases import PHASES
 
 #: Samples a phase needs before it gets its own ISO/TS 18571 rating.
@@ -23,17 +24,13 @@ MIN_PHASE_SAMPLES = 50
 def iso18571_rating(time: np.ndarray, measured: np.ndarray, simulated: np.ndarray) -> float | None:
     """ISO/TS 18571 overall rating R of a simulated against a measured curve, or None.
 
-    Uses :func:`correlate.metrics.iso18571`; returns None when that package is
-    not installed or refuses the pair (an optional score never stops a calibration).
+    Returns None when the standard refuses the pair (too short, or a flat test
+    curve): a descriptive score never stops a calibration.
     """
-    try:
-        from ..metrics.iso18571 import iso18571
-    except ImportError:
-        return None
     try:
         dt = float(np.median(np.diff(time)))
         return float(iso18571(measured, simulated, dt).rating)
-    except Exception:
+    except CorrelateError:
         return None
 
 
@@ -66,7 +63,7 @@ def block_scores(problem, runs: Mapping[str, Run], *, iso: bool = True) -> list[
         if b.is_scalar:
             row["relative_error"] = float(err[0] / yb[0]) if yb[0] != 0 else float("nan")
         elif iso and yb.size >= 20:
-            ch = problem.measured[b.run_id][b.name] if b.name in problem.measured[b.run_id] else None
+            ch = problem.measured[b.run_id].get(b.name, None)
             ref = 0.0
             if ch is not None and ch.quantity == "pressure":
                 # rate the pressure change: an absolute pressure (~1e5 Pa) would make the corridor
@@ -91,5 +88,8 @@ def summarise_scores(rows: list[dict]) -> dict:
     ch = [r for r in rows if r["kind"] == "channel"]
     nr = [r["nrmse"] for r in ch if math.isfinite(r["nrmse"])]
     iso = [r["iso18571"] for r in ch if r["iso18571"] is not None]
-    return {"sse": sse, "mean_nrmse": float(np.mean(nr)) if nr else None,
-            "mean_iso18571": float(np.mean(iso)) if iso else None}
+    return {
+        "sse": sse,
+        "mean_nrmse": float(np.mean(nr)) if nr else None,
+        "mean_iso18571": float(np.mean(iso)) if iso else None,
+    }

@@ -49,12 +49,23 @@ def effect_parameter(effect: str, name: str, *, value: float | None = None, free
     """A FitParameter for ``<effect>.<name>`` from the simulator's own Parameter (bounds, unit, off value)."""
     reg = _registry()
     if effect not in reg:
-        raise ParameterError(f"no effect {effect!r} in the library", field=f"parameter '{effect}.{name}'",
-                             expected="one of " + ", ".join(reg))
+        raise ParameterError(
+            f"no effect {effect!r} in the library",
+            field=f"parameter '{effect}.{name}'",
+            expected="one of " + ", ".join(reg),
+        )
     p = reg[effect].parameter(name)
     v = p.default if value is None else float(value)
-    return FitParameter(f"{effect}.{name}", v, tuple(p.bounds), scale=_scale_of(p, v), free=free, unit=p.unit,
-                        off_value=p.off_value, description=p.description)
+    return FitParameter(
+        f"{effect}.{name}",
+        v,
+        tuple(p.bounds),
+        scale=_scale_of(p, v),
+        free=free,
+        unit=p.unit,
+        off_value=p.off_value,
+        description=p.description,
+    )
 
 
 def model_parameters(model, names: Sequence[str] | None = None) -> list[FitParameter]:
@@ -92,8 +103,15 @@ def effect_candidates(model, *, exclude: Sequence[str] = ()) -> list:
     return out
 
 
-def sim_predictor(configurations: Mapping[str, object], model, *, overrides: Mapping[str, Mapping] | None = None,
-                  t_end: float | None = None, sample_rate: float | None = None, postprocess=None):
+def sim_predictor(
+    configurations: Mapping[str, object],
+    model,
+    *,
+    overrides: Mapping[str, Mapping] | None = None,
+    t_end: float | None = None,
+    sample_rate: float | None = None,
+    postprocess=None,
+):
     """``predict_run(run_id, params)`` simulating each run's configuration with ``model``.
 
     ``postprocess(run) -> Run`` is applied to every simulated run: the campaign's
@@ -119,18 +137,27 @@ def sim_predictor(configurations: Mapping[str, object], model, *, overrides: Map
                 ov[key] = v
         for eff, vals in extra.items():
             m = m.with_effect(eff, **vals)
-        run = sim.simulate(configurations[run_id], m, overrides=ov, t_end=t_end, sample_rate=sample_rate,
-                           run_id=run_id)
+        run = sim.simulate(configurations[run_id], m, overrides=ov, t_end=t_end, sample_rate=sample_rate, run_id=run_id)
         return postprocess(run) if postprocess is not None else run
 
     return predict_run
 
 
-def simulator_problem(measured: Mapping[str, Run], configurations: Mapping[str, object], model, *,
-                      parameters: Sequence[FitParameter], channels: Sequence[str] | None = None,
-                      window: tuple[float, float] | None = None, overrides: Mapping[str, Mapping] | None = None,
-                      stride: int = 1, t_end: float | None = None, sample_rate: float | None = None,
-                      executor=None, postprocess=None) -> FitProblem:
+def simulator_problem(
+    measured: Mapping[str, Run],
+    configurations: Mapping[str, object],
+    model,
+    *,
+    parameters: Sequence[FitParameter],
+    channels: Sequence[str] | None = None,
+    window: tuple[float, float] | None = None,
+    overrides: Mapping[str, Mapping] | None = None,
+    stride: int = 1,
+    t_end: float | None = None,
+    sample_rate: float | None = None,
+    executor=None,
+    postprocess=None,
+) -> FitProblem:
     """A FitProblem of measured runs against ``correlate.sim.simulate``.
 
     Parameters
@@ -144,8 +171,11 @@ def simulator_problem(measured: Mapping[str, Run], configurations: Mapping[str, 
     """
     missing = [r for r in measured if r not in configurations or configurations[r] is None]
     if missing:
-        raise SchemaError("no test configuration for run(s) " + ", ".join(missing), field="configuration",
-                          expected="a configuration (preset or file) for every run to simulate")
+        raise SchemaError(
+            "no test configuration for run(s) " + ", ".join(missing),
+            field="configuration",
+            expected="a configuration (preset or file) for every run to simulate",
+        )
     targets = []
     for rid, run in measured.items():
         names = channels or [c.name for c in run if c.quantity in ("acceleration", "pressure", "force")]
@@ -153,9 +183,16 @@ def simulator_problem(measured: Mapping[str, Run], configurations: Mapping[str, 
             if c in run:
                 targets.append(ChannelTarget(rid, c, window=window, stride=stride))
     if not targets:
-        raise SchemaError("no measured channel to fit", field="channels",
-                          expected="channels present in the measured runs")
-    return FitProblem(measured, targets, parameters,
-                      predict_run=sim_predictor(configurations, model, overrides=overrides, t_end=t_end,
-                                                sample_rate=sample_rate, postprocess=postprocess),
-                      executor=executor, name="simulator")
+        raise SchemaError(
+            "no measured channel to fit", field="channels", expected="channels present in the measured runs"
+        )
+    return FitProblem(
+        measured,
+        targets,
+        parameters,
+        predict_run=sim_predictor(
+            configurations, model, overrides=overrides, t_end=t_end, sample_rate=sample_rate, postprocess=postprocess
+        ),
+        executor=executor,
+        name="simulator",
+    )

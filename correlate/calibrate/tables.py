@@ -1,8 +1,9 @@
-"""Calibration against the Mars Pathfinder drop tests (seed 000, Tables 1-4, TEST column).
+"""Calibration against the Mars Pathfinder drop tests (the JPL paper, Tables 1-4, TEST column).
 
 The only real measurements of the project are the scalar results of the JPL
-drop tests printed in seed 000's Tables 1-4
-(``/work/shared/reference/pathfinder_tables.csv``).  This module turns the
+drop tests printed in Tables 1-4 of "Simulation of Airbag Impact Dynamics for
+Mars Landing" (Salama et al., JPL), shipped as
+``correlate/published/pathfinder_tables.csv``.  This module turns the
 TEST column of one table into a :class:`~correlate.calibrate.FitProblem` of
 scalar targets on the simulated features of the matching preset, fits a few
 physically meaningful parameters on one table and predicts another with them
@@ -24,7 +25,7 @@ tendon force, peak        ``F<n>_peak_N``              10 % load cell (+) 100 % 
 ========================  ==========================  ===============================================
 
 Tendon peaks carry a model-form uncertainty besides the load cell's
-(:data:`MODEL_FORM_SIGMA`, added in quadrature): seed 000's own analysis
+(:data:`MODEL_FORM_SIGMA`, added in quadrature): the JPL paper's own analysis
 overshoots its tendon peaks by up to ~200 % and blames the skin at the tendon
 junctions, modelled rigid; our ``skin_compliance`` is a one-number stand-in for
 it, and the layout's F1..F6 are not the paper's tendons (whose positions the
@@ -42,10 +43,10 @@ analysis at 8.4 kPa); they are reported but not counted in the error figure.
 
 Free parameters (shared by the fit table and the predicted table):
 
-- ``structural_damping.c_skin`` [Pa s/m]: skin damping in contact (seed 000's
+- ``structural_damping.c_skin`` [Pa s/m]: skin damping in contact (the JPL paper's
   "assumed values for damping"); sets the restitution.
 - ``skin_compliance.r`` [-]: compliance of the skin at the tendon junctions in
-  series with the tendons (seed 000 blames its ~200 % tendon overshoot on it).
+  series with the tendons (the JPL paper blames its ~200 % tendon overshoot on it).
 - ``fabric_elasticity.k`` [-]: multiplier of the membrane volume compliance
   (softer bag: longer stroke, lower peaks).
 - ``config.layout.orifice_area`` [m^2]: the bottom-to-side orifices (the scan's
@@ -70,26 +71,28 @@ fabric; a held parameter carries its preset value, which both presets share).
 
 from __future__ import annotations
 
-import csv
 import re
 import time
 from pathlib import Path
 
+from ..constants import G0
 from ..data import Run
 from ..errors import InputError
+from ..published import PATHFINDER_TABLES, read_commented_csv
 from .calibration import calibrate
 from .parameters import FitParameter
 from .problem import FitProblem
 from .targets import ScalarTarget
 
-#: The cleaned tables of seed 000.
-TABLES_CSV = Path(__file__).resolve().parents[2] / ".." / "shared" / "reference" / "pathfinder_tables.csv"
 #: Preset of each table.
 PRESETS = {1: "pathfinder-t1-flat", 2: "pathfinder-t2-oblique", 3: "pathfinder-t3-bottom", 4: "pathfinder-t4-side"}
 #: Headline feature of the tables' "peak acceleration" per table.
-ACCEL_FEATURE = {1: "peak_accel_plate_z_g", 2: "peak_accel_plate_z_g", 3: "peak_accel_lander_r_g",
-                 4: "peak_accel_lander_r_g"}
-G0 = 9.80665
+ACCEL_FEATURE = {
+    1: "peak_accel_plate_z_g",
+    2: "peak_accel_plate_z_g",
+    3: "peak_accel_lander_r_g",
+    4: "peak_accel_lander_r_g",
+}
 #: Relative uncertainty (1 sigma) of each kind of measurement (see the module docstring).
 REL_SIGMA = {"velocity": 0.05, "acceleration": 0.05, "stroke": 0.05, "pressure": 0.02, "force": 0.10}
 #: Relative model-form uncertainty (1 sigma) added in quadrature to a row's measurement uncertainty,
@@ -108,19 +111,26 @@ FREE = {
 #: log-scaled parameter is ill-defined).
 START = {"structural_damping.c_skin": 200.0, "skin_compliance.r": 0.5, "fabric_elasticity.k": 0.5}
 #: Parameters a table's test cannot identify, held at the preset's value when that table is fitted (why).
-HELD = {3: {"config.layout.orifice_area": "the symmetric bottom drop does not identify the orifice "
-                                          "(every Table 3 row changes by < 0.2 sigma over 0.5-1.0 m^2)"}}
+HELD = {
+    3: {
+        "config.layout.orifice_area": "the symmetric bottom drop does not identify the orifice "
+        "(every Table 3 row changes by < 0.2 sigma over 0.5-1.0 m^2)"
+    }
+}
 
 
 def load_rows(table: int, path: Path | str | None = None) -> list[dict]:
     """The rows of one table of ``pathfinder_tables.csv`` (strings as in the file)."""
-    p = Path(path) if path is not None else TABLES_CSV
-    if not p.is_file():
-        raise InputError("the Pathfinder tables file is missing", source=str(p), expected="pathfinder_tables.csv")
-    with open(p, newline="") as fh:
-        rows = [r for r in csv.DictReader(fh) if r.get("table") == str(table)]
+    if path is not None and not Path(path).is_file():
+        raise InputError("the Pathfinder tables file is missing", source=str(path), expected="pathfinder_tables.csv")
+    rows = [r for r in read_commented_csv(path) if r.get("table") == str(table)]
     if not rows:
-        raise InputError(f"no rows of table {table}", source=str(p), field="column 'table'", expected="1, 2, 3 or 4")
+        raise InputError(
+            f"no rows of table {table}",
+            source=str(path or PATHFINDER_TABLES),
+            field="column 'table'",
+            expected="1, 2, 3 or 4",
+        )
     return rows
 
 
@@ -144,29 +154,75 @@ def row_items(table: int, path=None) -> list[dict]:
     for r in load_rows(table, path):
         resp = r["response"]
         if resp.startswith("velocity"):
-            items.append(dict(label="impact velocity", kind="velocity", which="initial", keys=["impact_velocity_m_s"],
-                              factor=1.0, test=_num(r["test_initial"]), analysis=_num(r["analysis_initial"]),
-                              counted=False))
-            items.append(dict(label="rebound velocity", kind="velocity", which="peak", keys=["rebound_velocity_m_s"],
-                              factor=1.0, test=_num(r["test_peak"]), analysis=_num(r["analysis_peak"]), counted=True))
+            items.append(
+                dict(
+                    label="impact velocity",
+                    kind="velocity",
+                    which="initial",
+                    keys=["impact_velocity_m_s"],
+                    factor=1.0,
+                    test=_num(r["test_initial"]),
+                    analysis=_num(r["analysis_initial"]),
+                    counted=False,
+                )
+            )
+            items.append(
+                dict(
+                    label="rebound velocity",
+                    kind="velocity",
+                    which="peak",
+                    keys=["rebound_velocity_m_s"],
+                    factor=1.0,
+                    test=_num(r["test_peak"]),
+                    analysis=_num(r["analysis_peak"]),
+                    counted=True,
+                )
+            )
         elif resp.startswith("peak acceleration"):
-            items.append(dict(label="peak acceleration", kind="acceleration", which="peak",
-                              keys=[ACCEL_FEATURE[table]], factor=G0, test=_num(r["test_peak"]),
-                              analysis=_num(r["analysis_peak"]), counted=True, unit_factor=G0))
+            items.append(
+                dict(
+                    label="peak acceleration",
+                    kind="acceleration",
+                    which="peak",
+                    keys=[ACCEL_FEATURE[table]],
+                    factor=G0,
+                    test=_num(r["test_peak"]),
+                    analysis=_num(r["analysis_peak"]),
+                    counted=True,
+                    unit_factor=G0,
+                )
+            )
         elif resp.startswith("stroke"):
-            items.append(dict(label="stroke", kind="stroke", which="peak", keys=["stroke_m"], factor=1.0,
-                              test=_num(r["test_peak"]), analysis=_num(r["analysis_peak"]), counted=True))
+            items.append(
+                dict(
+                    label="stroke",
+                    kind="stroke",
+                    which="peak",
+                    keys=["stroke_m"],
+                    factor=1.0,
+                    test=_num(r["test_peak"]),
+                    analysis=_num(r["analysis_peak"]),
+                    counted=True,
+                )
+            )
         elif "pressure" in resp or "tendon" in resp:
             chans = _channels(resp)
             kind = "pressure" if "pressure" in resp else "force"
             unit = "kPa" if kind == "pressure" else "N"
             name = "-".join([chans[0], chans[-1]]) if len(chans) > 1 else chans[0]
             for which in ("initial", "peak"):
-                items.append(dict(label=f"{name} {which}", kind=kind, which=which,
-                                  keys=[f"{c}_{which}_{unit}" for c in chans],
-                                  factor=1e3 if kind == "pressure" else 1.0,
-                                  test=_num(r[f"test_{which}"]), analysis=_num(r[f"analysis_{which}"]),
-                                  counted=not (kind == "pressure" and which == "initial")))
+                items.append(
+                    dict(
+                        label=f"{name} {which}",
+                        kind=kind,
+                        which=which,
+                        keys=[f"{c}_{which}_{unit}" for c in chans],
+                        factor=1e3 if kind == "pressure" else 1.0,
+                        test=_num(r[f"test_{which}"]),
+                        analysis=_num(r[f"analysis_{which}"]),
+                        counted=not (kind == "pressure" and which == "initial"),
+                    )
+                )
     for it in items:  # SI values (accelerations in the table are in g, pressures in kPa)
         f = it["factor"]
         it["test_si"] = None if it["test"] is None else it["test"] * f
@@ -178,7 +234,7 @@ def row_sigma(item: dict) -> float:
     """Relative uncertainty (1 sigma) of a row: measurement (+) model form, in quadrature."""
     meas = REL_SIGMA[item["kind"]]
     form = MODEL_FORM_SIGMA.get((item["kind"], item.get("which")), 0.0)
-    return (meas ** 2 + form ** 2) ** 0.5
+    return (meas**2 + form**2) ** 0.5
 
 
 def default_free(table: int) -> list[str]:
@@ -228,8 +284,9 @@ def table_problem(table: int, *, free: list[str] | None = None, start: dict | No
     targets = []
     for it in items:
         sigma = row_sigma(it) * abs(it["test_si"])
-        targets.append(ScalarTarget(rid, it["label"], it["test_si"], sigma,
-                                    extract=(lambda run, it=it: _feature(run, it))))
+        targets.append(
+            ScalarTarget(rid, it["label"], it["test_si"], sigma, extract=(lambda run, it=it: _feature(run, it)))
+        )
     from ..sim.config import _read_raw, get_path
 
     raw, _ = _read_raw(preset)
@@ -242,9 +299,8 @@ def table_problem(table: int, *, free: list[str] | None = None, start: dict | No
         spec = FREE[name]
         v = float(values[name])
         scale = spec["scale"] if spec["scale"] is not None else 0.3 * v
-        params.append(FitParameter(name, v, spec["bounds"], scale=scale, unit=spec["unit"],
-                                   free=(name in free)))
-    measured = {rid: Run(rid, [], meta={"source": "seed 000 Table %d TEST column" % table})}
+        params.append(FitParameter(name, v, spec["bounds"], scale=scale, unit=spec["unit"], free=(name in free)))
+    measured = {rid: Run(rid, [], meta={"source": f"the JPL paper Table {table} TEST column"})}
     model = Model.named("pathfinder-baseline")
     predict = sim_predictor({rid: preset}, model, overrides={rid: test_conditions(table, path)})
     return FitProblem(measured, targets, params, predict_run=predict, name=f"pathfinder table {table}")
@@ -260,8 +316,13 @@ def _rows(table: int, runs: dict[str, Run], path=None) -> list[dict]:
     for it in row_items(table, path):
         if it["test"] is None:
             continue
-        row = {"row": it["label"], "kind": it["kind"], "counted": it["counted"], "test": it["test"],
-               "analysis": it["analysis"]}
+        row = {
+            "row": it["label"],
+            "kind": it["kind"],
+            "counted": it["counted"],
+            "test": it["test"],
+            "analysis": it["analysis"],
+        }
         for col, run in runs.items():
             row[col] = _feature(run, it) / it["factor"]
         for col in ["analysis", *runs]:
@@ -271,8 +332,9 @@ def _rows(table: int, runs: dict[str, Run], path=None) -> list[dict]:
     return out
 
 
-def pathfinder_report(fit_table: int = 1, predict_table: int = 2, *, free: list[str] | None = None,
-                      max_nfev: int | None = 40, path=None) -> dict:
+def pathfinder_report(
+    fit_table: int = 1, predict_table: int = 2, *, free: list[str] | None = None, max_nfev: int | None = 40, path=None
+) -> dict:
     """Fit the model on one table's TEST column and predict another; errors beside the paper's analysis.
 
     Parameters
@@ -301,8 +363,10 @@ def pathfinder_report(fit_table: int = 1, predict_table: int = 2, *, free: list[
     prob = table_problem(fit_table, free=free, path=path)
     res = calibrate(prob, max_nfev=max_nfev, scores=False)
     fitted = {p.name: float(res.values[p.name]) for p in prob.parameters}
-    fit_runs = {"baseline": simulate(PRESETS[fit_table], overrides=test_conditions(fit_table, path)),
-                "calibrated": prob.simulate(res.values)[prob.run_ids[0]]}
+    fit_runs = {
+        "baseline": simulate(PRESETS[fit_table], overrides=test_conditions(fit_table, path)),
+        "calibrated": prob.simulate(res.values)[prob.run_ids[0]],
+    }
     fit_rows = _rows(fit_table, fit_runs, path)
     pred = table_problem(predict_table, free=[], start=None, path=path)
     pred_values = pred.values()
@@ -310,28 +374,55 @@ def pathfinder_report(fit_table: int = 1, predict_table: int = 2, *, free: list[
     for k in fitted:
         if not k.startswith("config.layout.") or same_scale:
             pred_values[k] = fitted[k]  # orifice and bag seating are hardware: they carry over within one scale
-    pred_runs = {"baseline": simulate(PRESETS[predict_table], overrides=test_conditions(predict_table, path)),
-                 "predicted": pred.simulate(pred_values)[pred.run_ids[0]]}
+    pred_runs = {
+        "baseline": simulate(PRESETS[predict_table], overrides=test_conditions(predict_table, path)),
+        "predicted": pred.simulate(pred_values)[pred.run_ids[0]],
+    }
     pred_rows = _rows(predict_table, pred_runs, path)
     params = {}
     fitted_entries = {fp.name: fp for fp in res.parameters}
     for p in prob.parameters:
         fp = fitted_entries.get(p.name)
         if fp is not None:
-            params[p.name] = {"start": fp.initial, "value": fp.value, "stderr": fp.stderr, "unit": fp.unit,
-                              "bounds": list(fp.bounds), "at_bound": fp.at_bound, "held": None}
+            params[p.name] = {
+                "start": fp.initial,
+                "value": fp.value,
+                "stderr": fp.stderr,
+                "unit": fp.unit,
+                "bounds": list(fp.bounds),
+                "at_bound": fp.at_bound,
+                "held": None,
+            }
         else:  # not free: reported at the value the fit and the prediction used
-            params[p.name] = {"start": p.value, "value": fitted[p.name], "stderr": None, "unit": p.unit,
-                              "bounds": list(p.bounds), "at_bound": None,
-                              "held": HELD.get(fit_table, {}).get(p.name, "held by the caller")}
+            params[p.name] = {
+                "start": p.value,
+                "value": fitted[p.name],
+                "stderr": None,
+                "unit": p.unit,
+                "bounds": list(p.bounds),
+                "at_bound": None,
+                "held": HELD.get(fit_table, {}).get(p.name, "held by the caller"),
+            }
     return {
-        "fit_table": fit_table, "predict_table": predict_table, "parameters": params,
-        "fit": {"table": fit_table, "preset": PRESETS[fit_table], "rows": fit_rows,
-                "mae_pct": {c: _mae(fit_rows, c) for c in ("analysis", "baseline", "calibrated")}},
-        "predict": {"table": predict_table, "preset": PRESETS[predict_table], "rows": pred_rows,
-                    "mae_pct": {c: _mae(pred_rows, c) for c in ("analysis", "baseline", "predicted")}},
-        "cost_before": float(res.cost_before), "cost_after": float(res.cost_after),
-        "converged": bool(res.converged), "n_simulations": int(prob.n_simulations + pred.n_simulations),
+        "fit_table": fit_table,
+        "predict_table": predict_table,
+        "parameters": params,
+        "fit": {
+            "table": fit_table,
+            "preset": PRESETS[fit_table],
+            "rows": fit_rows,
+            "mae_pct": {c: _mae(fit_rows, c) for c in ("analysis", "baseline", "calibrated")},
+        },
+        "predict": {
+            "table": predict_table,
+            "preset": PRESETS[predict_table],
+            "rows": pred_rows,
+            "mae_pct": {c: _mae(pred_rows, c) for c in ("analysis", "baseline", "predicted")},
+        },
+        "cost_before": float(res.cost_before),
+        "cost_after": float(res.cost_after),
+        "converged": bool(res.converged),
+        "n_simulations": int(prob.n_simulations + pred.n_simulations),
         "wall_time_s": time.perf_counter() - t0,
     }
 
@@ -346,19 +437,28 @@ def render_report(rep: dict) -> str:
         lines.append(f"| row | test | paper analysis | err % | our baseline | err % | our {col} | err % |")
         lines.append("|---|---|---|---|---|---|---|---|")
         for r in d["rows"]:
-            def cell(c):
+
+            def cell(c, r=r):
                 v = r.get(c)
                 return ("-", "-") if v is None else (f"{v:.4g}", f"{r[c + '_err_pct']:+.1f}")
+
             a, b, c = cell("analysis"), cell("baseline"), cell(col)
             mark = "" if r["counted"] else " (condition)"
-            lines.append(f"| {r['row']}{mark} | {r['test']:.4g} | {a[0]} | {a[1]} | {b[0]} | {b[1]} | {c[0]} | {c[1]} |")
+            lines.append(
+                f"| {r['row']}{mark} | {r['test']:.4g} | {a[0]} | {a[1]} | {b[0]} | {b[1]} | {c[0]} | {c[1]} |"
+            )
         m = d["mae_pct"]
-        lines.append(f"| **MAE (counted rows)** | | | **{m['analysis']:.1f}** | | **{m['baseline']:.1f}** | | "
-                     f"**{m[col]:.1f}** |")
+        lines.append(
+            f"| **MAE (counted rows)** | | | **{m['analysis']:.1f}** | | **{m['baseline']:.1f}** | | **{m[col]:.1f}** |"
+        )
         lines.append("")
-    lines.append("Fitted parameters: " + ", ".join(
-        f"{k} = {v['value']:.4g} {v['unit']}" + (f" (at {v['at_bound']} bound)" if v["at_bound"] else "")
-        + (" (held)" if v.get("held") else "")
-        for k, v in rep["parameters"].items()))
+    lines.append(
+        "Fitted parameters: "
+        + ", ".join(
+            f"{k} = {v['value']:.4g} {v['unit']}"
+            + (f" (at {v['at_bound']} bound)" if v["at_bound"] else "")
+            + (" (held)" if v.get("held") else "")
+            for k, v in rep["parameters"].items()
+        )
+    )
     return "\n".join(lines)
-

@@ -27,7 +27,7 @@ the variance of a smooth linear functional of the noise (a score ``zp' r``,
 a mean) exceeds its white-noise value; ``n_eff = n / tau``.  Estimating it
 from the residuals of the calibrated model instead would count the systematic
 signature of a missing effect as "noise" and make every test blind exactly
-when the effect is large (diagnosis.md, pitfalls; docs/calibration.md).
+when the effect is large (docs/diagnosis.md, pitfalls; docs/calibration.md).
 """
 
 from __future__ import annotations
@@ -39,7 +39,8 @@ from collections.abc import Callable
 import numpy as np
 
 from ..data import Channel, Run
-from ..errors import ComparisonError, ParameterError
+from ..errors import ComparisonError, CorrelateError, ParameterError
+from ..reduce.features import drop_features
 
 #: Fraction of a channel's range used as the smallest noise estimate.
 NOISE_FLOOR = 1e-4
@@ -69,12 +70,18 @@ def estimate_noise(channel: Channel, *, pre_trigger_end: float = 0.0) -> tuple[f
     y = np.asarray(channel.values, dtype=float)
     finite = y[np.isfinite(y)]
     if finite.size < 5:
-        raise ComparisonError(f"channel {channel.name!r} has fewer than 5 finite samples",
-                              field=f"channel '{channel.name}'", expected="a measured time history")
+        raise ComparisonError(
+            f"channel {channel.name!r} has fewer than 5 finite samples",
+            field=f"channel '{channel.name}'",
+            expected="a measured time history",
+        )
     span = float(np.ptp(finite))
     if span == 0.0:
-        raise ComparisonError(f"channel {channel.name!r} is constant: its noise cannot be estimated",
-                              field=f"channel '{channel.name}'", expected="a measured channel, or a target with sigma")
+        raise ComparisonError(
+            f"channel {channel.name!r} is constant: its noise cannot be estimated",
+            field=f"channel '{channel.name}'",
+            expected="a measured channel, or a target with sigma",
+        )
     floor = NOISE_FLOOR * max(span, float(np.max(np.abs(finite))), np.finfo(float).tiny)
     t = channel.time
     pre = (t < pre_trigger_end) & np.isfinite(y)
@@ -133,8 +140,11 @@ def noise_correlation_time(segments, *, stride: int = 1, max_order: int = AR_MAX
                 segs.append(part - part.mean())
     n = sum(s.size for s in segs)
     if n < MIN_PRETRIGGER:
-        raise ComparisonError(f"{n} noise samples are too few for the noise correlation", field="segments",
-                              expected=f"at least {MIN_PRETRIGGER} samples")
+        raise ComparisonError(
+            f"{n} noise samples are too few for the noise correlation",
+            field="segments",
+            expected=f"at least {MIN_PRETRIGGER} samples",
+        )
     K = int(min(max_order, max(1, min(s.size for s in segs) // 4)))
     # biased (1/n) autocovariance: positive definite, so the Yule-Walker system is stable
     c = np.zeros(K + 1)
@@ -144,14 +154,14 @@ def noise_correlation_time(segments, *, stride: int = 1, max_order: int = AR_MAX
     c /= n
     if not c[0] > 0:
         return 1.0, 0.0
-    best = (0.0, np.zeros(0), c[0])      # order 0: white noise
+    best = (0.0, np.zeros(0), c[0])  # order 0: white noise
     best_aic = n * math.log(c[0])
     for p in range(1, K + 1):
         try:
-            phi = solve_toeplitz(c[:p], c[1:p + 1])
+            phi = solve_toeplitz(c[:p], c[1 : p + 1])
         except np.linalg.LinAlgError:
             break
-        s2 = float(c[0] - phi @ c[1:p + 1])
+        s2 = float(c[0] - phi @ c[1 : p + 1])
         if not s2 > 0:
             break
         aic = n * math.log(s2) + 2 * p
@@ -220,13 +230,20 @@ def _channel_op(op: str) -> Callable[[Channel], float]:
         return float(np.mean(vals))
 
     def final(ch):
-        return float(np.mean(ch.values[-max(3, ch.n // 50):]))
+        return float(np.mean(ch.values[-max(3, ch.n // 50) :]))
 
     def peak_time(ch):
         return float(ch.time[int(np.argmax(ch.values))])
 
-    ops = {"peak": peak, "max": peak, "min": minimum, "absmax": absmax, "initial": initial,
-           "final": final, "peak_time": peak_time}
+    ops = {
+        "peak": peak,
+        "max": peak,
+        "min": minimum,
+        "absmax": absmax,
+        "initial": initial,
+        "final": final,
+        "peak_time": peak_time,
+    }
     return ops[op]
 
 
@@ -260,24 +277,24 @@ def extract_scalar(run: Run, key: str) -> float:
         for name in ("vel_plate_z", "vel_lander_z", "vel_sphere_x"):
             if name in run:
                 return float(np.max(run[name].values))
-    try:  # the reduction package is optional here: the numerical core must not depend on it
-        from ..reduce.features import drop_features
-
+    try:
         feats = drop_features(run)
-        for f in (feats.values() if hasattr(feats, "values") else feats):
-            if getattr(f, "key", None) == key or getattr(f, "name", None) == key:
-                return float(f.value)
-    except (ImportError, AttributeError, TypeError):
-        pass
-    except Exception:  # a reduction that fails on a simulated run is reported below, not as a traceback
-        pass
+    except CorrelateError:  # a run the drop reduction cannot read (no pulse): try the fallbacks below
+        feats = None
+    for fk in feats or ():
+        feat = feats[fk]
+        if key in (feat.key, getattr(feat, "name", None)):
+            return float(feat.value)
     if key in _FEATURE_FALLBACKS:
         prefix, op = _FEATURE_FALLBACKS[key]
         chans = [c for c in run if c.name.startswith(prefix)]
         if chans:
             return max(_channel_op(op)(c) for c in chans)
-    raise ComparisonError(f"run {run.id!r} has no scalar, channel feature or drop feature {key!r}",
-                          field=f"target '{key}'", expected="a run scalar, '<channel>.<op>' or a drop feature")
+    raise ComparisonError(
+        f"run {run.id!r} has no scalar, channel feature or drop feature {key!r}",
+        field=f"target '{key}'",
+        expected="a run scalar, '<channel>.<op>' or a drop feature",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -316,13 +333,17 @@ class ScalarTarget:
         if not math.isfinite(self.value):
             raise ParameterError(f"value {self.value!r} is not a finite number", field=f"target '{self.label}'")
         if not (math.isfinite(self.sigma) and self.sigma > 0):
-            raise ParameterError(f"uncertainty {self.sigma!r} is not a positive number", field=f"target '{self.label}'",
-                                 expected="a positive standard deviation")
+            raise ParameterError(
+                f"uncertainty {self.sigma!r} is not a positive number",
+                field=f"target '{self.label}'",
+                expected="a positive standard deviation",
+            )
 
     def evaluate(self, run: Run) -> float:
         fn = self.extract or (lambda r: extract_scalar(r, self.name))
         v = float(fn(run))
         if not math.isfinite(v):
-            raise ComparisonError(f"scalar {self.name!r} of the simulated run {run.id!r} is not finite",
-                                  field=f"target '{self.label}'")
+            raise ComparisonError(
+                f"scalar {self.name!r} of the simulated run {run.id!r} is not finite", field=f"target '{self.label}'"
+            )
         return v

@@ -11,7 +11,7 @@ Stroke x (positive = compressed), contact through a spherical cap:
     dU/dt = -p dV/dt - cp T (mdot_vent + mdot_leak) - Q_heat        (U = m_g cv T)
 
 The vent is a relief orifice of effective area ``vent_cda`` (Cd * A) with the
-compressible orifice flow of physics.md sec. 2; it opens smoothly (over 0.5 kPa)
+compressible orifice flow of docs/physics.md sec. 2; it opens smoothly (over 0.5 kPa)
 once the pressure exceeds the inflation pressure by ``vent_opening``.  The force vanishes at x = 0
 (A(0) = 0), so separation needs no event and the outputs are smooth in the
 parameters (a fixed-step RK4 at 100 kHz is enough for finite differences).
@@ -46,11 +46,11 @@ from collections.abc import Mapping
 import numba
 import numpy as np
 
+from ..constants import G0
 from ..data import Channel, Run, Scalar
 from ..errors import ParameterError, SolverError
 from .parameters import FitParameter
 
-G0 = 9.80665
 R_GAS = 287.05
 GAMMA = 1.4
 VENT_RAMP = 500.0  # pressure range [Pa] over which the relief vent opens fully
@@ -134,7 +134,7 @@ def _rhs(x, u, mg, U, P, out):
     p_open = P[18]
     cv = R_GAS / (GAMMA - 1.0)
     cp = cv + R_GAS
-    p, V, Vg, xc = _state_pressure(x, mg, U, P)
+    p, V, _Vg, xc = _state_pressure(x, mg, U, P)
     contact = x > 0.0
     A = math.pi * xc * (2.0 * R - xc) if contact else 0.0
     dVg = -A * u
@@ -157,8 +157,12 @@ def _rhs(x, u, mg, U, P, out):
         q = pa / p
         if q < qc:
             q = qc
-        mdot += cd_eff * math.sqrt(2.0 * GAMMA / (GAMMA - 1.0) * p * rho) * q ** (1.0 / GAMMA) * \
-            math.sqrt(max(0.0, 1.0 - q ** ((GAMMA - 1.0) / GAMMA)))
+        mdot += (
+            cd_eff
+            * math.sqrt(2.0 * GAMMA / (GAMMA - 1.0) * p * rho)
+            * q ** (1.0 / GAMMA)
+            * math.sqrt(max(0.0, 1.0 - q ** ((GAMMA - 1.0) / GAMMA)))
+        )
         mdot += a_leak * math.sqrt(2.0 * rho * (p - pa))
         mdot += k_leak_t * (p - pa)
     Aw = 4.0 * math.pi * R * R
@@ -229,7 +233,7 @@ def _integrate(P, n_steps, dt, every):
         if x_prev > 0.0 and x <= 0.0 and math.isnan(u_sep):
             w = x_prev / (x_prev - x)
             u_sep = u_prev + w * (u - u_prev)
-        p, V, Vg, xc = _state_pressure(x, mg, U, P)
+        p, _V, _Vg, xc = _state_pressure(x, mg, U, P)
         ps += (p - ps) * lag
         if i % every == 0:
             _rhs(x, u, mg, U, P, k1)
@@ -246,15 +250,25 @@ def toy_values(params: Mapping[str, float] | None = None) -> dict[str, float]:
     vals = {k: v[0] for k, v in TOY_PARAMETERS.items()}
     for k, v in (params or {}).items():
         if k not in vals:
-            raise ParameterError(f"the toy simulator has no parameter {k!r}", field=f"parameter '{k}'",
-                                 expected="one of " + ", ".join(TOY_PARAMETERS))
+            raise ParameterError(
+                f"the toy simulator has no parameter {k!r}",
+                field=f"parameter '{k}'",
+                expected="one of " + ", ".join(TOY_PARAMETERS),
+            )
         vals[k] = float(v)
     return vals
 
 
-def toy_simulate(params: Mapping[str, float] | None = None, *, run_id: str = "toy", t_pre: float = 0.01,
-                 t_end: float = 0.15, sample_rate: float = 10_000.0, substeps: int = 10,
-                 configuration: str | None = "toy-drop") -> Run:
+def toy_simulate(
+    params: Mapping[str, float] | None = None,
+    *,
+    run_id: str = "toy",
+    t_pre: float = 0.01,
+    t_end: float = 0.15,
+    sample_rate: float = 10_000.0,
+    substeps: int = 10,
+    configuration: str | None = "toy-drop",
+) -> Run:
     """Simulate one toy drop; returns a Run (see the module docstring for channels).
 
     Raises
@@ -268,15 +282,20 @@ def toy_simulate(params: Mapping[str, float] | None = None, *, run_id: str = "to
     for k, v in vals.items():
         lo, hi = TOY_PARAMETERS[k][2], TOY_PARAMETERS[k][3]
         if not (math.isfinite(v) and lo <= v <= hi):
-            raise ParameterError(f"value {v:g} is outside its bounds", field=f"parameter '{k}'",
-                                 expected=f"{lo:g} <= value <= {hi:g}")
+            raise ParameterError(
+                f"value {v:g} is outside its bounds", field=f"parameter '{k}'", expected=f"{lo:g} <= value <= {hi:g}"
+            )
     P = np.array([vals[k] for k in _ORDER], dtype=float)
     dt_out = 1.0 / sample_rate
     n_out_post = int(round(t_end / dt_out))
     acc, pres, strk, temp, u_sep = _integrate(P, n_out_post * substeps, dt_out / substeps, substeps)
     if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(pres))) or np.max(strk) >= 0.999 * vals["bag_radius"]:
-        raise SolverError("the toy drop bottomed out or diverged", source="toy simulator",
-                          field=f"run '{run_id}'", expected="a stroke below the bag radius")
+        raise SolverError(
+            "the toy drop bottomed out or diverged",
+            source="toy simulator",
+            field=f"run '{run_id}'",
+            expected="a stroke below the bag radius",
+        )
     n_pre = int(round(t_pre / dt_out))
     p0 = vals["inflation_pressure"]
     accel = np.concatenate([np.zeros(n_pre), acc])
@@ -286,22 +305,37 @@ def toy_simulate(params: Mapping[str, float] | None = None, *, run_id: str = "to
     common = dict(dt=dt_out, t0=-n_pre * dt_out)
     chans = [
         Channel("accel_plate_z", "acceleration", accel, meta={"location": "plate", "direction": "z"}, **common),
-        Channel("P1", "pressure", pressure, meta={"location": "bag1", "bag": 1, "pressure_reference": "absolute"},
-                **common),
+        Channel(
+            "P1", "pressure", pressure, meta={"location": "bag1", "bag": 1, "pressure_reference": "absolute"}, **common
+        ),
         Channel("stroke", "displacement", stroke, meta={"location": "bag1"}, **common),
         Channel("Tgas1", "temperature", tgas, meta={"location": "bag1", "bag": 1}, **common),
     ]
     # upward speed at separation (u > 0 compresses); NaN when the plate has not left the bag by t_end
     rebound = float(-u_sep)
-    scalars = [Scalar("impact_velocity", vals["impact_velocity"], "velocity"),
-               *([Scalar("rebound_velocity", rebound, "velocity")] if math.isfinite(rebound) else [])]
-    return Run(run_id, chans, configuration=configuration, scalars=scalars,
-               meta={"kind": "simulated", "simulator": "correlate.calibrate.toy", "parameters": vals})
+    scalars = [
+        Scalar("impact_velocity", vals["impact_velocity"], "velocity"),
+        *([Scalar("rebound_velocity", rebound, "velocity")] if math.isfinite(rebound) else []),
+    ]
+    return Run(
+        run_id,
+        chans,
+        configuration=configuration,
+        scalars=scalars,
+        meta={"kind": "simulated", "simulator": "correlate.calibrate.toy", "parameters": vals},
+    )
 
 
-def instrument(run: Run, *, seed: int = 0, noise: Mapping[str, float] | None = None,
-               bias: Mapping[str, float] | None = None, mount_hz: float | None = 900.0, mount_zeta: float = 0.05,
-               mount_channel: str = "accel_plate_z") -> Run:
+def instrument(
+    run: Run,
+    *,
+    seed: int = 0,
+    noise: Mapping[str, float] | None = None,
+    bias: Mapping[str, float] | None = None,
+    mount_hz: float | None = 900.0,
+    mount_zeta: float = 0.05,
+    mount_channel: str = "accel_plate_z",
+) -> Run:
     """Make a simulated run look measured: white noise, offsets and an accelerometer mount resonance.
 
     Parameters
@@ -334,12 +368,22 @@ def toy_parameter(name: str, *, free: bool = True, per_run: bool = False, value=
     """A FitParameter of the toy simulator with its default bounds, scale and unit."""
     default, unit, lo, hi, scale, desc = TOY_PARAMETERS[name]
     off = default if name.split(".")[0] in TOY_EFFECTS or name.startswith("truth.") else None
-    return FitParameter(name, default if value is None else value, (lo, hi), scale=scale, free=free,
-                        per_run=per_run, unit=unit, off_value=off, description=desc)
+    return FitParameter(
+        name,
+        default if value is None else value,
+        (lo, hi),
+        scale=scale,
+        free=free,
+        per_run=per_run,
+        unit=unit,
+        off_value=off,
+        description=desc,
+    )
 
 
 def toy_predictor(run_settings: Mapping[str, Mapping[str, float]], **sim_options):
     """``predict_run(run_id, params)`` for the toy: per-run settings (impact speed...) overlaid by the fit's params."""
+
     def predict_run(run_id: str, params: dict) -> Run:
         vals = dict(run_settings.get(run_id, {}))
         vals.update(params)
@@ -352,8 +396,9 @@ def toy_candidates():
     """The toy's library effects as diagnosis candidates."""
     from ..diagnose.candidates import EffectCandidate
 
-    return [EffectCandidate(name, [toy_parameter(p, free=True) for p in params])
-            for name, params in TOY_EFFECTS.items()]
+    return [
+        EffectCandidate(name, [toy_parameter(p, free=True) for p in params]) for name, params in TOY_EFFECTS.items()
+    ]
 
 
 #: Parameters of the toy's "true" bag used by :func:`toy_campaign` (the model starts from the defaults).
@@ -364,9 +409,16 @@ TOY_SPEEDS = (11.0, 13.5, 15.0, 17.0)
 TOY_FREE = ("vent_cda", "bag_volume", "inflation_pressure", "bag_radius", "vent_opening")
 
 
-def toy_campaign(hidden: Mapping[str, float] | None = None, *, truth: Mapping[str, float] | None = None,
-                 speeds=TOY_SPEEDS, seed: int = 0, mount_hz: float | None = 900.0, t_pre: float = 0.02,
-                 noise: Mapping[str, float] | None = None):
+def toy_campaign(
+    hidden: Mapping[str, float] | None = None,
+    *,
+    truth: Mapping[str, float] | None = None,
+    speeds=TOY_SPEEDS,
+    seed: int = 0,
+    mount_hz: float | None = 900.0,
+    t_pre: float = 0.02,
+    noise: Mapping[str, float] | None = None,
+):
     """Measured runs of a toy campaign: the true bag plus a hidden effect, instrumented.
 
     Returns
@@ -384,8 +436,16 @@ def toy_campaign(hidden: Mapping[str, float] | None = None, *, truth: Mapping[st
     return measured, settings
 
 
-def toy_problem(measured, settings, *, free=TOY_FREE, channels=("accel_plate_z", "P1"),
-                window: tuple[float, float] | None = (-0.01, 0.15), extra=(), stride: int = 1):
+def toy_problem(
+    measured,
+    settings,
+    *,
+    free=TOY_FREE,
+    channels=("accel_plate_z", "P1"),
+    window: tuple[float, float] | None = (-0.01, 0.15),
+    extra=(),
+    stride: int = 1,
+):
     """A FitProblem of the toy campaign with the toy's default parameters as the starting model."""
     from .problem import FitProblem
     from .targets import ChannelTarget

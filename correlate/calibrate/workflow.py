@@ -45,12 +45,19 @@ def _load(path, store=None):
         except ImportError:
             pass
         measured[rid] = run
-        configs[rid] = spec.configuration if not Path(camp.root / spec.configuration).exists() \
+        configs[rid] = (
+            spec.configuration
+            if not Path(camp.root / spec.configuration).exists()
             else str(camp.root / spec.configuration)
+        )
         overrides[rid] = dict(spec.overrides)
     if missing:
-        raise SchemaError("run(s) without a configuration: " + ", ".join(missing), source=camp.manifest_path,
-                          field="key 'run.configuration'", expected="a preset name or configuration file per run")
+        raise SchemaError(
+            "run(s) without a configuration: " + ", ".join(missing),
+            source=camp.manifest_path,
+            field="key 'run.configuration'",
+            expected="a preset name or configuration file per run",
+        )
     return camp, measured, configs, overrides
 
 
@@ -75,23 +82,43 @@ def model_settings(camp) -> dict:
     out: dict = {}
     for key, val in raw.items():
         if key not in MODEL_KEYS:
-            raise SchemaError(f"unknown key {key!r} in [model]", source=camp.manifest_path, field=f"key 'model.{key}'",
-                              expected="only " + ", ".join(MODEL_KEYS))
+            raise SchemaError(
+                f"unknown key {key!r} in [model]",
+                source=camp.manifest_path,
+                field=f"key 'model.{key}'",
+                expected="only " + ", ".join(MODEL_KEYS),
+            )
         typ = MODEL_KEYS[key]
         if not isinstance(val, typ) or isinstance(val, bool):
-            raise SchemaError(f"[model] {key} = {val!r} has the wrong type", source=camp.manifest_path,
-                              field=f"key 'model.{key}'", expected=f"a {typ.__name__}")
+            raise SchemaError(
+                f"[model] {key} = {val!r} has the wrong type",
+                source=camp.manifest_path,
+                field=f"key 'model.{key}'",
+                expected=f"a {typ.__name__}",
+            )
         if key in ("free", "channels") and not all(isinstance(v, str) for v in val):
-            raise SchemaError(f"[model] {key} must list names", source=camp.manifest_path, field=f"key 'model.{key}'",
-                              expected="a list of strings")
+            raise SchemaError(
+                f"[model] {key} must list names",
+                source=camp.manifest_path,
+                field=f"key 'model.{key}'",
+                expected="a list of strings",
+            )
         if key == "window":
             if len(val) != 2 or not all(isinstance(v, (int, float)) for v in val) or not val[0] < val[1]:
-                raise SchemaError(f"[model] window = {val!r} is not a time window", source=camp.manifest_path,
-                                  field="key 'model.window'", expected="[start, end] in s with start < end")
+                raise SchemaError(
+                    f"[model] window = {val!r} is not a time window",
+                    source=camp.manifest_path,
+                    field="key 'model.window'",
+                    expected="[start, end] in s with start < end",
+                )
             val = (float(val[0]), float(val[1]))
         if key == "stride" and val < 1:
-            raise SchemaError(f"[model] stride = {val} is below 1", source=camp.manifest_path,
-                              field="key 'model.stride'", expected="an integer >= 1")
+            raise SchemaError(
+                f"[model] stride = {val} is below 1",
+                source=camp.manifest_path,
+                field="key 'model.stride'",
+                expected="an integer >= 1",
+            )
         out[key] = val
     return out
 
@@ -101,8 +128,12 @@ def _roles(camp, measured) -> tuple[list[str], list[str]]:
     held = [r for r in measured if camp.run_spec(r).role == "validate"]
     fit = [r for r in measured if r not in held]
     if not fit:
-        raise SchemaError("every run has role 'validate': nothing to fit", source=camp.manifest_path,
-                          field="key 'run.role'", expected="at least one run with role 'fit' or 'any'")
+        raise SchemaError(
+            "every run has role 'validate': nothing to fit",
+            source=camp.manifest_path,
+            field="key 'run.role'",
+            expected="at least one run with role 'fit' or 'any'",
+        )
     return fit, held
 
 
@@ -111,13 +142,16 @@ def _config_value(camp, config, name: str) -> float:
 
     raw, _ = _read_raw(config)
     try:
-        v = get_path(raw, name[len("config."):])
+        v = get_path(raw, name[len("config.") :])
     except CorrelateError:
         v = None
     if not isinstance(v, (int, float)) or isinstance(v, bool):
-        raise SchemaError(f"configuration parameter {name!r} has no numeric value in {config}",
-                          source=camp.manifest_path, field=f"parameter '{name}'",
-                          expected="a numeric key of the configuration, or a starting value in every run's overrides")
+        raise SchemaError(
+            f"configuration parameter {name!r} has no numeric value in {config}",
+            source=camp.manifest_path,
+            field=f"parameter '{name}'",
+            expected="a numeric key of the configuration, or a starting value in every run's overrides",
+        )
     return float(v)
 
 
@@ -156,17 +190,28 @@ def _problem(camp, measured, configs, overrides, model, free: Sequence[str], cha
             continue
         vals = {rid: float(overrides[rid][n]) for rid in measured if n in overrides[rid]}
         if vals and len(vals) != len(measured):
-            raise SchemaError(f"configuration parameter {n!r} needs a starting value in every run's overrides",
-                              source=camp.manifest_path, field=f"key 'run.overrides.{n}'")
-        if vals:   # per run: each run's override is its starting value
+            raise SchemaError(
+                f"configuration parameter {n!r} needs a starting value in every run's overrides",
+                source=camp.manifest_path,
+                field=f"key 'run.overrides.{n}'",
+            )
+        if vals:  # per run: each run's override is its starting value
             lo = min(vals.values())
-            params.append(FitParameter(n, vals, _config_bounds(n, lo), scale=0.1 * max(abs(lo), 1e-12),
-                                       per_run=True))
-        else:      # shared: one value for every run, starting at the (first run's) configuration
+            params.append(FitParameter(n, vals, _config_bounds(n, lo), scale=0.1 * max(abs(lo), 1e-12), per_run=True))
+        else:  # shared: one value for every run, starting at the (first run's) configuration
             v = _config_value(camp, configs[next(iter(measured))], n)
             params.append(FitParameter(n, v, _config_bounds(n, v), scale=0.1 * abs(v) if v else 1.0))
-    return simulator_problem(measured, configs, model, parameters=params, channels=channels, overrides=overrides,
-                             stride=stride, window=window, postprocess=_reducer(camp))
+    return simulator_problem(
+        measured,
+        configs,
+        model,
+        parameters=params,
+        channels=channels,
+        overrides=overrides,
+        stride=stride,
+        window=window,
+        postprocess=_reducer(camp),
+    )
 
 
 def _setup(path, store, free, channels, stride, model=None):
@@ -193,8 +238,9 @@ def _setup(path, store, free, channels, stride, model=None):
             full = full.with_values(start)
     fit_runs, held = _roles(camp, measured)
     prob = full.subset(fit_runs) if held else full
-    base = (lad.last.meta["model"]["base"] if lad.last and "model" in lad.last.meta
-            else (model or ms.get("base") or m.name))
+    base = (
+        lad.last.meta["model"]["base"] if lad.last and "model" in lad.last.meta else (model or ms.get("base") or m.name)
+    )
     return camp, lad, m, added, full, prob, held, free, base
 
 
@@ -217,27 +263,41 @@ def validation_scores(full, calibration, held: Sequence[str]) -> dict | None:
 
 
 def _record(lad, res, full, held, *, label, added, effect_added=None, base, m, diagnosis=None):
-    info = {"base": base, "added": list(added),
-            "values": {**{d["name"]: d["value"] for d in m.parameters()}, **res.values}}
+    info = {
+        "base": base,
+        "added": list(added),
+        "values": {**{d["name"]: d["value"] for d in m.parameters()}, **res.values},
+    }
     val = validation_scores(full, res, held)
     meta = {"model": info}
     if val is not None:
         meta["validation"] = {"runs": val["runs"], "summary": val["summary"]}
-    step = lad.append(LadderStep.from_calibration(res, label=label, effects=list(added), effect_added=effect_added,
-                                                  diagnosis=diagnosis, meta=meta))
+    step = lad.append(
+        LadderStep.from_calibration(
+            res, label=label, effects=list(added), effect_added=effect_added, diagnosis=diagnosis, meta=meta
+        )
+    )
     return step, val
 
 
-def calibrate_campaign(path, *, free: Sequence[str] = DEFAULT_FREE, model: str | None = None, channels=None,
-                       store=None, stride: int = 1, label: str | None = None,
-                       progress: Callable[[int, int, str], None] | None = None) -> dict:
+def calibrate_campaign(
+    path,
+    *,
+    free: Sequence[str] = DEFAULT_FREE,
+    model: str | None = None,
+    channels=None,
+    store=None,
+    stride: int = 1,
+    label: str | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> dict:
     """Calibrate the ladder's current model (or ``model``) on a campaign and add it as a ladder step.
 
     Defaults for ``free``, ``model``, ``channels`` and the window come from the
     manifest's ``[model]`` table.  Runs with role ``validate`` are left out of
     the fit and predicted with the fitted shared parameters (``"validation"``).
     """
-    camp, lad, m, added, full, prob, held, free, base = _setup(path, store, free, channels, stride, model)
+    _camp, lad, m, added, full, prob, held, free, base = _setup(path, store, free, channels, stride, model)
     label = label or ("baseline" if not lad.steps else f"recalibrated {m.name}")
     try:
         res = calibrate(prob, progress=progress)
@@ -246,9 +306,13 @@ def calibrate_campaign(path, *, free: Sequence[str] = DEFAULT_FREE, model: str |
         raise
     step, val = _record(lad, res, full, held, label=label, added=added, base=base, m=m)
     report = str(res) + _validation_text(val)
-    return {"calibration": res.to_dict(), "report": report, "ladder_step": step.index,
-            "validation": None if val is None else {"runs": val["runs"], "summary": val["summary"]},
-            "failure_map": failure_map(prob, res.runs_after).to_dict()}
+    return {
+        "calibration": res.to_dict(),
+        "report": report,
+        "ladder_step": step.index,
+        "validation": None if val is None else {"runs": val["runs"], "summary": val["summary"]},
+        "failure_map": failure_map(prob, res.runs_after).to_dict(),
+    }
 
 
 def _validation_text(val) -> str:
@@ -256,12 +320,21 @@ def _validation_text(val) -> str:
         return ""
     s = val["summary"]
     iso = "n/a" if s["mean_iso18571"] is None else f"{s['mean_iso18571']:.3f}"
-    return (f"\nHeld-out runs ({', '.join(val['runs'])}, role validate, predicted with the fitted shared "
-            f"parameters): weighted SSE {s['sse']:.4g}, mean ISO/TS 18571 rating {iso}")
+    return (
+        f"\nHeld-out runs ({', '.join(val['runs'])}, role validate, predicted with the fitted shared "
+        f"parameters): weighted SSE {s['sse']:.4g}, mean ISO/TS 18571 rating {iso}"
+    )
 
 
-def diagnose_campaign(path, *, free: Sequence[str] = DEFAULT_FREE, channels=None, store=None, stride: int = 1,
-                      progress: Callable[[int, int, str], None] | None = None) -> dict:
+def diagnose_campaign(
+    path,
+    *,
+    free: Sequence[str] = DEFAULT_FREE,
+    channels=None,
+    store=None,
+    stride: int = 1,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> dict:
     """Calibrate the ladder's current model and diagnose which library effect it lacks.
 
     Only the fit runs (role fit/any) enter the diagnosis; the ladder is not changed.
@@ -269,28 +342,44 @@ def diagnose_campaign(path, *, free: Sequence[str] = DEFAULT_FREE, channels=None
     from ..diagnose import diagnose
     from .simulator import effect_candidates
 
-    camp, lad, m, added, full, prob, held, free, base = _setup(path, store, free, channels, stride)
+    _camp, _lad, m, _added, _full, prob, _held, free, _base = _setup(path, store, free, channels, stride)
     res = calibrate(prob, progress=progress)
     d = diagnose(prob.with_values(res.values), res, effect_candidates(m), progress=progress)
-    return {"diagnosis": d.to_dict(), "report": str(d), "model": m.name, "free": free,
-            "calibration": {"cost_after": res.to_dict().get("cost_after"), "summary": res.to_dict().get("summary")},
-            "failure_map": failure_map(prob, res.runs_after).to_dict()}
+    return {
+        "diagnosis": d.to_dict(),
+        "report": str(d),
+        "model": m.name,
+        "free": free,
+        "calibration": {"cost_after": res.to_dict().get("cost_after"), "summary": res.to_dict().get("summary")},
+        "failure_map": failure_map(prob, res.runs_after).to_dict(),
+    }
 
 
-def add_effect(path, effect: str, *, free: Sequence[str] = DEFAULT_FREE, channels=None, store=None,
-               stride: int = 1, progress: Callable[[int, int, str], None] | None = None) -> dict:
+def add_effect(
+    path,
+    effect: str,
+    *,
+    free: Sequence[str] = DEFAULT_FREE,
+    channels=None,
+    store=None,
+    stride: int = 1,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> dict:
     """Add a library effect to the ladder's current model, recalibrate with its parameters free, add a step."""
     from .simulator import effect_candidates
 
-    camp, lad, m, added, full, prob, held, free, base = _setup(path, store, free, channels, stride)
+    _camp, lad, m, added, full, prob, held, free, base = _setup(path, store, free, channels, stride)
     label = f"+ {effect}"
     try:
         cands = {c.name: c for c in effect_candidates(m)}
         if effect not in cands:
-            raise SchemaError(f"effect {effect!r} is not a library effect the model lacks", field="effect",
-                              expected="one of " + ", ".join(cands))
+            raise SchemaError(
+                f"effect {effect!r} is not a library effect the model lacks",
+                field="effect",
+                expected="one of " + ", ".join(cands),
+            )
         cand = cands[effect]
-        # start the effect at the score test's Gauss-Newton step (diagnosis.md step 6), which is where
+        # start the effect at the score test's Gauss-Newton step (docs/diagnosis.md step 6), which is where
         # the linearised problem puts it; a fixed small start can end in a poor local minimum
         from ..diagnose.diagnosis import _start_values
         from ..diagnose.score_test import screen
@@ -298,18 +387,20 @@ def add_effect(path, effect: str, *, free: Sequence[str] = DEFAULT_FREE, channel
         base_res = calibrate(prob, progress=progress)
         sc = screen(prob.with_values(base_res.values), base_res, [cand]).scores[0]
         first = _start_values(cand, sc.step) if sc.admissible and sc.error is None else {}
-        start = [q.replace(value=first.get(q.name, q.off_value + q.scale * 0.1), free=True)
-                 for q in cand.parameters]
+        start = [q.replace(value=first.get(q.name, q.off_value + q.scale * 0.1), free=True) for q in cand.parameters]
         prob = prob.with_values(base_res.values)
         res = calibrate(prob.with_parameters(start), progress=progress)
         full = full.with_parameters([q.replace(free=False) for q in start])
     except CorrelateError as exc:
         lad.record_failure(label, str(exc), effect_added=effect)
         raise
-    step, val = _record(lad, res, full, held, label=label, added=added + [effect], effect_added=effect, base=base,
-                        m=m)
-    return {"calibration": res.to_dict(), "report": str(res) + _validation_text(val), "ladder_step": step.index,
-            "validation": None if val is None else {"runs": val["runs"], "summary": val["summary"]}}
+    step, val = _record(lad, res, full, held, label=label, added=added + [effect], effect_added=effect, base=base, m=m)
+    return {
+        "calibration": res.to_dict(),
+        "report": str(res) + _validation_text(val),
+        "ladder_step": step.index,
+        "validation": None if val is None else {"runs": val["runs"], "summary": val["summary"]},
+    }
 
 
 def show_ladder(path, *, store=None, export_csv=None, export_json=None) -> dict:

@@ -16,8 +16,7 @@ Example:
 def add_arguments(p):
     p.add_argument("campaign", help="campaign folder or manifest")
     p.add_argument("effect", help="library effect name, e.g. heat_loss")
-    p.add_argument("--free", action="append", default=[], metavar="PARAM",
-                   help="further parameter to fit (repeat)")
+    p.add_argument("--free", action="append", default=[], metavar="PARAM", help="further parameter to fit (repeat)")
     p.add_argument("--channel", action="append", dest="channels", metavar="NAME", help="fit only these channels")
     p.add_argument("--store", help="store file (default: the campaign's store)")
     p.add_argument("--stride", type=int, default=1, help="use every N-th measured sample (speed)")
@@ -27,8 +26,15 @@ def run(args) -> dict:
     from correlate.calibrate.workflow import add_effect
     from correlate.commands._progress import StderrProgress
 
-    return add_effect(args.campaign, args.effect, free=args.free, channels=args.channels, store=args.store,
-                      stride=args.stride, progress=StderrProgress())
+    return add_effect(
+        args.campaign,
+        args.effect,
+        free=args.free,
+        channels=args.channels,
+        store=args.store,
+        stride=args.stride,
+        progress=StderrProgress(),
+    )
 
 
 def render(result: dict) -> str:

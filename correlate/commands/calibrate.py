@@ -16,8 +16,13 @@ Example:
 
 def add_arguments(p):
     p.add_argument("campaign", help="campaign folder or manifest")
-    p.add_argument("--free", action="append", default=[], metavar="PARAM",
-                   help="parameter to fit (repeat); effect parameters as effect.param, configuration ones as config.*")
+    p.add_argument(
+        "--free",
+        action="append",
+        default=[],
+        metavar="PARAM",
+        help="parameter to fit (repeat); effect parameters as effect.param, configuration ones as config.*",
+    )
     p.add_argument("--model", help="model name for the first ladder step (default: the campaign's model)")
     p.add_argument("--channel", action="append", dest="channels", metavar="NAME", help="fit only these channels")
     p.add_argument("--store", help="store file (default: the campaign's store)")
@@ -29,9 +34,16 @@ def run(args) -> dict:
     from correlate.calibrate.workflow import calibrate_campaign
     from correlate.commands._progress import StderrProgress
 
-    return calibrate_campaign(args.campaign, free=args.free, model=args.model, channels=args.channels,
-                              store=args.store, stride=args.stride, label=args.label,
-                              progress=StderrProgress())
+    return calibrate_campaign(
+        args.campaign,
+        free=args.free,
+        model=args.model,
+        channels=args.channels,
+        store=args.store,
+        stride=args.stride,
+        label=args.label,
+        progress=StderrProgress(),
+    )
 
 
 def render(result: dict) -> str:

@@ -37,8 +37,12 @@ def _pairs(path):
     pairs = []
     for m in measured:
         if m.id not in by_id:
-            raise ComparisonError(f"no simulated run for run {m.id!r}", source=campaign.manifest_path,
-                                  field=f"run {m.id!r}", expected="a simulated run for every measured run")
+            raise ComparisonError(
+                f"no simulated run for run {m.id!r}",
+                source=campaign.manifest_path,
+                field=f"run {m.id!r}",
+                expected="a simulated run for every measured run",
+            )
         pairs.append((m, by_id[m.id]))
     return campaign, pairs
 
@@ -56,8 +60,12 @@ def current_model_runs(campaign, measured) -> dict:
     runs, errors = content.model_runs(campaign, measured, model=model, overrides=overrides)
     if errors:
         rid, why = next(iter(errors.items()))
-        raise ComparisonError(f"run {rid!r} cannot be simulated: {why}", source=campaign.manifest_path,
-                              field=f"run {rid!r}", expected="a configuration the simulator can run")
+        raise ComparisonError(
+            f"run {rid!r} cannot be simulated: {why}",
+            source=campaign.manifest_path,
+            field=f"run {rid!r}",
+            expected="a configuration the simulator can run",
+        )
     return runs
 
 

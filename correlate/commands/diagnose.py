@@ -16,8 +16,13 @@ Example:
 
 def add_arguments(p):
     p.add_argument("campaign", help="campaign folder or manifest")
-    p.add_argument("--free", action="append", default=[], metavar="PARAM",
-                   help="current-model parameter that recalibration may move (repeat)")
+    p.add_argument(
+        "--free",
+        action="append",
+        default=[],
+        metavar="PARAM",
+        help="current-model parameter that recalibration may move (repeat)",
+    )
     p.add_argument("--channel", action="append", dest="channels", metavar="NAME", help="use only these channels")
     p.add_argument("--store", help="store file (default: the campaign's store)")
     p.add_argument("--stride", type=int, default=1, help="use every N-th measured sample (speed)")
@@ -27,8 +32,14 @@ def run(args) -> dict:
     from correlate.calibrate.workflow import diagnose_campaign
     from correlate.commands._progress import StderrProgress
 
-    return diagnose_campaign(args.campaign, free=args.free, channels=args.channels, store=args.store,
-                             stride=args.stride, progress=StderrProgress())
+    return diagnose_campaign(
+        args.campaign,
+        free=args.free,
+        channels=args.channels,
+        store=args.store,
+        stride=args.stride,
+        progress=StderrProgress(),
+    )
 
 
 def render(result: dict) -> str:

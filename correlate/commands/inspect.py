@@ -28,14 +28,19 @@ def run(args) -> dict:
     if args.time_column:
         options["time_column"] = args.time_column
     run_ = read(args.file, **options)
-    result = {"file": str(args.file), "run": run_.id, "channels": run_.summary(),
-              "scalars": {s.name: {"value": s.value, "unit": s.unit} for s in run_.scalars.values()}}
+    result = {
+        "file": str(args.file),
+        "run": run_.id,
+        "channels": run_.summary(),
+        "scalars": {s.name: {"value": s.value, "unit": s.unit} for s in run_.scalars.values()},
+    }
     if args.features:
         from correlate.reduce.features import drop_features
 
         feats = drop_features(run_)
-        result["features"] = [{"key": f.key, "value": f.value, "unit": _unit(f.quantity), "time": f.time}
-                              for f in feats.values()]
+        result["features"] = [
+            {"key": f.key, "value": f.value, "unit": _unit(f.quantity), "time": f.time} for f in feats.values()
+        ]
     return result
 
 
@@ -48,16 +53,34 @@ def _unit(quantity):
 def render(result: dict) -> str:
     from correlate.textable import format_table
 
-    rows = [[c["name"], c["quantity"], c["unit"], c["original_unit"],
-             c["sample_rate_hz"], c["samples"], c["duration_s"], c["min"], c["max"]]
-            for c in result["channels"]]
-    out = [f"{result['file']}  (run {result['run']})",
-           format_table(["channel", "quantity", "unit", "file unit", "rate [Hz]", "samples",
-                         "duration [s]", "min", "max"], rows)]
+    rows = [
+        [
+            c["name"],
+            c["quantity"],
+            c["unit"],
+            c["original_unit"],
+            c["sample_rate_hz"],
+            c["samples"],
+            c["duration_s"],
+            c["min"],
+            c["max"],
+        ]
+        for c in result["channels"]
+    ]
+    out = [
+        f"{result['file']}  (run {result['run']})",
+        format_table(
+            ["channel", "quantity", "unit", "file unit", "rate [Hz]", "samples", "duration [s]", "min", "max"], rows
+        ),
+    ]
     if result["scalars"]:
         out.append("scalars: " + ", ".join(f"{k} = {v['value']:.6g} {v['unit']}" for k, v in result["scalars"].items()))
     if "features" in result:
         out.append("")
-        out.append(format_table(["feature", "value", "unit", "time [s]"],
-                                [[f["key"], f["value"], f["unit"], f["time"]] for f in result["features"]]))
+        out.append(
+            format_table(
+                ["feature", "value", "unit", "time [s]"],
+                [[f["key"], f["value"], f["unit"], f["time"]] for f in result["features"]],
+            )
+        )
     return "\n".join(out)

@@ -18,11 +18,19 @@ Examples:
 def add_arguments(p):
     p.add_argument("--fit", type=int, default=1, choices=(1, 2, 3, 4), help="table to fit (default 1)")
     p.add_argument("--predict", type=int, default=2, choices=(1, 2, 3, 4), help="table to predict (default 2)")
-    p.add_argument("--free", action="append", metavar="PARAM",
-                   help="free parameter (repeat; default correlate.calibrate.tables.FREE less the parameters the "
-                        "fitted table cannot identify, correlate.calibrate.tables.HELD)")
+    p.add_argument(
+        "--free",
+        action="append",
+        metavar="PARAM",
+        help="free parameter (repeat; default correlate.calibrate.tables.FREE less the parameters the "
+        "fitted table cannot identify, correlate.calibrate.tables.HELD)",
+    )
     p.add_argument("--max-nfev", type=int, default=40, help="most model evaluations of the fit")
-    p.add_argument("--tables", metavar="CSV", help="the tables file (default ../shared/reference/pathfinder_tables.csv)")
+    p.add_argument(
+        "--tables",
+        metavar="CSV",
+        help="the tables file (default: the packaged Tables 1-4, correlate/published/pathfinder_tables.csv)",
+    )
 
 
 def run(args) -> dict:

@@ -25,8 +25,10 @@ def run(args) -> dict:
         from correlate.sim.model import EFFECTS
 
         out["models"] = [{"name": k, "description": v[0]} for k, v in NAMED_MODELS.items()]
-        out["effects"] = [{"name": k, "equation": c.equation, "source": c.source,
-                           "parameters": [p.name for p in c.parameters]} for k, c in sorted(EFFECTS.items())]
+        out["effects"] = [
+            {"name": k, "equation": c.equation, "source": c.source, "parameters": [p.name for p in c.parameters]}
+            for k, c in sorted(EFFECTS.items())
+        ]
     return out
 
 
@@ -35,6 +37,7 @@ def render(result) -> str:
     lines = [f"{p['name']:<{width}}  {p['description']}" for p in result["presets"]]
     if "models" in result:
         lines += ["", "models:"] + [f"  {m['name']}: {m['description']}" for m in result["models"]]
-        lines += ["", "effects:"] + [f"  {e['name']}({', '.join(e['parameters'])}): {e['equation']}"
-                                     for e in result["effects"]]
+        lines += ["", "effects:"] + [
+            f"  {e['name']}({', '.join(e['parameters'])}): {e['equation']}" for e in result["effects"]
+        ]
     return "\n".join(lines)

@@ -25,8 +25,10 @@ def add_arguments(p):
     p.add_argument("--channel", help="test channel to score (default: every channel both files share)")
     p.add_argument("--model-channel", help="model channel to score against --channel (default: the same name)")
     p.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"), help="time window [s]")
-    p.add_argument("--metrics", help="comma-separated metric groups: iso, cora, sprague_geers, geers, "
-                                     "russell, nrmse, peak (default: all)")
+    p.add_argument(
+        "--metrics",
+        help="comma-separated metric groups: iso, cora, sprague_geers, geers, russell, nrmse, peak (default: all)",
+    )
     p.add_argument("--dt", type=float, help="common sample interval [s] (default: the test channel's)")
 
 
@@ -34,24 +36,36 @@ def _pairs(test_run, model_run, channel, model_channel, test_path, model_path):
     from correlate.errors import ComparisonError
 
     if model_channel and not channel:
-        raise ComparisonError("--model-channel needs --channel", field="option '--model-channel'",
-                              expected="--channel NAME --model-channel NAME")
+        raise ComparisonError(
+            "--model-channel needs --channel",
+            field="option '--model-channel'",
+            expected="--channel NAME --model-channel NAME",
+        )
     if channel:
         mc = model_channel or channel
-        for run, name, side, path in ((test_run, channel, "test", test_path),
-                                      (model_run, mc, "model", model_path)):
+        for run, name, side, path in ((test_run, channel, "test", test_path), (model_run, mc, "model", model_path)):
             if name not in run:
-                raise ComparisonError(f"the {side} file has no channel {name!r}", source=path,
-                                      field=f"channel {name!r}", expected="one of " + ", ".join(run.names))
+                raise ComparisonError(
+                    f"the {side} file has no channel {name!r}",
+                    source=path,
+                    field=f"channel {name!r}",
+                    expected="one of " + ", ".join(run.names),
+                )
         return [(channel, mc)]
     common = [n for n in test_run.names if n in model_run]
     if common:
         return [(n, n) for n in common]
     if len(test_run) == 1 and len(model_run) == 1:
         return [(test_run.names[0], model_run.names[0])]
-    raise ComparisonError("the files share no channel name", source=model_path,
-                          field="channels", expected="--channel NAME --model-channel NAME; test has "
-                          + ", ".join(test_run.names) + "; model has " + ", ".join(model_run.names))
+    raise ComparisonError(
+        "the files share no channel name",
+        source=model_path,
+        field="channels",
+        expected="--channel NAME --model-channel NAME; test has "
+        + ", ".join(test_run.names)
+        + "; model has "
+        + ", ".join(model_run.names),
+    )
 
 
 def run(args) -> dict:
@@ -62,8 +76,9 @@ def run(args) -> dict:
     model_run = read(args.model_file)
     window = tuple(args.window) if args.window else None
     results = []
-    for tname, mname in _pairs(test_run, model_run, args.channel, args.model_channel,
-                                 str(args.test_file), str(args.model_file)):
+    for tname, mname in _pairs(
+        test_run, model_run, args.channel, args.model_channel, str(args.test_file), str(args.model_file)
+    ):
         s = score_channels(test_run[tname], model_run[mname], window, args.metrics, dt=args.dt)
         results.append({**s.to_dict(), "unit": test_run[tname].unit})
     return {"test_file": str(args.test_file), "model_file": str(args.model_file), "channels": results}
@@ -76,11 +91,16 @@ def render(result: dict) -> str:
     chans = result["channels"]
     out = [f"test {result['test_file']}  vs  model {result['model_file']}"]
     for c in chans:
-        name = c["test_channel"] if c["test_channel"] == c["model_channel"] else \
-            f"{c['test_channel']} vs {c['model_channel']}"
-        out.append(f"{name}: {c['samples']} samples, dt = {c['dt_s']:g} s, window "
-                   f"[{c['window_s'][0]:g}, {c['window_s'][1]:g}] s"
-                   + (f"; ISO/TS 18571 grade {c['iso_grade']}" if c.get("iso_grade") else ""))
+        name = (
+            c["test_channel"]
+            if c["test_channel"] == c["model_channel"]
+            else f"{c['test_channel']} vs {c['model_channel']}"
+        )
+        out.append(
+            f"{name}: {c['samples']} samples, dt = {c['dt_s']:g} s, window "
+            f"[{c['window_s'][0]:g}, {c['window_s'][1]:g}] s"
+            + (f"; ISO/TS 18571 grade {c['iso_grade']}" if c.get("iso_grade") else "")
+        )
         for note in c["notes"]:
             out.append(f"  note: {note}")
     keys = list(chans[0]["scores"]) if chans else []

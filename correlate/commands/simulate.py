@@ -25,10 +25,17 @@ Examples:
 def add_arguments(p):
     p.add_argument("config", help="preset name or configuration file (TOML)")
     p.add_argument("--model", help="named model (default: the configuration's baseline)")
-    p.add_argument("--set", dest="params", action="append", default=[], metavar="PARAM=VALUE",
-                   help="set a parameter (repeatable)")
-    p.add_argument("--with", dest="with_effects", action="append", default=[], metavar="EFFECT",
-                   help="add an effect at its default parameters (repeatable)")
+    p.add_argument(
+        "--set", dest="params", action="append", default=[], metavar="PARAM=VALUE", help="set a parameter (repeatable)"
+    )
+    p.add_argument(
+        "--with",
+        dest="with_effects",
+        action="append",
+        default=[],
+        metavar="EFFECT",
+        help="add an effect at its default parameters (repeatable)",
+    )
     p.add_argument("--store", default="./correlate_store.h5", help="run store to write (default ./correlate_store.h5)")
     p.add_argument("--run-id", help="identifier of the stored run (default sim-<configuration>)")
     p.add_argument("--t-end", type=float, help="end time [s]")
@@ -48,8 +55,12 @@ def parse_params(items) -> dict:
         try:
             out[key] = float(value)
         except ValueError:
-            raise ParameterError(f"value {value!r} is not a number", source="--set", field=f"parameter '{key}'",
-                                 expected="a number in SI units") from None
+            raise ParameterError(
+                f"value {value!r} is not a number",
+                source="--set",
+                field=f"parameter '{key}'",
+                expected="a number in SI units",
+            ) from None
     return out
 
 
@@ -59,16 +70,23 @@ def run(args) -> dict:
     overrides = parse_params(args.params)
     model = None
     if args.model or args.with_effects:
-        from correlate.sim.simulate import _default_model
         from correlate.sim.config import load_config
+        from correlate.sim.simulate import _default_model
 
         model = Model.named(args.model) if args.model else _default_model(load_config(args.config))
         for eff in args.with_effects:
             model = model.with_effect(eff)
-    run_ = simulate(args.config, model, overrides=overrides, t_end=args.t_end, sample_rate=args.sample_rate,
-                    run_id=args.run_id)
-    result = {"run": run_.id, "configuration": run_.configuration, "model": run_.meta["model"]["name"],
-              "channels": run_.names, "features": run_.meta["features"], "solver": run_.meta["solver"]}
+    run_ = simulate(
+        args.config, model, overrides=overrides, t_end=args.t_end, sample_rate=args.sample_rate, run_id=args.run_id
+    )
+    result = {
+        "run": run_.id,
+        "configuration": run_.configuration,
+        "model": run_.meta["model"]["name"],
+        "channels": run_.names,
+        "features": run_.meta["features"],
+        "solver": run_.meta["solver"],
+    }
     if not args.no_store:
         from correlate.io.hdf5 import write_runs
 
@@ -86,18 +104,20 @@ def render(result) -> str:
 
     if "impact_velocity_m_s" in f:
         reb = f.get("rebound_velocity_m_s")
-        row("velocity impact / rebound", f"{f['impact_velocity_m_s']:.2f} / "
-            + (f"{reb:.2f}" if reb is not None else "-"), "m/s" + ("" if f.get("separated") else " (no separation)"))
+        row(
+            "velocity impact / rebound",
+            f"{f['impact_velocity_m_s']:.2f} / " + (f"{reb:.2f}" if reb is not None else "-"),
+            "m/s" + ("" if f.get("separated") else " (no separation)"),
+        )
     for k, v in f.items():
         if k.startswith("peak_") and k.endswith("_g"):
             row(f"peak {k[5:-2]}", f"{v:.2f}", "g")
     if "stroke_m" in f:
         row("stroke", f"{f['stroke_m']:.3f}", "m")
-    names = sorted({k[:-len('_initial_kPa')] for k in f if k.endswith("_initial_kPa")})
+    names = sorted({k[: -len("_initial_kPa")] for k in f if k.endswith("_initial_kPa")})
     for n in names:
         row(f"pressure {n} initial / peak", f"{f[n + '_initial_kPa']:.2f} / {f[n + '_peak_kPa']:.2f}", "kPa")
-    names = sorted({k[:-len('_initial_N')] for k in f if k.endswith("_initial_N")},
-                   key=lambda s: (len(s), s))
+    names = sorted({k[: -len("_initial_N")] for k in f if k.endswith("_initial_N")}, key=lambda s: (len(s), s))
     for n in names:
         row(f"force {n} initial / peak", f"{f[n + '_initial_N']:.0f} / {f[n + '_peak_N']:.0f}", "N")
     for k, v in f.items():

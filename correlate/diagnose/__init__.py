@@ -1,9 +1,24 @@
-"""Which physical effect is missing: score test, refits and a verdict (diagnosis.md)."""
+"""Which physical effect is missing: score test, refits and a verdict (docs/diagnosis.md)."""
 
 from .candidates import EffectCandidate
 from .diagnosis import NO_EFFECT, Diagnosis, Refit, diagnose, refit
 from .score_test import CandidateScore, Screen, explain, find_ties, screen
 from .signatures import SEPARATIONS, SIGNATURES, separation, signature
 
-__all__ = ["CandidateScore", "Diagnosis", "EffectCandidate", "NO_EFFECT", "Refit", "SEPARATIONS", "SIGNATURES",
-           "Screen", "diagnose", "explain", "find_ties", "refit", "screen", "separation", "signature"]
+__all__ = [
+    "NO_EFFECT",
+    "SEPARATIONS",
+    "SIGNATURES",
+    "CandidateScore",
+    "Diagnosis",
+    "EffectCandidate",
+    "Refit",
+    "Screen",
+    "diagnose",
+    "explain",
+    "find_ties",
+    "refit",
+    "screen",
+    "separation",
+    "signature",
+]

@@ -39,8 +39,11 @@ class EffectCandidate:
                 raise ParameterError("an effect parameter must be shared by all runs", field=f"parameter '{p.name}'")
             lo, hi = p.bounds
             if not (math.isfinite(off) and lo <= off <= hi):
-                raise ParameterError(f"off value {off!r} outside the bounds", field=f"parameter '{p.name}'",
-                                     expected=f"{lo:g} <= off value <= {hi:g}")
+                raise ParameterError(
+                    f"off value {off!r} outside the bounds",
+                    field=f"parameter '{p.name}'",
+                    expected=f"{lo:g} <= off value <= {hi:g}",
+                )
             fixed.append(p.replace(value=float(off), off_value=float(off)))
         object.__setattr__(self, "parameters", fixed)
 

@@ -36,8 +36,6 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 
-import numpy as np
-
 from ..calibrate.calibration import CalibrationResult, calibrate
 from ..calibrate.problem import FitProblem
 from ..errors import CorrelateError
@@ -69,12 +67,22 @@ class Refit:
     error: str | None = None
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "sse_before": self.sse_before, "sse_after": self.sse_after,
-                "drop_fraction": self.drop_fraction, "delta_bic": self.delta_bic, "delta_aic": self.delta_aic,
-                "fitted": self.fitted, "accepted": self.accepted, "reasons": self.reasons, "error": self.error,
-                "converged": None if self.calibration is None else self.calibration.converged,
-                "stderr": {} if self.calibration is None else
-                {p.key: p.stderr for p in self.calibration.parameters if p.key in self.fitted}}
+        return {
+            "name": self.name,
+            "sse_before": self.sse_before,
+            "sse_after": self.sse_after,
+            "drop_fraction": self.drop_fraction,
+            "delta_bic": self.delta_bic,
+            "delta_aic": self.delta_aic,
+            "fitted": self.fitted,
+            "accepted": self.accepted,
+            "reasons": self.reasons,
+            "error": self.error,
+            "converged": None if self.calibration is None else self.calibration.converged,
+            "stderr": {}
+            if self.calibration is None
+            else {p.key: p.stderr for p in self.calibration.parameters if p.key in self.fitted},
+        }
 
 
 @dataclasses.dataclass
@@ -99,11 +107,18 @@ class Diagnosis:
         return None
 
     def to_dict(self) -> dict:
-        return {"screen": self.screen.to_dict(), "refits": [r.to_dict() for r in self.refits],
-                "accepted": self.accepted, "tie": self.tie, "also": self.also, "verdict": self.verdict,
-                "explanation": self.explanation, "n_simulations": self.n_simulations, "elapsed_s": self.elapsed,
-                "thresholds": {"alpha": ALPHA, "bic_margin": BIC_MARGIN, "min_drop": MIN_DROP,
-                               "tie_sse": TIE_SSE}}
+        return {
+            "screen": self.screen.to_dict(),
+            "refits": [r.to_dict() for r in self.refits],
+            "accepted": self.accepted,
+            "tie": self.tie,
+            "also": self.also,
+            "verdict": self.verdict,
+            "explanation": self.explanation,
+            "n_simulations": self.n_simulations,
+            "elapsed_s": self.elapsed,
+            "thresholds": {"alpha": ALPHA, "bic_margin": BIC_MARGIN, "min_drop": MIN_DROP, "tie_sse": TIE_SSE},
+        }
 
     def __str__(self) -> str:
         lines = [str(self.screen), "Refits (model parameters free):"]
@@ -112,9 +127,11 @@ class Diagnosis:
                 lines.append(f"  {r.name:<24s} failed: {r.error}")
                 continue
             vals = ", ".join(f"{k} = {v:.4g}" for k, v in r.fitted.items())
-            lines.append(f"  {r.name:<24s} SSE {r.sse_before:.4g} -> {r.sse_after:.4g} "
-                         f"({100 * r.drop_fraction:.1f} % lower), dBIC {r.delta_bic:+.1f}; {vals}"
-                         + ("  ACCEPTED" if r.accepted else f"  not accepted: {'; '.join(r.reasons)}"))
+            lines.append(
+                f"  {r.name:<24s} SSE {r.sse_before:.4g} -> {r.sse_after:.4g} "
+                f"({100 * r.drop_fraction:.1f} % lower), dBIC {r.delta_bic:+.1f}; {vals}"
+                + ("  ACCEPTED" if r.accepted else f"  not accepted: {'; '.join(r.reasons)}")
+            )
         lines.append(f"Verdict: {self.verdict}")
         if self.explanation:
             lines.append(f"Why: {self.explanation}")
@@ -137,8 +154,17 @@ def _start_values(cand: EffectCandidate, step: dict[str, float]) -> dict[str, fl
     return out
 
 
-def refit(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandidate, step: dict[str, float],
-          p_value: float, *, n_eff: float, max_nfev: int | None = None, progress=None) -> Refit:
+def refit(
+    problem: FitProblem,
+    calibration: CalibrationResult,
+    cand: EffectCandidate,
+    step: dict[str, float],
+    p_value: float,
+    *,
+    n_eff: float,
+    max_nfev: int | None = None,
+    progress=None,
+) -> Refit:
     """Refit one candidate with the model's own parameters free and judge it."""
     sse0 = calibration.cost_after
     start = _start_values(cand, step)
@@ -170,9 +196,16 @@ def refit(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandi
     return Refit(cand.name, cal, sse0, sse1, 1 - ratio, dbic, daic, fitted, not reasons, reasons)
 
 
-def diagnose(problem: FitProblem, calibration: CalibrationResult, candidates: Sequence[EffectCandidate], *,
-             refit_top: int = 3, cross_check: bool = True, max_nfev: int | None = None,
-             progress: Callable[[int, int, str], None] | None = None) -> Diagnosis:
+def diagnose(
+    problem: FitProblem,
+    calibration: CalibrationResult,
+    candidates: Sequence[EffectCandidate],
+    *,
+    refit_top: int = 3,
+    cross_check: bool = True,
+    max_nfev: int | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> Diagnosis:
     """Find which candidate effect the calibrated model lacks, if any.
 
     Parameters
@@ -196,18 +229,17 @@ def diagnose(problem: FitProblem, calibration: CalibrationResult, candidates: Se
     progress = progress or (lambda d, t, m: None)
     sims0 = problem.n_simulations
     total = len(candidates) + refit_top + (1 if cross_check else 0)
-    scr = screen(problem, calibration, candidates,
-                 progress=lambda d, t, m: progress(d, total, m))
+    scr = screen(problem, calibration, candidates, progress=lambda d, t, m: progress(d, total, m))
     by_name = {c.name: c for c in candidates}
     n_eff = calibration.n_eff
     top = [s for s in scr.scores if s.admissible and s.error is None and s.predicted_drop > 0][:refit_top]
     refits: list[Refit] = []
     for i, s in enumerate(top):
         progress(len(candidates) + i, total, f"refitting with {s.name}")
-        refits.append(refit(problem, calibration, by_name[s.name], s.step, s.p_value, n_eff=n_eff,
-                            max_nfev=max_nfev))
-    refits.sort(key=lambda r: (r.error is None, -r.sse_after if math.isfinite(r.sse_after) else -math.inf),
-                reverse=True)
+        refits.append(refit(problem, calibration, by_name[s.name], s.step, s.p_value, n_eff=n_eff, max_nfev=max_nfev))
+    refits.sort(
+        key=lambda r: (r.error is None, -r.sse_after if math.isfinite(r.sse_after) else -math.inf), reverse=True
+    )
     accepted = [r for r in refits if r.accepted]
     also: list[str] = []
     tie: list[str] = []
@@ -215,14 +247,19 @@ def diagnose(problem: FitProblem, calibration: CalibrationResult, candidates: Se
         best_txt = ""
         if refits and refits[0].error is None:
             r = refits[0]
-            best_txt = (f" The best candidate, {r.name}, would lower the error by {100 * r.drop_fraction:.1f} % "
-                        f"but is not accepted: {'; '.join(r.reasons)}.")
+            best_txt = (
+                f" The best candidate, {r.name}, would lower the error by {100 * r.drop_fraction:.1f} % "
+                f"but is not accepted: {'; '.join(r.reasons)}."
+            )
         verdict = NO_EFFECT
-        explanation = ("None of the candidate effects explains the remaining error clearly better than noise "
-                       "and instrumentation artefacts." + best_txt)
+        explanation = (
+            "None of the candidate effects explains the remaining error clearly better than noise "
+            "and instrumentation artefacts." + best_txt
+        )
         progress(total, total, "diagnosis done")
-        return Diagnosis(scr, refits, None, [], [], verdict, explanation, problem.n_simulations - sims0,
-                         time.perf_counter() - t0)
+        return Diagnosis(
+            scr, refits, None, [], [], verdict, explanation, problem.n_simulations - sims0, time.perf_counter() - t0
+        )
     win = accepted[0]
     tied_names = set(scr.tied_with(win.name))
     for r in accepted[1:]:
@@ -234,7 +271,8 @@ def diagnose(problem: FitProblem, calibration: CalibrationResult, candidates: Se
         runner = next((s for s in top if s.name != win.name), None)
         if runner is not None:
             winner_problem = problem.with_values(calibration.values).with_parameters(
-                [q.replace(value=win.fitted[q.name], free=True) for q in by_name[win.name].parameters])
+                [q.replace(value=win.fitted[q.name], free=True) for q in by_name[win.name].parameters]
+            )
             winner_problem = winner_problem.with_values(win.calibration.values)
             sub = screen(winner_problem, win.calibration, [by_name[runner.name]])
             s_b = sub.scores[0]
@@ -254,10 +292,13 @@ def diagnose(problem: FitProblem, calibration: CalibrationResult, candidates: Se
         verdict = f"missing effect: {win.name}"
         explanation = sc.explanation
     vals = ", ".join(f"{k} = {v:.4g}" for k, v in win.fitted.items())
-    explanation += (f" Refitted with the model's parameters free: {vals}; the weighted error falls by "
-                    f"{100 * win.drop_fraction:.0f} % (dBIC {win.delta_bic:+.0f}).")
+    explanation += (
+        f" Refitted with the model's parameters free: {vals}; the weighted error falls by "
+        f"{100 * win.drop_fraction:.0f} % (dBIC {win.delta_bic:+.0f})."
+    )
     if also:
         explanation += " Given it, " + ", ".join(also) + " still looks significant and may also be missing."
     progress(total, total, "diagnosis done")
-    return Diagnosis(scr, refits, win.name, tie, also, verdict, explanation, problem.n_simulations - sims0,
-                     time.perf_counter() - t0)
+    return Diagnosis(
+        scr, refits, win.name, tie, also, verdict, explanation, problem.n_simulations - sims0, time.perf_counter() - t0
+    )

@@ -1,4 +1,4 @@
-"""The score (Lagrange-multiplier) test for effects the model lacks (diagnosis.md).
+"""The score (Lagrange-multiplier) test for effects the model lacks (docs/diagnosis.md).
 
 At the calibrated point th^ with residual r0 = W^(1/2) (y - f(th^, ph0)):
 
@@ -49,15 +49,15 @@ class CandidateScore:
 
     name: str
     parameters: list[str]
-    z: float | None                 # signed score (q = 1), positive = admissible direction
-    lm: float                       # LM statistic (white-noise)
-    lm_eff: float                   # LM n_eff / n
-    p_value: float                  # one-sided (q = 1, bounded) or chi2(q), on lm_eff
+    z: float | None  # signed score (q = 1), positive = admissible direction
+    lm: float  # LM statistic (white-noise)
+    lm_eff: float  # LM n_eff / n
+    p_value: float  # one-sided (q = 1, bounded) or chi2(q), on lm_eff
     admissible: bool
-    step: dict[str, float]          # one GN step of each effect parameter
-    predicted_drop: float           # SSE
-    predicted_fraction: float       # of the calibrated SSE
-    where: list[dict]               # run, target, phase, share of the predicted drop (largest first)
+    step: dict[str, float]  # one GN step of each effect parameter
+    predicted_drop: float  # SSE
+    predicted_fraction: float  # of the calibrated SSE
+    where: list[dict]  # run, target, phase, share of the predicted drop (largest first)
     n_simulations: int
     explanation: str = ""
     error: str | None = None
@@ -74,7 +74,7 @@ class Screen:
     """The score test of every candidate, ranked (best first), with ties."""
 
     scores: list[CandidateScore]
-    ties: list[dict]                 # {"a", "b", "cosine", "separation"}
+    ties: list[dict]  # {"a", "b", "cosine", "separation"}
     sse: float
     s2: float
     n: int
@@ -97,19 +97,40 @@ class Screen:
     def table(self):
         import pandas as pd
 
-        return pd.DataFrame([{"effect": s.name, "z": s.z, "LM": s.lm, "LM_eff": s.lm_eff, "p": s.p_value,
-                              "admissible": s.admissible, "predicted_drop_%": 100 * s.predicted_fraction,
-                              "where": ", ".join(f"{w['run']}/{w['target']} {w['phase']}" for w in s.where[:2]),
-                              "error": s.error}
-                             for s in self.scores])
+        return pd.DataFrame(
+            [
+                {
+                    "effect": s.name,
+                    "z": s.z,
+                    "LM": s.lm,
+                    "LM_eff": s.lm_eff,
+                    "p": s.p_value,
+                    "admissible": s.admissible,
+                    "predicted_drop_%": 100 * s.predicted_fraction,
+                    "where": ", ".join(f"{w['run']}/{w['target']} {w['phase']}" for w in s.where[:2]),
+                    "error": s.error,
+                }
+                for s in self.scores
+            ]
+        )
 
     def to_dict(self) -> dict:
-        return {"scores": [s.to_dict() for s in self.scores], "ties": self.ties, "sse": self.sse, "s2": self.s2,
-                "n": self.n, "n_eff": self.n_eff, "n_simulations": self.n_simulations, "projected": self.projected}
+        return {
+            "scores": [s.to_dict() for s in self.scores],
+            "ties": self.ties,
+            "sse": self.sse,
+            "s2": self.s2,
+            "n": self.n,
+            "n_eff": self.n_eff,
+            "n_simulations": self.n_simulations,
+            "projected": self.projected,
+        }
 
     def __str__(self) -> str:
-        lines = [f"Score test of {len(self.scores)} candidate effect(s) (n = {self.n}, n_eff = {self.n_eff:.0f}, "
-                 f"{self.n_simulations} simulations)"]
+        lines = [
+            f"Score test of {len(self.scores)} candidate effect(s) (n = {self.n}, n_eff = {self.n_eff:.0f}, "
+            f"{self.n_simulations} simulations)"
+        ]
         lines.append(f"  {'effect':<24s} {'z':>7s} {'LM_eff':>9s} {'p':>9s} {'pred. drop':>10s}  where")
         for s in self.scores:
             if s.error:
@@ -118,8 +139,10 @@ class Screen:
             z = "" if s.z is None else f"{s.z:+.2f}"
             adm = "" if s.admissible else "  (wrong sign: inadmissible)"
             where = ", ".join(f"{w['run']}/{w['target']} {w['phase']} {100 * w['share']:.0f}%" for w in s.where[:2])
-            lines.append(f"  {s.name:<24s} {z:>7s} {s.lm_eff:>9.3g} {s.p_value:>9.2g} "
-                         f"{100 * s.predicted_fraction:>9.1f}%  {where}{adm}")
+            lines.append(
+                f"  {s.name:<24s} {z:>7s} {s.lm_eff:>9.3g} {s.p_value:>9.2g} "
+                f"{100 * s.predicted_fraction:>9.1f}%  {where}{adm}"
+            )
         for t in self.ties:
             lines.append(f"  tie: {t['a']} or {t['b']} (cosine {t['cosine']:.2f}); to separate them: {t['separation']}")
         return "\n".join(lines)
@@ -148,8 +171,15 @@ def _where(problem: FitProblem, r0: np.ndarray, v: np.ndarray, top: int = 6) -> 
     for _, row in g.head(top).iterrows():
         if row["gain"] <= 0:
             break
-        out.append({"run": row["run"], "target": row["target"], "phase": row["phase"],
-                    "drop": float(row["gain"]), "share": float(row["gain"] / total) if total > 0 else 0.0})
+        out.append(
+            {
+                "run": row["run"],
+                "target": row["target"],
+                "phase": row["phase"],
+                "drop": float(row["gain"]),
+                "share": float(row["gain"] / total) if total > 0 else 0.0,
+            }
+        )
     return out
 
 
@@ -163,13 +193,21 @@ def explain(score: CandidateScore) -> str:
         return text + " Here the data ask for it with the wrong sign, so it is not a candidate."
     steps = ", ".join(f"{k} ~ {v:+.3g}" for k, v in score.step.items())
     where = "; ".join(f"{w['run']}/{w['target']} {w['phase']} ({100 * w['share']:.0f} %)" for w in score.where[:3])
-    return (text + f" Adding it ({steps}) would remove about {100 * score.predicted_fraction:.0f} % of the "
-            f"remaining error" + (f", mostly in {where}." if where else "."))
+    return (
+        text + f" Adding it ({steps}) would remove about {100 * score.predicted_fraction:.0f} % of the "
+        f"remaining error" + (f", mostly in {where}." if where else ".")
+    )
 
 
-def screen(problem: FitProblem, calibration: CalibrationResult, candidates: Sequence[EffectCandidate], *,
-           diff_step: float = DIFF_STEP, project: bool = True,
-           progress: Callable[[int, int, str], None] | None = None) -> Screen:
+def screen(
+    problem: FitProblem,
+    calibration: CalibrationResult,
+    candidates: Sequence[EffectCandidate],
+    *,
+    diff_step: float = DIFF_STEP,
+    project: bool = True,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> Screen:
     """Score-test every candidate effect at the calibrated point.
 
     Parameters
@@ -209,8 +247,23 @@ def screen(problem: FitProblem, calibration: CalibrationResult, candidates: Sequ
         s_start = problem.n_simulations
         clash = [q for q in cand.names if q in known]
         if clash:
-            scores.append(CandidateScore(cand.name, cand.names, None, 0.0, 0.0, 1.0, False, {}, 0.0, 0.0, [], 0,
-                                         error="already a parameter of the model: " + ", ".join(clash)))
+            scores.append(
+                CandidateScore(
+                    cand.name,
+                    cand.names,
+                    None,
+                    0.0,
+                    0.0,
+                    1.0,
+                    False,
+                    {},
+                    0.0,
+                    0.0,
+                    [],
+                    0,
+                    error="already a parameter of the model: " + ", ".join(clash),
+                )
+            )
             continue
         ext = problem.with_parameters(cand.off_parameters(free=False))
         values = dict(base_values)
@@ -223,8 +276,23 @@ def screen(problem: FitProblem, calibration: CalibrationResult, candidates: Sequ
         try:
             Z = ext.sensitivities(values, cand.names, steps, r0=r0)
         except CorrelateError as exc:
-            scores.append(CandidateScore(cand.name, cand.names, None, 0.0, 0.0, 1.0, False, {}, 0.0, 0.0, [],
-                                         problem.n_simulations - s_start, error=str(exc)))
+            scores.append(
+                CandidateScore(
+                    cand.name,
+                    cand.names,
+                    None,
+                    0.0,
+                    0.0,
+                    1.0,
+                    False,
+                    {},
+                    0.0,
+                    0.0,
+                    [],
+                    problem.n_simulations - s_start,
+                    error=str(exc),
+                )
+            )
             continue
         Zp = np.column_stack([M(Z[:, j]) for j in range(Z.shape[1])])
         r_use = M(r0) if project else r0
@@ -267,10 +335,21 @@ def screen(problem: FitProblem, calibration: CalibrationResult, candidates: Sequ
             pval = float(stats.norm.sf(math.sqrt(max(lm_eff, 0.0))))
         else:
             pval = float(stats.chi2.sf(lm_eff, len(active)))
-        cs = CandidateScore(cand.name, cand.names, z, float(lm), float(lm_eff), pval,
-                            bool(active and admissible), step, drop, drop / sse if sse > 0 else 0.0,
-                            _where(problem, r_use, v) if drop > 0 else [], problem.n_simulations - s_start,
-                            projected=v)
+        cs = CandidateScore(
+            cand.name,
+            cand.names,
+            z,
+            float(lm),
+            float(lm_eff),
+            pval,
+            bool(active and admissible),
+            step,
+            drop,
+            drop / sse if sse > 0 else 0.0,
+            _where(problem, r_use, v) if drop > 0 else [],
+            problem.n_simulations - s_start,
+            projected=v,
+        )
         cs.explanation = cand.description or explain(cs)
         scores.append(cs)
     scores.sort(key=lambda s: (s.error is None, s.admissible, s.lm_eff), reverse=True)
@@ -288,6 +367,7 @@ def find_ties(scores: Sequence[CandidateScore], threshold: float = TIE_COSINE) -
             a, b = ok[i].projected, ok[j].projected
             c = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
             if c > threshold:
-                ties.append({"a": ok[i].name, "b": ok[j].name, "cosine": c,
-                             "separation": separation(ok[i].name, ok[j].name)})
+                ties.append(
+                    {"a": ok[i].name, "b": ok[j].name, "cosine": c, "separation": separation(ok[i].name, ok[j].name)}
+                )
     return ties

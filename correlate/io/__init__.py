@@ -33,22 +33,31 @@ from . import assemble
 
 #: The supported formats: name -> extensions, reader and description.
 FORMATS: dict[str, dict[str, Any]] = {
-    "csv": {"extensions": [".csv", ".tsv", ".txt", ".asc", ".dat"],
-            "reader": "correlate.io.csv.read_csv",
-            "description": "DAQ text export: metadata lines, names row, optional units row; , ; or tab; "
-                           "decimal comma"},
-    "hdf5": {"extensions": [".h5", ".hdf5", ".hdf", ".he5"],
-             "reader": "correlate.io.hdf5.read_hdf5",
-             "description": "correlate run store (own layout), or any layout through mapping="},
-    "mme": {"extensions": [".mme", ".zip", ".tar.gz", ".tgz", ".tar", "(folder)"],
-            "reader": "correlate.io.mme.read_mme",
-            "description": "ISO/TS 13499 test folder, its .mme file, or a .zip/.tar.gz of it"},
-    "tdms": {"extensions": [".tdms"],
-             "reader": "correlate.io.tdms.read_tdms",
-             "description": "NI TDMS (npTDMS): unit_string, waveform timing or a time channel"},
-    "mdf": {"extensions": [".mf4", ".mdf", ".mf3", ".dat"],
-            "reader": "correlate.io.mdf.read_mdf",
-            "description": "ASAM MDF 3/4 (asammdf): Signal units and timestamps"},
+    "csv": {
+        "extensions": [".csv", ".tsv", ".txt", ".asc", ".dat"],
+        "reader": "correlate.io.csv.read_csv",
+        "description": "DAQ text export: metadata lines, names row, optional units row; , ; or tab; decimal comma",
+    },
+    "hdf5": {
+        "extensions": [".h5", ".hdf5", ".hdf", ".he5"],
+        "reader": "correlate.io.hdf5.read_hdf5",
+        "description": "correlate run store (own layout), or any layout through mapping=",
+    },
+    "mme": {
+        "extensions": [".mme", ".zip", ".tar.gz", ".tgz", ".tar", "(folder)"],
+        "reader": "correlate.io.mme.read_mme",
+        "description": "ISO/TS 13499 test folder, its .mme file, or a .zip/.tar.gz of it",
+    },
+    "tdms": {
+        "extensions": [".tdms"],
+        "reader": "correlate.io.tdms.read_tdms",
+        "description": "NI TDMS (npTDMS): unit_string, waveform timing or a time channel",
+    },
+    "mdf": {
+        "extensions": [".mf4", ".mdf", ".mf3", ".dat"],
+        "reader": "correlate.io.mdf.read_mdf",
+        "description": "ASAM MDF 3/4 (asammdf): Signal units and timestamps",
+    },
 }
 
 _MAGIC = [
@@ -86,8 +95,9 @@ def detect_format(path: str | Path) -> str:
     if p.is_dir():
         if _has_mme(p):
             return "mme"
-        raise InputError("folder holds no ISO/TS 13499 .mme file", source=p,
-                         expected="an MME test folder, or a data file")
+        raise InputError(
+            "folder holds no ISO/TS 13499 .mme file", source=p, expected="an MME test folder, or a data file"
+        )
     name = p.name.lower()
     try:
         with open(p, "rb") as f:
@@ -107,8 +117,11 @@ def detect_format(path: str | Path) -> str:
         if any(name.endswith(ext) for ext in spec["extensions"] if ext.startswith(".")):
             return fmt
     ext = "".join(p.suffixes[-2:]) if name.endswith(".gz") else p.suffix
-    raise InputError(f"unsupported file type {ext or '(no extension)'!r}", source=p,
-                     expected="one of " + ", ".join(sorted({e for s in FORMATS.values() for e in s["extensions"]})))
+    raise InputError(
+        f"unsupported file type {ext or '(no extension)'!r}",
+        source=p,
+        expected="one of " + ", ".join(sorted({e for s in FORMATS.values() for e in s["extensions"]})),
+    )
 
 
 def is_hdf5_at_offset(p: Path) -> bool:
@@ -145,22 +158,28 @@ def read(path: str | Path, format: str | None = None, **options) -> Run:
     p = Path(path)
     fmt = format if format is not None else detect_format(p)
     if fmt not in FORMATS:
-        raise ParameterError(f"unknown format {fmt!r}", source=p, field="parameter 'format'",
-                             expected="one of " + ", ".join(FORMATS))
+        raise ParameterError(
+            f"unknown format {fmt!r}", source=p, field="parameter 'format'", expected="one of " + ", ".join(FORMATS)
+        )
     try:
         if fmt == "csv":
             from .csv import read_csv
+
             return read_csv(p, **options)
         if fmt == "hdf5":
             from .hdf5 import read_hdf5
+
             return read_hdf5(p, **options)
         if fmt == "mme":
             from .mme import read_mme
+
             return read_mme(p, **options)
         if fmt == "tdms":
             from .tdms import read_tdms
+
             return read_tdms(p, **options)
         from .mdf import read_mdf
+
         return read_mdf(p, **options)
     except CorrelateError:
         raise
@@ -172,4 +191,4 @@ def read(path: str | Path, format: str | None = None, **options) -> Run:
         raise InputError(f"cannot read ({exc.strerror or exc})", source=p, expected="a readable file") from None
 
 
-__all__ = ["read", "detect_format", "FORMATS"]
+__all__ = ["FORMATS", "detect_format", "read"]

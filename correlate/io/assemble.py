@@ -13,9 +13,9 @@ import hashlib
 import math
 import os
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -90,27 +90,40 @@ def check_options(options: Mapping[str, Any], allowed: Iterable[str], source, fm
     allowed = set(allowed) | set(COMMON_OPTIONS)
     unknown = sorted(set(options) - allowed)
     if unknown:
-        raise ParameterError(f"unknown option {unknown[0]!r} for the {fmt} reader", source=source,
-                             field=f"parameter {unknown[0]!r}", expected="one of " + ", ".join(sorted(allowed)))
+        raise ParameterError(
+            f"unknown option {unknown[0]!r} for the {fmt} reader",
+            source=source,
+            field=f"parameter {unknown[0]!r}",
+            expected="one of " + ", ".join(sorted(allowed)),
+        )
     out = dict(options)
     out["channel_map"] = names.check_options_map("channel_map", options.get("channel_map"), source)
     out["units"] = names.check_options_map("units", options.get("units"), source)
     out["quantities"] = names.check_options_map("quantities", options.get("quantities"), source)
     for key, q in out["quantities"].items():
         if q not in QUANTITY_SI:
-            raise ParameterError(f"unknown quantity {q!r} for {key!r}", source=source,
-                                 field="parameter 'quantities'", expected="one of " + ", ".join(QUANTITY_SI))
+            raise ParameterError(
+                f"unknown quantity {q!r} for {key!r}",
+                source=source,
+                field="parameter 'quantities'",
+                expected="one of " + ", ".join(QUANTITY_SI),
+            )
     tol = options.get("uniform_tolerance", UNIFORM_TOLERANCE)
     if not isinstance(tol, (int, float)) or not (0 <= tol < 0.5):
-        raise ParameterError(f"uniform_tolerance {tol!r} is not a fraction of the sample interval",
-                             source=source, field="parameter 'uniform_tolerance'", expected="a number in [0, 0.5)")
+        raise ParameterError(
+            f"uniform_tolerance {tol!r} is not a fraction of the sample interval",
+            source=source,
+            field="parameter 'uniform_tolerance'",
+            expected="a number in [0, 0.5)",
+        )
     out["uniform_tolerance"] = float(tol)
     return out
 
 
 # --- time ---------------------------------------------------------------------
-def time_base(t: np.ndarray, *, source, where: Callable[[int], str], tolerance: float = UNIFORM_TOLERANCE
-              ) -> dict[str, Any]:
+def time_base(
+    t: np.ndarray, *, source, where: Callable[[int], str], tolerance: float = UNIFORM_TOLERANCE
+) -> dict[str, Any]:
     """Check sample times [s] and return Channel keyword arguments.
 
     Parameters
@@ -135,8 +148,12 @@ def time_base(t: np.ndarray, *, source, where: Callable[[int], str], tolerance: 
         raise InputError("no samples", source=source, expected="at least two samples")
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise InputError(f"time value {t[bad[0]]!r} is not a number", source=source, field=where(int(bad[0])),
-                         expected="finite times")
+        raise InputError(
+            f"time value {t[bad[0]]!r} is not a number",
+            source=source,
+            field=where(int(bad[0])),
+            expected="finite times",
+        )
     if t.size == 1:
         return {"time": t}
     d = np.diff(t)
@@ -144,8 +161,12 @@ def time_base(t: np.ndarray, *, source, where: Callable[[int], str], tolerance: 
     if back.size:
         i = int(back[0]) + 1
         what = "duplicate time" if d[back[0]] == 0 else "time goes backwards"
-        raise InputError(f"{what}: {t[i]!r} s after {t[i - 1]!r} s", source=source, field=where(i),
-                         expected="strictly increasing time")
+        raise InputError(
+            f"{what}: {t[i]!r} s after {t[i - 1]!r} s",
+            source=source,
+            field=where(i),
+            expected="strictly increasing time",
+        )
     dt = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(t - (t[0] + dt * np.arange(t.size)))
     if float(dev.max()) <= tolerance * dt:
@@ -158,10 +179,21 @@ def is_no_unit(unit: str | None) -> bool:
     return unit is not None and unit.strip().lower() in _NO_UNIT
 
 
-def make_channel(original_name: str, values, unit: str | None, *, timing: Mapping[str, Any], source,
-                 field: str, options: Mapping[str, Any], base_name: str | None = None,
-                 default_name: str | None = None, quantity: str | None = None,
-                 meta: Mapping[str, Any] | None = None, aliases: Sequence[str | None] = ()) -> Channel:
+def make_channel(
+    original_name: str,
+    values,
+    unit: str | None,
+    *,
+    timing: Mapping[str, Any],
+    source,
+    field: str,
+    options: Mapping[str, Any],
+    base_name: str | None = None,
+    default_name: str | None = None,
+    quantity: str | None = None,
+    meta: Mapping[str, Any] | None = None,
+    aliases: Sequence[str | None] = (),
+) -> Channel:
     """Build one channel: name it, find its quantity, convert it to SI.
 
     Parameters
@@ -218,9 +250,13 @@ def make_channel(original_name: str, values, unit: str | None, *, timing: Mappin
     forced = names.lookup(options.get("quantities", {}), *keys)
     q = forced or quantity or name_quantity
     if unit is None:
-        raise UnitError(f"no unit given for channel {original_name!r}", source=source, field=field,
-                        expected="a unit in the file (a units row, a unit property), in the name such as "
-                                 "'P1 [kPa]', or the units= option")
+        raise UnitError(
+            f"no unit given for channel {original_name!r}",
+            source=source,
+            field=field,
+            expected="a unit in the file (a units row, a unit property), in the name such as "
+            "'P1 [kPa]', or the units= option",
+        )
     try:
         if is_no_unit(unit):
             if q not in (None, "dimensionless"):
@@ -256,14 +292,27 @@ def check_finite(values: np.ndarray, *, source, where: Callable[[int], str]) -> 
     """Raise when a sample is NaN or infinite (``where(i)`` names sample i)."""
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
-        raise InputError(f"value {values[bad[0]]!r} is not a finite number", source=source,
-                         field=where(int(bad[0])), expected="a finite number in every sample")
+        raise InputError(
+            f"value {values[bad[0]]!r} is not a finite number",
+            source=source,
+            field=where(int(bad[0])),
+            expected="a finite number in every sample",
+        )
 
 
 # --- runs -----------------------------------------------------------------------
-def build_run(run_id: str, channels: Sequence[Channel], *, source, hashes: Mapping[str, str],
-              options: Mapping[str, Any], fmt: str, configuration: str | None = None,
-              scalars: Iterable[Scalar] = (), meta: Mapping[str, Any] | None = None) -> Run:
+def build_run(
+    run_id: str,
+    channels: Sequence[Channel],
+    *,
+    source,
+    hashes: Mapping[str, str],
+    options: Mapping[str, Any],
+    fmt: str,
+    configuration: str | None = None,
+    scalars: Iterable[Scalar] = (),
+    meta: Mapping[str, Any] | None = None,
+) -> Run:
     """Assemble the Run and record provenance in its metadata.
 
     ``meta["source_files"]`` lists the files read and ``meta["source_hashes"]``
@@ -272,9 +321,12 @@ def build_run(run_id: str, channels: Sequence[Channel], *, source, hashes: Mappi
     seen: dict[str, str] = {}
     for ch in channels:
         if ch.name in seen:
-            raise InputError(f"two channels are both named {ch.name!r} (from {seen[ch.name]!r} and "
-                             f"{ch.meta.get('original_name')!r})", source=source,
-                             expected="unique names; rename one with channel_map={...}")
+            raise InputError(
+                f"two channels are both named {ch.name!r} (from {seen[ch.name]!r} and "
+                f"{ch.meta.get('original_name')!r})",
+                source=source,
+                expected="unique names; rename one with channel_map={...}",
+            )
         seen[ch.name] = ch.meta.get("original_name", ch.name)
     run_meta = {"kind": "measured", "format": fmt}
     run_meta.update(meta or {})
@@ -300,15 +352,15 @@ def parse_number_unit(text: str) -> tuple[float, str | None] | None:
     return value, unit
 
 
-def scalar_from_text(name: str, text: str, default_unit: str, *, quantity: str, source, field: str
-                     ) -> Scalar | None:
+def scalar_from_text(name: str, text: str, default_unit: str, *, quantity: str, source, field: str) -> Scalar | None:
     """A Scalar from a header value such as ``"13.5 m/s"`` (None when it is not a number)."""
     parsed = parse_number_unit(text)
     if parsed is None:
         return None
     value, unit = parsed
     try:
-        return Scalar.from_unit(name, value, unit or default_unit, quantity=quantity,
-                                source_file=str(source), original_text=str(text))
+        return Scalar.from_unit(
+            name, value, unit or default_unit, quantity=quantity, source_file=str(source), original_text=str(text)
+        )
     except UnitError as exc:
         raise UnitError(exc.problem, source=source, field=field, expected=exc.expected) from None

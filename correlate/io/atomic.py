@@ -68,8 +68,9 @@ def atomic_path(target: str | Path, suffix: str = ".tmp"):
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         if isinstance(exc, OSError) and not isinstance(exc, CorrelateError):
-            raise InputError(f"could not write the file: {exc}", source=target,
-                             expected="a writable folder with free space") from exc
+            raise InputError(
+                f"could not write the file: {exc}", source=target, expected="a writable folder with free space"
+            ) from exc
         raise
 
 
@@ -82,9 +83,8 @@ def _umask() -> int:
 def atomic_write_bytes(target: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``target`` atomically; returns the path."""
     target = Path(target)
-    with atomic_path(target) as tmp:
-        with open(tmp, "wb") as f:
-            f.write(data)
+    with atomic_path(target) as tmp, open(tmp, "wb") as f:
+        f.write(data)
     return target
 
 
@@ -122,6 +122,7 @@ def atomic_folder(target: str | Path, *, overwrite: bool = False):
     except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         if isinstance(exc, OSError):
-            raise InputError(f"could not write the folder: {exc}", source=target,
-                             expected="a writable folder with free space") from exc
+            raise InputError(
+                f"could not write the folder: {exc}", source=target, expected="a writable folder with free space"
+            ) from exc
         raise

@@ -51,8 +51,18 @@ _DECIMAL_COMMA = re.compile(r"^\s*[-+]?\d*,\d+(?:[eE][-+]?\d+)?\s*$")
 _NUMBER = re.compile(r"^\s*[-+]?(?:\d+(?:[.,]\d*)?|[.,]\d+)(?:[eE][-+]?\d+)?\s*$|^\s*[-+]?(?:nan|inf)\s*$", re.I)
 
 #: Header keys that give the run id, the configuration, the impact velocity.
-_RUN_ID_KEYS = ("run_id", "run id", "run", "test number", "test no", "test", "test id", "test name",
-                "versuch", "versuchsnummer")
+_RUN_ID_KEYS = (
+    "run_id",
+    "run id",
+    "run",
+    "test number",
+    "test no",
+    "test",
+    "test id",
+    "test name",
+    "versuch",
+    "versuchsnummer",
+)
 _CONFIG_KEYS = ("configuration", "config")
 _VELOCITY_KEYS = ("impact velocity", "impact speed", "v_impact", "aufprallgeschwindigkeit")
 
@@ -66,8 +76,11 @@ def _decode(raw: bytes, encoding: str | None, source) -> str:
         try:
             return raw.decode(encoding)
         except (UnicodeDecodeError, LookupError) as exc:
-            raise InputError(f"cannot decode as {encoding}: {exc}", source=source,
-                             expected="the encoding= option naming the file's encoding") from None
+            raise InputError(
+                f"cannot decode as {encoding}: {exc}",
+                source=source,
+                expected="the encoding= option naming the file's encoding",
+            ) from None
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -177,8 +190,15 @@ def _header_value(meta: dict[str, Any], keys) -> tuple[str, str] | None:
     return None
 
 
-def read_csv(path: str | Path, *, time_column: str | int | None = None, delimiter: str | None = None,
-             decimal: str | None = None, encoding: str | None = None, **options) -> Run:
+def read_csv(  # noqa: C901  (to split: issue 10)
+    path: str | Path,
+    *,
+    time_column: str | int | None = None,
+    delimiter: str | None = None,
+    decimal: str | None = None,
+    encoding: str | None = None,
+    **options,
+) -> Run:
     """Read a DAQ CSV/TSV/TXT export into a Run.
 
     Parameters
@@ -226,27 +246,39 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
     # the data block goes to pandas' C parser as one string (a DAQ file can
     # have millions of lines).  Line numbers are worked out when reporting.
     chunk = text[-200_000:]
-    tail_lines = chunk.splitlines()[(1 if len(chunk) < len(text) else 0):]
+    tail_lines = chunk.splitlines()[(1 if len(chunk) < len(text) else 0) :]
     tail = [ln for ln in tail_lines if ln.strip()][-50:]
 
     if delimiter is not None:
         if delimiter not in (",", ";", "\t", " "):
-            raise ParameterError(f"unsupported delimiter {delimiter!r}", source=p, field="parameter 'delimiter'",
-                                 expected="',', ';', '\\t' or ' '")
+            raise ParameterError(
+                f"unsupported delimiter {delimiter!r}",
+                source=p,
+                field="parameter 'delimiter'",
+                expected="',', ';', '\\t' or ' '",
+            )
         delim = None if delimiter == " " else delimiter
     else:
         delim = _sniff_delimiter(tail)
     if decimal is not None and decimal not in (".", ","):
-        raise ParameterError(f"unsupported decimal mark {decimal!r}", source=p, field="parameter 'decimal'",
-                             expected="'.' or ','")
+        raise ParameterError(
+            f"unsupported decimal mark {decimal!r}", source=p, field="parameter 'decimal'", expected="'.' or ','"
+        )
     dec = decimal or _sniff_decimal(tail, delim)
     if dec == "," and delim == ",":
-        raise ParameterError("decimal comma with comma delimiter", source=p, field="parameter 'decimal'",
-                             expected="a ';' or tab delimiter for decimal-comma files")
+        raise ParameterError(
+            "decimal comma with comma delimiter",
+            source=p,
+            field="parameter 'decimal'",
+            expected="a ';' or tab delimiter for decimal-comma files",
+        )
     ncols = Counter(len(_split(ln, delim)) for ln in tail).most_common(1)[0][0]
     if ncols < 2:
-        raise InputError(f"the data lines have a single field (delimiter {_delim_name(delim)})", source=p,
-                         expected="a time column and at least one channel, separated by ',', ';' or tab")
+        raise InputError(
+            f"the data lines have a single field (delimiter {_delim_name(delim)})",
+            source=p,
+            expected="a time column and at least one channel, separated by ',', ';' or tab",
+        )
 
     def text_only(fields) -> bool:
         return len(fields) == ncols and not any(_is_number(f) for f in fields if f.strip())
@@ -263,8 +295,11 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
         if not ln.strip():
             continue
         fields = _split(ln, delim)
-        if len(fields) == ncols and any(f.strip() for f in fields) \
-                and all(_is_number(f) or not f.strip() for f in fields):
+        if (
+            len(fields) == ncols
+            and any(f.strip() for f in fields)
+            and all(_is_number(f) or not f.strip() for f in fields)
+        ):
             break
         head_lines.append((no, ln, fields, pos))
     # The names (or units) row is the last text-only row above the data; lines
@@ -272,8 +307,9 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
     head_idx = next((k for k in range(len(head_lines) - 1, -1, -1) if text_only(head_lines[k][2])), None)
     if head_idx is None:
         first = head_lines[0][0] if head_lines else 1
-        raise InputError("no names row before the data", source=p, field=f"line {first}",
-                         expected=f"a row of {ncols} column names")
+        raise InputError(
+            "no names row before the data", source=p, field=f"line {first}", expected=f"a row of {ncols} column names"
+        )
     units_row = None
     names_idx = head_idx
     if head_idx > 0 and text_only(head_lines[head_idx - 1][2]) and _looks_like_units(head_lines[head_idx][2]):
@@ -284,10 +320,14 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
     header = _parse_metadata([(n, ln) for n, ln, _, _ in head_lines[:names_idx]], delim)
     units_line = head_lines[head_idx][0]
     data_first_line = units_line + 1
-    data_text = text[head_lines[head_idx][3]:]
+    data_text = text[head_lines[head_idx][3] :]
     if not data_text.strip():
-        raise InputError("no data lines after the names row", source=p, field=f"line {names_line}",
-                         expected="one line of numbers per sample")
+        raise InputError(
+            "no data lines after the names row",
+            source=p,
+            field=f"line {names_line}",
+            expected="one line of numbers per sample",
+        )
     data_raw = None  # the data lines, split only when an error must be located
 
     def raw_lines() -> list[str]:
@@ -309,9 +349,12 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
         return data_first_line + len(raw_lines())
 
     def field_count_error(line_number: int, ln: str) -> InputError:
-        return InputError(f"{len(_split(ln.rstrip(chr(13)), delim))} fields where the names row has {ncols}",
-                          source=p, field=f"line {line_number}",
-                          expected=f"{ncols} fields separated by {_delim_name(delim)} on every line")
+        return InputError(
+            f"{len(_split(ln.rstrip(chr(13)), delim))} fields where the names row has {ncols}",
+            source=p,
+            field=f"line {line_number}",
+            expected=f"{ncols} fields separated by {_delim_name(delim)} on every line",
+        )
 
     import pandas as pd
 
@@ -319,21 +362,36 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
         with warnings.catch_warnings():
             # mixed types mean text in a numeric column: reported below with its line
             warnings.simplefilter("ignore", pd.errors.DtypeWarning)
-            frame = pd.read_csv(io.StringIO(data_text), sep=delim if delim else r"\s+", header=None,
-                                names=list(range(ncols)), decimal=dec, skipinitialspace=True,
-                                engine="c" if delim else "python", skip_blank_lines=True)
+            frame = pd.read_csv(
+                io.StringIO(data_text),
+                sep=delim if delim else r"\s+",
+                header=None,
+                names=list(range(ncols)),
+                decimal=dec,
+                skipinitialspace=True,
+                engine="c" if delim else "python",
+                skip_blank_lines=True,
+            )
     except (ValueError, pd.errors.ParserError) as exc:
         # Too many fields on a line: find it (pandas counts lines its own way).
         for i, ln in enumerate(raw_lines()):
             if ln.strip() and len(_split(ln.rstrip("\r"), delim)) != ncols:
                 raise field_count_error(data_first_line + i, ln) from None
-        raise InputError(f"cannot parse the data: {exc}", source=p, field=f"line {data_first_line}",
-                         expected="numbers separated by the delimiter") from None
+        raise InputError(
+            f"cannot parse the data: {exc}",
+            source=p,
+            field=f"line {data_first_line}",
+            expected="numbers separated by the delimiter",
+        ) from None
     stripped = data_text.rstrip()
     no_blank = len(frame) == stripped.count("\n") + 1
     if len(frame) == 0:
-        raise InputError("no data lines after the names row", source=p, field=f"line {names_line}",
-                         expected="one line of numbers per sample")
+        raise InputError(
+            "no data lines after the names row",
+            source=p,
+            field=f"line {names_line}",
+            expected="one line of numbers per sample",
+        )
 
     def cell(row: int, col: int) -> str:
         ln = raw_lines()[line_of(row) - data_first_line].rstrip("\r")
@@ -356,8 +414,12 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
             bad = np.flatnonzero(num.isna().to_numpy() & s.notna().to_numpy())
             if bad.size:
                 r = int(bad[0])
-                raise InputError(f"text {cell(r, j)!r} in numeric column {col_name!r}", source=p,
-                                 field=f"line {line_of(r)}, column {col_name!r}", expected="a number")
+                raise InputError(
+                    f"text {cell(r, j)!r} in numeric column {col_name!r}",
+                    source=p,
+                    field=f"line {line_of(r)}, column {col_name!r}",
+                    expected="a number",
+                )
             values = num.to_numpy(dtype=np.float64)
         else:
             values = s.to_numpy(dtype=np.float64)
@@ -366,8 +428,12 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
             r = int(bad[0])
             c = cell(r, j)
             what = "empty field" if not c else f"value {c!r}"
-            raise InputError(f"{what} in column {col_name!r}", source=p,
-                             field=f"line {line_of(r)}, column {col_name!r}", expected="a finite number")
+            raise InputError(
+                f"{what} in column {col_name!r}",
+                source=p,
+                field=f"line {line_of(r)}, column {col_name!r}",
+                expected="a finite number",
+            )
         columns[j] = values
 
     # Names and units of each column.
@@ -393,42 +459,71 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
                     t_idx = j
                     break
         if t_idx is None:
-            raise InputError(f"no column {time_column!r} for time", source=p, field=f"line {names_line}",
-                             expected="time_column naming one of: " + ", ".join(header_names[j] for j in keep))
+            raise InputError(
+                f"no column {time_column!r} for time",
+                source=p,
+                field=f"line {names_line}",
+                expected="time_column naming one of: " + ", ".join(header_names[j] for j in keep),
+            )
     else:
         for j in keep:
             if names.is_time_name(bases[j]):
                 t_idx = j
                 break
         if t_idx is None:
-            raise InputError("no time column", source=p, field=f"line {names_line}",
-                             expected="a column named time, t, Time [s], Zeit ... or the time_column= option")
+            raise InputError(
+                "no time column",
+                source=p,
+                field=f"line {names_line}",
+                expected="a column named time, t, Time [s], Zeit ... or the time_column= option",
+            )
     t_name = header_names[t_idx]
     t_unit = names.lookup(opts["units"], t_name, bases[t_idx]) or units[t_idx]
     if not t_unit:
         guess = "ms" if bases[t_idx].lower().endswith("_ms") else "s"
-        warnings.warn(f"{p}: time column {t_name!r} has no unit; taken as {guess}", CorrelateWarning,
-                      stacklevel=2)
+        warnings.warn(f"{p}: time column {t_name!r} has no unit; taken as {guess}", CorrelateWarning, stacklevel=2)
         t_unit = guess
     try:
         t_si, _, _ = to_si(columns[t_idx], t_unit, "time")
     except UnitError as exc:
-        raise UnitError(f"time unit {t_unit!r}: {exc.problem}", source=p, field=f"column {t_name!r}",
-                        expected="a unit of time such as s or ms") from None
-    timing = assemble.time_base(t_si, source=p, where=lambda i: f"line {line_of(i)}, column {t_name!r}",
-                                tolerance=opts["uniform_tolerance"])
+        raise UnitError(
+            f"time unit {t_unit!r}: {exc.problem}",
+            source=p,
+            field=f"column {t_name!r}",
+            expected="a unit of time such as s or ms",
+        ) from None
+    timing = assemble.time_base(
+        t_si, source=p, where=lambda i: f"line {line_of(i)}, column {t_name!r}", tolerance=opts["uniform_tolerance"]
+    )
 
     channels = []
     for j in keep:
         if j == t_idx:
             continue
-        unit_field = (f"line {units_line}, column {header_names[j]!r}" if units_row is not None
-                      else f"line {names_line}, column {header_names[j]!r}")
-        channels.append(assemble.make_channel(header_names[j], columns[j], units[j], timing=timing,
-                                              source=p, field=unit_field, options=opts, base_name=bases[j]))
+        unit_field = (
+            f"line {units_line}, column {header_names[j]!r}"
+            if units_row is not None
+            else f"line {names_line}, column {header_names[j]!r}"
+        )
+        channels.append(
+            assemble.make_channel(
+                header_names[j],
+                columns[j],
+                units[j],
+                timing=timing,
+                source=p,
+                field=unit_field,
+                options=opts,
+                base_name=bases[j],
+            )
+        )
     if not channels:
-        raise InputError("only a time column, no channels", source=p, field=f"line {names_line}",
-                         expected="at least one data column besides time")
+        raise InputError(
+            "only a time column, no channels",
+            source=p,
+            field=f"line {names_line}",
+            expected="at least one data column besides time",
+        )
 
     run_id = p.stem
     found = _header_value(header, _RUN_ID_KEYS)
@@ -438,21 +533,46 @@ def read_csv(path: str | Path, *, time_column: str | int | None = None, delimite
     scalars = []
     vel = _header_value(header, _VELOCITY_KEYS)
     if vel:
-        s = assemble.scalar_from_text("impact_velocity", vel[1], "m/s", quantity="velocity", source=p,
-                                      field=f"key {vel[0]!r}")
+        s = assemble.scalar_from_text(
+            "impact_velocity", vel[1], "m/s", quantity="velocity", source=p, field=f"key {vel[0]!r}"
+        )
         if s is not None:
             scalars.append(s)
-    meta = {"header": header,
-            "csv": {"delimiter": delim or " ", "decimal": dec, "names_line": names_line,
-                    "units_line": units_line if units_row is not None else None,
-                    "time_column": t_name, "time_unit": t_unit}}
-    return assemble.build_run(run_id, channels, source=p, hashes={str(p.resolve()): digest}, options=opts,
-                              fmt="csv", configuration=cfg[1] if cfg else None, scalars=scalars, meta=meta)
+    meta = {
+        "header": header,
+        "csv": {
+            "delimiter": delim or " ",
+            "decimal": dec,
+            "names_line": names_line,
+            "units_line": units_line if units_row is not None else None,
+            "time_column": t_name,
+            "time_unit": t_unit,
+        },
+    }
+    return assemble.build_run(
+        run_id,
+        channels,
+        source=p,
+        hashes={str(p.resolve()): digest},
+        options=opts,
+        fmt="csv",
+        configuration=cfg[1] if cfg else None,
+        scalars=scalars,
+        meta=meta,
+    )
 
 
-def write_csv(path: str | Path, run: Run, *, units: dict[str, str] | None = None, time_unit: str = "s",
-              delimiter: str = ",", decimal: str = ".", digits: int = 9, header: dict[str, Any] | None = None
-              ) -> Path:
+def write_csv(
+    path: str | Path,
+    run: Run,
+    *,
+    units: dict[str, str] | None = None,
+    time_unit: str = "s",
+    delimiter: str = ",",
+    decimal: str = ".",
+    digits: int = 9,
+    header: dict[str, Any] | None = None,
+) -> Path:
     """Write a run as a DAQ-style CSV (metadata lines, names row, units row).
 
     All channels must share one time base.  Values are written with ``digits``
@@ -479,16 +599,19 @@ def write_csv(path: str | Path, run: Run, *, units: dict[str, str] | None = None
     from .atomic import atomic_write_bytes
 
     if decimal == "," and delimiter == ",":
-        raise ParameterError("decimal comma with comma delimiter", field="parameter 'decimal'",
-                             expected="delimiter ';' or tab")
+        raise ParameterError(
+            "decimal comma with comma delimiter", field="parameter 'decimal'", expected="delimiter ';' or tab"
+        )
     chans = list(run)
     if not chans:
         raise ParameterError(f"run {run.id!r} has no channels", expected="at least one channel")
     t = chans[0].time
     for c in chans[1:]:
         if c.n != chans[0].n or not np.allclose(c.time, t, rtol=0, atol=1e-12):
-            raise ParameterError(f"channel {c.name!r} has another time base than {chans[0].name!r}",
-                                 expected="channels sampled at the same times (resample first)")
+            raise ParameterError(
+                f"channel {c.name!r} has another time base than {chans[0].name!r}",
+                expected="channels sampled at the same times (resample first)",
+            )
     units = dict(units or {})
     cols, unit_row = [convert(t, "s", time_unit)], [time_unit]
     for c in chans:

@@ -105,8 +105,9 @@ def _to_json(obj, what: str) -> str:
     try:
         return json.dumps(obj, default=_json_default)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{what} cannot be stored: {exc}",
-                             expected="metadata made of numbers, strings, lists and dicts") from None
+        raise ParameterError(
+            f"{what} cannot be stored: {exc}", expected="metadata made of numbers, strings, lists and dicts"
+        ) from None
 
 
 def _from_json(text, source, field: str):
@@ -115,8 +116,9 @@ def _from_json(text, source, field: str):
     try:
         return json.loads(text)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"metadata is not valid JSON ({exc})", source=source, field=field,
-                         expected="a JSON object") from None
+        raise InputError(
+            f"metadata is not valid JSON ({exc})", source=source, field=field, expected="a JSON object"
+        ) from None
 
 
 def _attr_str(value) -> str:
@@ -127,13 +129,19 @@ def _attr_str(value) -> str:
 def _encode_run(run: Run) -> dict[str, Any]:
     """Everything to write for one run, serialised first so a bad run fails before any I/O."""
     where = f"run {run.id!r}"
-    scalars = [{"name": s.name, "value": s.value, "quantity": s.quantity, "uncertainty": s.uncertainty,
-                "meta": dict(s.meta)} for s in run.scalars.values()]
+    scalars = [
+        {"name": s.name, "value": s.value, "quantity": s.quantity, "uncertainty": s.uncertainty, "meta": dict(s.meta)}
+        for s in run.scalars.values()
+    ]
     chans = []
     for ch in run:
         chans.append((ch, _to_json(dict(ch.meta), f"{where}, channel {ch.name!r} metadata")))
-    return {"run": run, "meta": _to_json(run.meta, f"{where} metadata"),
-            "scalars": _to_json(scalars, f"{where} scalars"), "channels": chans}
+    return {
+        "run": run,
+        "meta": _to_json(run.meta, f"{where} metadata"),
+        "scalars": _to_json(scalars, f"{where} scalars"),
+        "channels": chans,
+    }
 
 
 def _write_channel(chan_grp, time_grp, ch: Channel, meta_json: str, time_keys: dict, compression):
@@ -176,8 +184,9 @@ def _write_run(runs_grp, enc: dict[str, Any], compression) -> None:
         _write_channel(chan_grp, time_grp, ch, meta_json, time_keys, compression)
 
 
-def write_runs(path: str | Path, runs: Run | Iterable[Run], *, mode: str = "replace",
-               compression: str | None = None) -> Path:
+def write_runs(
+    path: str | Path, runs: Run | Iterable[Run], *, mode: str = "replace", compression: str | None = None
+) -> Path:
     """Write runs to an HDF5 run store, atomically.
 
     Parameters
@@ -223,17 +232,16 @@ def write_runs(path: str | Path, runs: Run | Iterable[Run], *, mode: str = "repl
         with _open(target) as f:
             _check_store(f, target)
             keep_from = [k for k in f["runs"] if _attr_str(f["runs"][k].attrs.get("run_id", k)) not in ids]
-    with atomic_path(target, suffix=".h5.tmp") as tmp:
-        with h5py.File(tmp, "w", track_order=True) as out:
-            out.attrs["format"] = FORMAT_NAME
-            out.attrs["format_version"] = FORMAT_VERSION
-            runs_grp = out.create_group("runs", track_order=True)
-            if keep_from:
-                with h5py.File(target, "r") as old:
-                    for key in keep_from:
-                        old.copy(old["runs"][key], runs_grp, name=key)
-            for enc in encoded:
-                _write_run(runs_grp, enc, compression)
+    with atomic_path(target, suffix=".h5.tmp") as tmp, h5py.File(tmp, "w", track_order=True) as out:
+        out.attrs["format"] = FORMAT_NAME
+        out.attrs["format_version"] = FORMAT_VERSION
+        runs_grp = out.create_group("runs", track_order=True)
+        if keep_from:
+            with h5py.File(target, "r") as old:
+                for key in keep_from:
+                    old.copy(old["runs"][key], runs_grp, name=key)
+        for enc in encoded:
+            _write_run(runs_grp, enc, compression)
     return target
 
 
@@ -241,21 +249,32 @@ def write_runs(path: str | Path, runs: Run | Iterable[Run], *, mode: str = "repl
 def _check_store(f, source) -> None:
     fmt = f.attrs.get("format")
     if fmt is None or _attr_str(fmt) != FORMAT_NAME:
-        raise InputError("not a correlate run store (no format='correlate-runs' attribute)", source=source,
-                         field="attribute 'format' of /",
-                         expected="a file written by correlate.io.hdf5.write_runs, or read_hdf5_generic(path, mapping)")
+        raise InputError(
+            "not a correlate run store (no format='correlate-runs' attribute)",
+            source=source,
+            field="attribute 'format' of /",
+            expected="a file written by correlate.io.hdf5.write_runs, or read_hdf5_generic(path, mapping)",
+        )
     version = int(f.attrs.get("format_version", 0))
     if version > FORMAT_VERSION:
-        raise InputError(f"store format version {version} is newer than this reader ({FORMAT_VERSION})",
-                         source=source, field="attribute 'format_version' of /", expected=f"<= {FORMAT_VERSION}")
+        raise InputError(
+            f"store format version {version} is newer than this reader ({FORMAT_VERSION})",
+            source=source,
+            field="attribute 'format_version' of /",
+            expected=f"<= {FORMAT_VERSION}",
+        )
     if "runs" not in f:
         raise InputError("no /runs group", source=source, field="/runs", expected="a /runs group")
 
 
 def _need(attrs, key: str, source, where: str):
     if key not in attrs:
-        raise InputError(f"missing attribute {key!r}", source=source, field=f"attribute {key!r} of {where}",
-                         expected="the attributes of the correlate run store layout (docs/formats.md)")
+        raise InputError(
+            f"missing attribute {key!r}",
+            source=source,
+            field=f"attribute {key!r} of {where}",
+            expected="the attributes of the correlate run store layout (docs/formats.md)",
+        )
     return attrs[key]
 
 
@@ -267,11 +286,14 @@ def _read_group(grp, source) -> Run:
     scalars = []
     for s in _from_json(grp.attrs.get("scalars", "[]"), source, f"attribute 'scalars' of {where}"):
         try:
-            scalars.append(Scalar(s["name"], float(s["value"]), s["quantity"], s.get("uncertainty"),
-                                  s.get("meta", {})))
+            scalars.append(Scalar(s["name"], float(s["value"]), s["quantity"], s.get("uncertainty"), s.get("meta", {})))
         except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"bad scalar entry {s!r} ({exc})", source=source, field=f"attribute 'scalars' of {where}",
-                             expected="name, value, quantity") from None
+            raise InputError(
+                f"bad scalar entry {s!r} ({exc})",
+                source=source,
+                field=f"attribute 'scalars' of {where}",
+                expected="name, value, quantity",
+            ) from None
     time_grp = grp.get("time")
     times: dict[str, np.ndarray] = {}
     channels = []
@@ -298,39 +320,55 @@ def _read_group(grp, source) -> Run:
         try:
             values = ds[()]
         except OSError as exc:
-            raise InputError(f"cannot read the data ({exc})", source=source, field=dwhere,
-                             expected="a complete HDF5 file") from None
+            raise InputError(
+                f"cannot read the data ({exc})", source=source, field=dwhere, expected="a complete HDF5 file"
+            ) from None
         if values.ndim != 1:
-            raise InputError(f"dataset has shape {values.shape}", source=source, field=dwhere,
-                             expected="a one-dimensional dataset")
+            raise InputError(
+                f"dataset has shape {values.shape}", source=source, field=dwhere, expected="a one-dimensional dataset"
+            )
         if values.dtype != np.float64:
             values = values.astype(np.float64)
         if quantity not in QUANTITY_SI:
-            raise UnitError(f"unknown quantity {quantity!r}", source=source, field=f"attribute 'quantity' of {dwhere}",
-                            expected="one of " + ", ".join(QUANTITY_SI))
+            raise UnitError(
+                f"unknown quantity {quantity!r}",
+                source=source,
+                field=f"attribute 'quantity' of {dwhere}",
+                expected="one of " + ", ".join(QUANTITY_SI),
+            )
         if unit != QUANTITY_SI[quantity]:  # written by another tool in a non-SI unit
             try:
                 values, _, _ = to_si(values, unit, quantity)
             except UnitError as exc:
-                raise UnitError(exc.problem, source=source, field=f"attribute 'unit' of {dwhere}",
-                                expected=exc.expected) from None
+                raise UnitError(
+                    exc.problem, source=source, field=f"attribute 'unit' of {dwhere}", expected=exc.expected
+                ) from None
         try:
             if "dt" in present:
-                ch = Channel(name, quantity, values, dt=float(attrs["dt"]),
-                             t0=float(attrs["t0"]) if "t0" in present else 0.0, meta=ch_meta)
+                ch = Channel(
+                    name,
+                    quantity,
+                    values,
+                    dt=float(attrs["dt"]),
+                    t0=float(attrs["t0"]) if "t0" in present else 0.0,
+                    meta=ch_meta,
+                )
             else:
                 tkey = _attr_str(_need(attrs, "time", source, dwhere))
                 if tkey not in times:
                     if time_grp is None or tkey not in time_grp:
-                        raise InputError(f"time dataset {tkey!r} is missing", source=source,
-                                         field=f"attribute 'time' of {dwhere}", expected=f"{where}/time/{tkey}")
+                        raise InputError(
+                            f"time dataset {tkey!r} is missing",
+                            source=source,
+                            field=f"attribute 'time' of {dwhere}",
+                            expected=f"{where}/time/{tkey}",
+                        )
                     times[tkey] = time_grp[tkey][()].astype(np.float64, copy=False)
                 ch = Channel(name, quantity, values, time_explicit=times[tkey], meta=ch_meta)
         except CorrelateError as exc:
             raise type(exc)(exc.problem, source=source, field=dwhere, expected=exc.expected) from None
         channels.append(ch)
-    return Run(run_id, channels, configuration=None if cfg is None else _attr_str(cfg),
-               scalars=scalars, meta=meta)
+    return Run(run_id, channels, configuration=None if cfg is None else _attr_str(cfg), scalars=scalars, meta=meta)
 
 
 def _with_provenance(run: Run, source: Path, digest: str | None) -> Run:
@@ -338,8 +376,7 @@ def _with_provenance(run: Run, source: Path, digest: str | None) -> Run:
     # under "derived_from"; source_files names the store it was read from now.
     meta = dict(run.meta)
     if "source_files" in meta and "derived_from" not in meta:
-        meta["derived_from"] = {"source_files": meta.get("source_files"),
-                                "source_hashes": meta.get("source_hashes")}
+        meta["derived_from"] = {"source_files": meta.get("source_files"), "source_hashes": meta.get("source_hashes")}
     key = str(source.resolve())
     meta["source_files"] = [key]
     meta["source_hashes"] = {key: digest} if digest is not None else {}
@@ -362,8 +399,12 @@ def _read(path, run_ids: list[str] | None, hash_source: bool) -> list[Run]:
             else:
                 missing = [r for r in run_ids if r not in by_id]
                 if missing:
-                    raise InputError(f"no run {missing[0]!r} in the store", source=p, field=f"run {missing[0]!r}",
-                                     expected="one of " + (", ".join(by_id) or "(the store is empty)"))
+                    raise InputError(
+                        f"no run {missing[0]!r} in the store",
+                        source=p,
+                        field=f"run {missing[0]!r}",
+                        expected="one of " + (", ".join(by_id) or "(the store is empty)"),
+                    )
                 keys = [by_id[r] for r in run_ids]
             try:
                 runs = [_read_group(grp[k], p) for k in keys]
@@ -419,11 +460,13 @@ def _dataset(f, path: str, source, field: str):
 
     obj = f.get(path)
     if obj is None or not isinstance(obj, h5py.Dataset):
-        raise InputError(f"no dataset {path!r}", source=source, field=field,
-                         expected="a dataset path that exists in the file")
+        raise InputError(
+            f"no dataset {path!r}", source=source, field=field, expected="a dataset path that exists in the file"
+        )
     if obj.ndim != 1 and not (obj.ndim == 2 and 1 in obj.shape):
-        raise InputError(f"dataset {path!r} has shape {obj.shape}", source=source, field=field,
-                         expected="a one-dimensional dataset")
+        raise InputError(
+            f"dataset {path!r} has shape {obj.shape}", source=source, field=field, expected="a one-dimensional dataset"
+        )
     return obj
 
 
@@ -456,13 +499,17 @@ def read_hdf5_generic(path: str | Path, mapping: Mapping[str, Any], **options) -
     """
     p = assemble.check_exists(path)
     opts = assemble.check_options(options, ("hash_source",), p, "HDF5")
-    if not isinstance(mapping, Mapping) or not isinstance(mapping.get("channels"), Mapping) \
-            or not mapping["channels"]:
-        raise ParameterError("mapping needs a 'channels' table", source=p, field="parameter 'mapping'",
-                             expected="{'channels': {name: dataset path or {'path': ..., 'unit': ...}}}")
+    if not isinstance(mapping, Mapping) or not isinstance(mapping.get("channels"), Mapping) or not mapping["channels"]:
+        raise ParameterError(
+            "mapping needs a 'channels' table",
+            source=p,
+            field="parameter 'mapping'",
+            expected="{'channels': {name: dataset path or {'path': ..., 'unit': ...}}}",
+        )
     digest = assemble.sha256_file(p) if options.get("hash_source", True) else None
     channels = []
     with _open(p) as f:
+
         def time_of(spec, field):
             if isinstance(spec, str):
                 spec = {"path": spec}
@@ -473,23 +520,28 @@ def read_hdf5_generic(path: str | Path, mapping: Mapping[str, Any], **options) -
                 t, _, _ = to_si(raw, unit, "time")
             except UnitError as exc:
                 raise UnitError(exc.problem, source=p, field=field, expected="a unit of time such as s or ms") from None
-            return assemble.time_base(t, source=p, where=lambda i: f"{ds.name}[{i}]",
-                                      tolerance=opts["uniform_tolerance"])
+            return assemble.time_base(
+                t, source=p, where=lambda i: f"{ds.name}[{i}]", tolerance=opts["uniform_tolerance"]
+            )
 
         shared_time = None
         for name, spec in mapping["channels"].items():
             if isinstance(spec, str):
                 spec = {"path": spec}
             if not isinstance(spec, Mapping) or "path" not in spec:
-                raise ParameterError(f"channel {name!r}: no dataset path", source=p,
-                                     field=f"parameter 'mapping', channel {name!r}", expected="{'path': '/group/dataset'}")
+                raise ParameterError(
+                    f"channel {name!r}: no dataset path",
+                    source=p,
+                    field=f"parameter 'mapping', channel {name!r}",
+                    expected="{'path': '/group/dataset'}",
+                )
             field = f"dataset {spec['path']!r}"
             ds = _dataset(f, spec["path"], p, field)
             try:
                 values = np.asarray(ds[()], dtype=np.float64).ravel()
             except (TypeError, ValueError) as exc:
                 raise InputError(f"not numeric data ({exc})", source=p, field=field, expected="numbers") from None
-            assemble.check_finite(values, source=p, where=lambda i: f"{ds.name}[{i}]")
+            assemble.check_finite(values, source=p, where=lambda i, name=ds.name: f"{name}[{i}]")
             unit = spec.get("unit")
             if unit is None:
                 found = _attr_lookup(f, ds, spec.get("unit_attr", mapping.get("unit_attr", "unit")))
@@ -503,10 +555,14 @@ def read_hdf5_generic(path: str | Path, mapping: Mapping[str, Any], **options) -
                     if shared_time is None:
                         shared_time = time_of(tspec, "mapping 'time'")
                     timing = shared_time
-                n_t = (round(timing["time"].size) if "time" in timing else None)
+                n_t = round(timing["time"].size) if "time" in timing else None
                 if n_t is not None and n_t != values.size:
-                    raise InputError(f"{values.size} samples but {n_t} time stamps", source=p, field=field,
-                                     expected="one time stamp per sample")
+                    raise InputError(
+                        f"{values.size} samples but {n_t} time stamps",
+                        source=p,
+                        field=field,
+                        expected="one time stamp per sample",
+                    )
             else:
                 dt = None
                 if spec.get("sample_rate"):
@@ -520,23 +576,50 @@ def read_hdf5_generic(path: str | Path, mapping: Mapping[str, Any], **options) -
                     val = _attr_lookup(f, ds, dt_attr)
                     dt = None if val is None else float(np.asarray(val).ravel()[0])
                 if dt is None or not (math.isfinite(dt) and dt > 0):
-                    raise InputError(f"no time base for channel {name!r}", source=p, field=field,
-                                     expected="mapping 'time', 'sample_rate', or an attribute named by "
-                                              "'sample_rate_attr'/'dt_attr' holding a positive number")
+                    raise InputError(
+                        f"no time base for channel {name!r}",
+                        source=p,
+                        field=field,
+                        expected="mapping 'time', 'sample_rate', or an attribute named by "
+                        "'sample_rate_attr'/'dt_attr' holding a positive number",
+                    )
                 t0_attr = spec.get("t0_attr", mapping.get("t0_attr"))
                 t0 = _attr_lookup(f, ds, t0_attr) if t0_attr else None
                 t0 = float(np.asarray(t0).ravel()[0]) if t0 is not None else float(mapping.get("t0", 0.0))
                 timing = {"dt": dt, "t0": t0}
-            channels.append(assemble.make_channel(ds.name, values, unit, timing=timing, source=p, field=field,
-                                                  options=opts, base_name=name, default_name=name,
-                                                  quantity=spec.get("quantity")))
-    return assemble.build_run(mapping.get("run_id") or p.stem, channels, source=p,
-                              hashes={str(p.resolve()): digest} if digest else {}, options=opts, fmt="hdf5",
-                              configuration=mapping.get("configuration"))
+            channels.append(
+                assemble.make_channel(
+                    ds.name,
+                    values,
+                    unit,
+                    timing=timing,
+                    source=p,
+                    field=field,
+                    options=opts,
+                    base_name=name,
+                    default_name=name,
+                    quantity=spec.get("quantity"),
+                )
+            )
+    return assemble.build_run(
+        mapping.get("run_id") or p.stem,
+        channels,
+        source=p,
+        hashes={str(p.resolve()): digest} if digest else {},
+        options=opts,
+        fmt="hdf5",
+        configuration=mapping.get("configuration"),
+    )
 
 
-def read_hdf5(path: str | Path, *, run_id: str | None = None, mapping: Mapping[str, Any] | None = None,
-              hash_source: bool = True, **options) -> Run:
+def read_hdf5(
+    path: str | Path,
+    *,
+    run_id: str | None = None,
+    mapping: Mapping[str, Any] | None = None,
+    hash_source: bool = True,
+    **options,
+) -> Run:
     """Read one run from an HDF5 file (the entry point used by :func:`correlate.io.read`).
 
     A run store gives the run ``run_id`` (or its only run); another layout needs
@@ -544,19 +627,30 @@ def read_hdf5(path: str | Path, *, run_id: str | None = None, mapping: Mapping[s
     """
     p = assemble.check_exists(path)
     if mapping is not None:
-        return read_hdf5_generic(p, mapping, run_id=run_id, **options) if run_id else \
-            read_hdf5_generic(p, mapping, **options)
+        return (
+            read_hdf5_generic(p, mapping, run_id=run_id, **options)
+            if run_id
+            else read_hdf5_generic(p, mapping, **options)
+        )
     opts = assemble.check_options(options, (), p, "HDF5 run store")
     if opts["units"] or opts["quantities"]:
-        raise ParameterError("units/quantities options do not apply to a run store (it is stored in SI)",
-                             source=p, field="parameter 'units'", expected="no units option")
+        raise ParameterError(
+            "units/quantities options do not apply to a run store (it is stored in SI)",
+            source=p,
+            field="parameter 'units'",
+            expected="no units option",
+        )
     with _open(p) as f:
         _check_store(f, p)
         ids = [_attr_str(f["runs"][k].attrs.get("run_id", urllib.parse.unquote(k))) for k in f["runs"]]
     if run_id is None:
         if len(ids) != 1:
-            raise InputError(f"the store holds {len(ids)} runs", source=p, field="parameter 'run_id'",
-                             expected="run_id= one of " + (", ".join(ids) or "(none)"))
+            raise InputError(
+                f"the store holds {len(ids)} runs",
+                source=p,
+                field="parameter 'run_id'",
+                expected="run_id= one of " + (", ".join(ids) or "(none)"),
+            )
         run_id = ids[0]
     run = read_run(p, run_id, hash_source=hash_source)
     if opts["channel_map"]:

@@ -39,7 +39,7 @@ def _open(MDF, p: Path):
     try:
         try:
             return MDF(p), None
-        except Exception as exc:  # asammdf raises MdfException, struct.error, ValueError ... on bad files
+        except Exception as exc:  # noqa: BLE001  asammdf raises MdfException, struct.error, ValueError ... on bad files
             problem = f"{type(exc).__name__}: {exc}"
         gc.collect()
         return None, problem
@@ -68,8 +68,9 @@ def read_mdf(path: str | Path, **options) -> Run:
     logging.getLogger("asammdf").setLevel(logging.ERROR)
     mdf, problem = _open(MDF, p)
     if mdf is None:
-        raise InputError(f"not a readable MDF file ({problem})", source=p,
-                         expected="a complete ASAM MDF file (truncated?)")
+        raise InputError(
+            f"not a readable MDF file ({problem})", source=p, expected="a complete ASAM MDF file (truncated?)"
+        )
     channels = []
     try:
         counts: dict[str, int] = {}
@@ -81,26 +82,41 @@ def read_mdf(path: str | Path, **options) -> Run:
             try:
                 values = np.asarray(s.samples, dtype=np.float64)
             except (TypeError, ValueError):
-                raise InputError(f"samples of type {s.samples.dtype} are not numeric", source=p, field=field,
-                                 expected="numeric samples") from None
+                raise InputError(
+                    f"samples of type {s.samples.dtype} are not numeric",
+                    source=p,
+                    field=field,
+                    expected="numeric samples",
+                ) from None
             if values.ndim != 1 or values.size == 0:
                 continue
             assemble.check_finite(values, source=p, where=lambda i, f=field: f"{f}, sample {i}")
             t = np.asarray(s.timestamps, dtype=np.float64)
-            timing = assemble.time_base(t, source=p, where=lambda i, f=field: f"{f}, sample {i}",
-                                        tolerance=opts["uniform_tolerance"])
+            timing = assemble.time_base(
+                t, source=p, where=lambda i, f=field: f"{f}, sample {i}", tolerance=opts["uniform_tolerance"]
+            )
             base, embedded = names.split_unit(s.name)
             unit = s.unit if s.unit else embedded
             original = s.name if counts[s.name] == 1 else f"{s.name}@{s.group_index}"
             meta = {"mdf_group": s.group_index}
             if s.comment:
                 meta["comment"] = s.comment
-            channels.append(assemble.make_channel(original, values, unit, timing=timing, source=p, field=field,
-                                                  options=opts, base_name=base, meta=meta,
-                                                  aliases=(f"{s.name}@{s.group_index}", s.name)))
+            channels.append(
+                assemble.make_channel(
+                    original,
+                    values,
+                    unit,
+                    timing=timing,
+                    source=p,
+                    field=field,
+                    options=opts,
+                    base_name=base,
+                    meta=meta,
+                    aliases=(f"{s.name}@{s.group_index}", s.name),
+                )
+            )
     finally:
         mdf.close()
     if not channels:
         raise InputError("no channels with data", source=p, expected="at least one channel with samples")
-    return assemble.build_run(p.stem, channels, source=p, hashes={str(p.resolve()): digest}, options=opts,
-                              fmt="mdf")
+    return assemble.build_run(p.stem, channels, source=p, hashes={str(p.resolve()): digest}, options=opts, fmt="mdf")

@@ -24,6 +24,7 @@ to build test data and to export to tools that read MME.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
 import re
@@ -50,10 +51,20 @@ NOVALUE = "NOVALUE"
 
 #: Physical dimension (code characters 13-14) -> quantity.
 DIMENSIONS: dict[str, str] = {
-    "AC": "acceleration", "VE": "velocity", "DS": "displacement", "FO": "force",
-    "PR": "pressure", "TE": "temperature", "MO": "moment", "AN": "angle",
-    "AV": "angular_velocity", "AA": "angular_acceleration", "EN": "energy",
-    "VO": "voltage", "MA": "mass", "TI": "time",
+    "AC": "acceleration",
+    "VE": "velocity",
+    "DS": "displacement",
+    "FO": "force",
+    "PR": "pressure",
+    "TE": "temperature",
+    "MO": "moment",
+    "AN": "angle",
+    "AV": "angular_velocity",
+    "AA": "angular_acceleration",
+    "EN": "energy",
+    "VO": "voltage",
+    "MA": "mass",
+    "TI": "time",
 }
 
 #: Filter class (code character 16) -> CFC (None: unfiltered or not a CFC).
@@ -64,9 +75,21 @@ TEST_OBJECTS = {"B": "barrier", "D": "dummy", "H": "impactor", "S": "sled", "T":
 
 #: Main location (code characters 3-6) -> body used in canonical names.
 MAIN_LOCATIONS: dict[str, str] = {
-    "IMPA": "impactor", "SLED": "sled", "AIRB": "bag", "PLAT": "plate", "LAND": "lander",
-    "SPHE": "sphere", "TEND": "tendon", "WALL": "wall", "BARR": "barrier", "HEAD": "head",
-    "CHST": "chest", "PELV": "pelvis", "VEHC": "vehicle", "TRSL": "rig", "BASE": "base",
+    "IMPA": "impactor",
+    "SLED": "sled",
+    "AIRB": "bag",
+    "PLAT": "plate",
+    "LAND": "lander",
+    "SPHE": "sphere",
+    "TEND": "tendon",
+    "WALL": "wall",
+    "BARR": "barrier",
+    "HEAD": "head",
+    "CHST": "chest",
+    "PELV": "pelvis",
+    "VEHC": "vehicle",
+    "TRSL": "rig",
+    "BASE": "base",
 }
 _BODY_TO_MAIN = {v: k for k, v in MAIN_LOCATIONS.items()}
 _BODY_TO_MAIN["impactor"] = "IMPA"
@@ -102,8 +125,11 @@ class _Container:
                     if not info.is_dir():
                         self.files[info.filename.lower()] = info.filename
             except (zipfile.BadZipFile, OSError, EOFError) as exc:
-                raise InputError(f"not a readable zip archive ({exc})", source=path,
-                                 expected="a complete .zip file (truncated download?)") from None
+                raise InputError(
+                    f"not a readable zip archive ({exc})",
+                    source=path,
+                    expected="a complete .zip file (truncated download?)",
+                ) from None
             self.hashes[str(path.resolve())] = assemble.sha256_file(path)
         elif name.endswith((".tar.gz", ".tgz", ".tar", ".tar.bz2", ".tar.xz")):
             self.kind = "tar"
@@ -115,12 +141,16 @@ class _Container:
                             self._data[member.name.lower()] = f.read()
                             self.files[member.name.lower()] = member.name
             except (tarfile.TarError, OSError, EOFError, zlib_error()) as exc:
-                raise InputError(f"not a readable tar archive ({exc})", source=path,
-                                 expected="a complete .tar.gz file (truncated download?)") from None
+                raise InputError(
+                    f"not a readable tar archive ({exc})",
+                    source=path,
+                    expected="a complete .tar.gz file (truncated download?)",
+                ) from None
             self.hashes[str(path.resolve())] = assemble.sha256_file(path)
         else:
-            raise InputError("not an MME folder or archive", source=path,
-                             expected="a folder, .mme file, .zip or .tar.gz")
+            raise InputError(
+                "not an MME folder or archive", source=path, expected="a folder, .mme file, .zip or .tar.gz"
+            )
 
     def display(self, key: str) -> str:
         real = self.files[key]
@@ -137,8 +167,11 @@ class _Container:
             try:
                 return self._zip.read(real)
             except (zipfile.BadZipFile, OSError, EOFError, zlib_error()) as exc:
-                raise InputError(f"cannot extract {real!r} ({exc})", source=self.path,
-                                 expected="a complete .zip file (truncated download?)") from None
+                raise InputError(
+                    f"cannot extract {real!r} ({exc})",
+                    source=self.path,
+                    expected="a complete .zip file (truncated download?)",
+                ) from None
         return self._data[key]
 
     def close(self):
@@ -161,8 +194,9 @@ def decode_text(data: bytes) -> str:
         return data.decode("latin-1")
 
 
-def parse_lines(lines: list[str], source: str, *, stop_at_data: bool = False
-                ) -> tuple[list[tuple[int, str, str | None]], int]:
+def parse_lines(
+    lines: list[str], source: str, *, stop_at_data: bool = False
+) -> tuple[list[tuple[int, str, str | None]], int]:
     """``Key   :value`` lines -> [(line number, key, value or None)].
 
     With ``stop_at_data`` parsing stops at the first line without a colon
@@ -175,8 +209,12 @@ def parse_lines(lines: list[str], source: str, *, stop_at_data: bool = False
         if ":" not in line:
             if stop_at_data:
                 return entries, i
-            raise InputError(f"line {line.strip()[:40]!r} is not 'key: value'", source=source, field=f"line {i + 1}",
-                             expected="a key padded to 28 characters, ':' and the value")
+            raise InputError(
+                f"line {line.strip()[:40]!r} is not 'key: value'",
+                source=source,
+                field=f"line {i + 1}",
+                expected="a key padded to 28 characters, ':' and the value",
+            )
         key, _, value = line.partition(":")
         value = value.strip()
         entries.append((i + 1, key.strip(), None if value.upper() == NOVALUE or value == "" else value))
@@ -219,11 +257,13 @@ class _Header:
         try:
             value = float(text.replace(",", ".") if "." not in text else text)
         except ValueError:
-            raise InputError(f"{text!r} is not a number", source=self.source, field=self.line(key),
-                             expected=expected) from None
+            raise InputError(
+                f"{text!r} is not a number", source=self.source, field=self.line(key), expected=expected
+            ) from None
         if not math.isfinite(value):
-            raise InputError(f"{text!r} is not a finite number", source=self.source, field=self.line(key),
-                             expected=expected)
+            raise InputError(
+                f"{text!r} is not a finite number", source=self.source, field=self.line(key), expected=expected
+            )
         return value
 
     def as_dict(self) -> dict[str, Any]:
@@ -263,8 +303,9 @@ def decode_code(code: str) -> dict[str, Any]:
     quantity = DIMENSIONS.get(dim)
     direction = dirc.lower() if dirc in "XYZR" else None
     body = MAIN_LOCATIONS.get(main, main.lower() if main.isalpha() else None)
-    number = int(pos) if pos.isdigit() and pos != "0" else (int(fine[:2]) if fine[:2].isdigit() and int(fine[:2]) > 0
-                                                            else 1)
+    number = (
+        int(pos) if pos.isdigit() and pos != "0" else (int(fine[:2]) if fine[:2].isdigit() and int(fine[:2]) > 0 else 1)
+    )
     name = None
     if body is not None:
         if dim == "AC" and direction:
@@ -281,10 +322,20 @@ def decode_code(code: str) -> dict[str, Any]:
             name = f"F{number}"
         elif dim == "FO":
             name = f"force_{body}"
-    return {"code": c, "test_object": TEST_OBJECTS.get(obj, "vehicle" if obj.isdigit() else obj),
-            "position": pos, "main_location": main, "fine_location": fine, "dimension": dim,
-            "direction": direction, "filter_class": filt, "quantity": quantity,
-            "cfc": FILTER_CLASSES.get(filt), "default_name": name, "body": body}
+    return {
+        "code": c,
+        "test_object": TEST_OBJECTS.get(obj, "vehicle" if obj.isdigit() else obj),
+        "position": pos,
+        "main_location": main,
+        "fine_location": fine,
+        "dimension": dim,
+        "direction": direction,
+        "filter_class": filt,
+        "quantity": quantity,
+        "cfc": FILTER_CLASSES.get(filt),
+        "default_name": name,
+        "body": body,
+    }
 
 
 def encode_code(ch: Channel) -> str:
@@ -327,11 +378,17 @@ def _find_mme(cont: _Container, wanted: str | None) -> str:
         return wanted
     found = sorted((k for k in cont.files if k.endswith(".mme")), key=lambda k: (k.count("/"), k))
     if not found:
-        raise InputError("no .mme test header file", source=cont.path,
-                         expected="an ISO/TS 13499 test: <test>.mme and a Channel folder")
+        raise InputError(
+            "no .mme test header file",
+            source=cont.path,
+            expected="an ISO/TS 13499 test: <test>.mme and a Channel folder",
+        )
     if len(found) > 1 and found[0].count("/") == found[1].count("/"):
-        raise InputError(f"{len(found)} .mme files: {', '.join(cont.files[k] for k in found)}", source=cont.path,
-                         expected="one test per folder or archive (give the .mme file)")
+        raise InputError(
+            f"{len(found)} .mme files: {', '.join(cont.files[k] for k in found)}",
+            source=cont.path,
+            expected="one test per folder or archive (give the .mme file)",
+        )
     return found[0]
 
 
@@ -349,8 +406,12 @@ def _read_samples(text_lines, start, source) -> np.ndarray:
         try:
             float(ln)
         except ValueError:
-            raise InputError(f"{ln.strip()[:40]!r} is not a number", source=source, field=f"line {i + 1}",
-                             expected="one sample value a line") from None
+            raise InputError(
+                f"{ln.strip()[:40]!r} is not a number",
+                source=source,
+                field=f"line {i + 1}",
+                expected="one sample value a line",
+            ) from None
     raise InputError("cannot read the samples", source=source, expected="one sample value a line")
 
 
@@ -399,7 +460,7 @@ def read_mme(path: str | Path, **options) -> Run:
         cont.close()
 
 
-def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
+def _read_container(cont: _Container, wanted: str | None, opts) -> Run:  # noqa: C901  (to split: issue 10)
     mme_key = _find_mme(cont, wanted)
     mme_src = cont.display(mme_key)
     mme_lines = decode_text(cont.read(mme_key)).splitlines()
@@ -413,11 +474,18 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
     # The channel folder sits beside the .mme file.
     base = str(PurePosixPath(mme_key).parent)
     prefix = "" if base == "." else base + "/"
-    chn_keys = sorted(k for k in cont.files if k.startswith(prefix + "channel/") and k.endswith(".chn")
-                      and k.count("/") == prefix.count("/") + 1)
+    chn_keys = sorted(
+        k
+        for k in cont.files
+        if k.startswith(prefix + "channel/") and k.endswith(".chn") and k.count("/") == prefix.count("/") + 1
+    )
     if not chn_keys:
-        raise InputError("no Channel/<test>.chn channel list", source=cont.path,
-                         field=f"{prefix}Channel/", expected="a Channel folder with a .chn file")
+        raise InputError(
+            "no Channel/<test>.chn channel list",
+            source=cont.path,
+            field=f"{prefix}Channel/",
+            expected="a Channel folder with a .chn file",
+        )
     stem = PurePosixPath(mme_key).stem
     chn_key = next((k for k in chn_keys if PurePosixPath(k).stem == stem), chn_keys[0])
     chn_src = cont.display(chn_key)
@@ -427,12 +495,19 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
     if chn.has("Number of channels"):
         n_decl = int(chn.number("Number of channels", "the number of channels"))
         if n_decl != len(listed):
-            raise InputError(f"'Number of channels' is {n_decl} but {len(listed)} channels are listed",
-                             source=chn_src, field=chn.line("Number of channels"),
-                             expected="one 'Name of channel NNN' line per channel")
+            raise InputError(
+                f"'Number of channels' is {n_decl} but {len(listed)} channels are listed",
+                source=chn_src,
+                field=chn.line("Number of channels"),
+                expected="one 'Name of channel NNN' line per channel",
+            )
     if not listed:
-        raise InputError("no channels listed", source=chn_src, field="key 'Name of channel 001'",
-                         expected="'Name of channel 001' ... lines")
+        raise InputError(
+            "no channels listed",
+            source=chn_src,
+            field="key 'Name of channel 001'",
+            expected="'Name of channel 001' ... lines",
+        )
     chn_stem = PurePosixPath(cont.files[chn_key]).stem  # as spelled, for messages; keys are lower-case
     folder = str(PurePosixPath(chn_key).parent) + "/"
 
@@ -444,8 +519,12 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
         if ch_key not in cont.files:
             alt = [k for k in cont.files if k.startswith(folder) and re.search(rf"\.0*{int(num)}$", k)]
             if not alt:
-                raise InputError(f"channel file {chn_stem}.{num} is missing", source=chn_src,
-                                 field=f"line {no}, key {key!r}", expected=f"a file Channel/{chn_stem}.{num}")
+                raise InputError(
+                    f"channel file {chn_stem}.{num} is missing",
+                    source=chn_src,
+                    field=f"line {no}, key {key!r}",
+                    expected=f"a file Channel/{chn_stem}.{num}",
+                )
             ch_key = alt[0]
         src = cont.display(ch_key)
         lines = decode_text(cont.read(ch_key)).splitlines()
@@ -457,14 +536,28 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
         if hdr.has("Number of samples") and hdr.get("Number of samples") is not None:
             n_decl = int(hdr.number("Number of samples", "the number of samples"))
             if n_decl != values.size:
-                raise InputError(f"'Number of samples' is {n_decl} but the file holds {values.size} values",
-                                 source=src, field=hdr.line("Number of samples"),
-                                 expected="as many values as 'Number of samples' says")
+                raise InputError(
+                    f"'Number of samples' is {n_decl} but the file holds {values.size} values",
+                    source=src,
+                    field=hdr.line("Number of samples"),
+                    expected="as many values as 'Number of samples' says",
+                )
         code = hdr.get("Channel code") or (value.split("/")[0].strip() if value else "")
         if not code and hdr.get("Name of the channel") is None:
             hdr.need("Channel code", "the 16-character channel code")
-        parsed.append({"num": num, "src": src, "hdr": hdr, "lines": lines, "start": start, "values": values,
-                       "code": code, "listed": value, "chn_line": no})
+        parsed.append(
+            {
+                "num": num,
+                "src": src,
+                "hdr": hdr,
+                "lines": lines,
+                "start": start,
+                "values": values,
+                "code": code,
+                "listed": value,
+                "chn_line": no,
+            }
+        )
 
     # Which channels are time bases of others (explicit time).
     def ref_of(item) -> str | None:
@@ -479,13 +572,21 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
     def find(ref: str, item):
         r = ref.strip().lower()
         for other in parsed:
-            labels = {other["code"].lower(), (other["hdr"].get("Name of the channel") or "").lower(),
-                      other["num"], other["num"].lstrip("0"), f"{chn_stem}.{other['num']}".lower()} - {""}
+            labels = {
+                other["code"].lower(),
+                (other["hdr"].get("Name of the channel") or "").lower(),
+                other["num"],
+                other["num"].lstrip("0"),
+                f"{chn_stem}.{other['num']}".lower(),
+            } - {""}
             if r in labels:
                 return other
-        raise InputError(f"reference channel {ref!r} is not in the test", source=item["src"],
-                         field=item["hdr"].line("Reference channel"),
-                         expected="the code, name or number of a channel of this test")
+        raise InputError(
+            f"reference channel {ref!r} is not in the test",
+            source=item["src"],
+            field=item["hdr"].line("Reference channel"),
+            expected="the code, name or number of a channel of this test",
+        )
 
     time_refs = {}
     for item in parsed:
@@ -499,27 +600,43 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
         if item["num"] in time_nums:
             continue
         hdr, src, values = item["hdr"], item["src"], item["values"]
-        assemble.check_finite(values, source=src,
-                              where=lambda i, it=item: f"line {_line_of_sample(it['lines'], it['start'], i)}")
+        assemble.check_finite(
+            values, source=src, where=lambda i, it=item: f"line {_line_of_sample(it['lines'], it['start'], i)}"
+        )
         if item["num"] in time_refs:
             t_item = time_refs[item["num"]]
             t_unit = t_item["hdr"].get("Unit") or "s"
             try:
                 t_si = convert(t_item["values"], t_unit, "s")
             except UnitError as exc:
-                raise UnitError(exc.problem, source=t_item["src"], field=t_item["hdr"].line("Unit"),
-                                expected="a unit of time such as s or ms") from None
+                raise UnitError(
+                    exc.problem,
+                    source=t_item["src"],
+                    field=t_item["hdr"].line("Unit"),
+                    expected="a unit of time such as s or ms",
+                ) from None
             if t_si.size != values.size:
-                raise InputError(f"{values.size} samples but the time channel has {t_si.size}", source=src,
-                                 field=hdr.line("Reference channel"), expected="one time per sample")
+                raise InputError(
+                    f"{values.size} samples but the time channel has {t_si.size}",
+                    source=src,
+                    field=hdr.line("Reference channel"),
+                    expected="one time per sample",
+                )
             timing = assemble.time_base(
-                t_si, source=t_item["src"], tolerance=opts["uniform_tolerance"],
-                where=lambda i, it=t_item: f"line {_line_of_sample(it['lines'], it['start'], i)}")
+                t_si,
+                source=t_item["src"],
+                tolerance=opts["uniform_tolerance"],
+                where=lambda i, it=t_item: f"line {_line_of_sample(it['lines'], it['start'], i)}",
+            )
         else:
             dt = hdr.number("Sampling interval", "the sampling interval [s]")
             if not dt > 0:
-                raise InputError(f"sampling interval {dt!r} is not positive", source=src,
-                                 field=hdr.line("Sampling interval"), expected="a positive interval [s]")
+                raise InputError(
+                    f"sampling interval {dt!r} is not positive",
+                    source=src,
+                    field=hdr.line("Sampling interval"),
+                    expected="a positive interval [s]",
+                )
             t0 = hdr.number("Time of first sample", "the time of the first sample [s]")
             timing = {"dt": dt, "t0": t0}
         code = item["code"]
@@ -533,10 +650,8 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
         cfc = dec.get("cfc")
         cfc_key = hdr.get("Channel frequency class")
         if cfc_key is not None:
-            try:
+            with contextlib.suppress(ValueError):
                 cfc = int(float(cfc_key))
-            except ValueError:
-                pass
         meta = {"cfc": cfc, "mme_code": code or None, "channel_number": item["num"]}
         for k in ("test_object", "position", "main_location", "fine_location", "dimension", "filter_class"):
             if dec.get(k) is not None:
@@ -550,29 +665,49 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
             base, default = lab_name, None
         else:
             base, default = (code or lab_name), dec.get("default_name") or lab_name or code
-            if dec.get("body") and dec.get("default_name") and not re.match(r"^(P|Tgas|F)\d+$",
-                                                                            dec["default_name"]):
+            if dec.get("body") and dec.get("default_name") and not re.match(r"^(P|Tgas|F)\d+$", dec["default_name"]):
                 meta["location"] = dec["body"]
-        ch = assemble.make_channel(original, values, unit, timing=timing, source=src, field=hdr.line("Unit"),
-                                   options=opts, base_name=base, default_name=default,
-                                   quantity=dec.get("quantity"), meta=meta, aliases=(code, lab_name))
+        ch = assemble.make_channel(
+            original,
+            values,
+            unit,
+            timing=timing,
+            source=src,
+            field=hdr.line("Unit"),
+            options=opts,
+            base_name=base,
+            default_name=default,
+            quantity=dec.get("quantity"),
+            meta=meta,
+            aliases=(code, lab_name),
+        )
         channels.append(ch)
 
     channels = _resolve_duplicates(channels, cont.path)
     scalars = []
     vel = head.get("Impact velocity")
     if vel is not None:
-        s = assemble.scalar_from_text("impact_velocity", vel, "m/s", quantity="velocity", source=mme_src,
-                                      field=head.line("Impact velocity"))
+        s = assemble.scalar_from_text(
+            "impact_velocity", vel, "m/s", quantity="velocity", source=mme_src, field=head.line("Impact velocity")
+        )
         if s is None:
-            raise InputError(f"impact velocity {vel!r} is not a number", source=mme_src,
-                             field=head.line("Impact velocity"), expected="a speed such as '13.5' [m/s] or '48.6 km/h'")
+            raise InputError(
+                f"impact velocity {vel!r} is not a number",
+                source=mme_src,
+                field=head.line("Impact velocity"),
+                expected="a speed such as '13.5' [m/s] or '48.6 km/h'",
+            )
         scalars.append(s)
-    meta = {"mme": head.as_dict(), "comments": head.all("Comments"), "test_number": test_number,
-            "mme_container": cont.kind}
+    meta = {
+        "mme": head.as_dict(),
+        "comments": head.all("Comments"),
+        "test_number": test_number,
+        "mme_container": cont.kind,
+    }
     hashes = dict(cont.hashes)
-    return assemble.build_run(test_number, channels, source=cont.path, hashes=hashes, options=opts, fmt="mme",
-                              scalars=scalars, meta=meta)
+    return assemble.build_run(
+        test_number, channels, source=cont.path, hashes=hashes, options=opts, fmt="mme", scalars=scalars, meta=meta
+    )
 
 
 def _resolve_duplicates(channels: list[Channel], source) -> list[Channel]:
@@ -581,8 +716,12 @@ def _resolve_duplicates(channels: list[Channel], source) -> list[Channel]:
     out = []
     for ch in channels:
         if ch.name in seen and ch.meta.get("mme_code") and ch.meta["mme_code"] not in seen:
-            warnings.warn(f"{source}: channels {ch.name!r} twice; the one with code {ch.meta['mme_code']} "
-                          f"is named by its code (rename with channel_map)", CorrelateWarning, stacklevel=3)
+            warnings.warn(
+                f"{source}: channels {ch.name!r} twice; the one with code {ch.meta['mme_code']} "
+                f"is named by its code (rename with channel_map)",
+                CorrelateWarning,
+                stacklevel=3,
+            )
             ch = ch.replace(name=ch.meta["mme_code"])
         seen.add(ch.name)
         out.append(ch)
@@ -607,10 +746,18 @@ def _fmt(v: float, digits: int) -> str:
     return f"{v:.{digits - 1}E}"
 
 
-def write_mme(target: str | Path, run: Run, *, test_number: str | None = None,
-              units: Mapping[str, str] | None = None, codes: Mapping[str, str] | None = None,
-              digits: int = 9, laboratory: str | None = None, comments: list[str] | None = None,
-              overwrite: bool = False) -> Path:
+def write_mme(
+    target: str | Path,
+    run: Run,
+    *,
+    test_number: str | None = None,
+    units: Mapping[str, str] | None = None,
+    codes: Mapping[str, str] | None = None,
+    digits: int = 9,
+    laboratory: str | None = None,
+    comments: list[str] | None = None,
+    overwrite: bool = False,
+) -> Path:
     """Write a Run as an ISO/TS 13499 test: a folder, a .zip or a .tar.gz.
 
     Parameters
@@ -648,8 +795,11 @@ def write_mme(target: str | Path, run: Run, *, test_number: str | None = None,
     """
     test = str(test_number or run.id)
     if not re.match(r"^[A-Za-z0-9_.\-]+$", test):
-        raise ParameterError(f"test number {test!r} cannot be a file name", field="parameter 'test_number'",
-                             expected="letters, digits, '_', '-', '.'")
+        raise ParameterError(
+            f"test number {test!r} cannot be a file name",
+            field="parameter 'test_number'",
+            expected="letters, digits, '_', '-', '.'",
+        )
     if not len(run):
         raise ParameterError(f"run {run.id!r} has no channels", expected="at least one channel")
     units = dict(units or {})
@@ -675,15 +825,19 @@ def write_mme(target: str | Path, run: Run, *, test_number: str | None = None,
         try:
             check_unit(unit, ch.quantity)
         except UnitError as exc:
-            raise UnitError(exc.problem, field=f"parameter 'units', channel {ch.name!r}",
-                            expected=exc.expected) from None
+            raise UnitError(
+                exc.problem, field=f"parameter 'units', channel {ch.name!r}", expected=exc.expected
+            ) from None
         values = convert(ch.values, ch.unit, unit)
         if not np.all(np.isfinite(values)):
             raise ParameterError(f"channel {ch.name!r} has non-finite values", expected="finite samples")
         code = codes.get(ch.name) or ch.meta.get("mme_code") or encode_code(ch)
         if len(code) != 16:
-            raise ParameterError(f"channel code {code!r} of {ch.name!r} is not 16 characters",
-                                 field="parameter 'codes'", expected="a 16-character ISO/TS 13499 code")
+            raise ParameterError(
+                f"channel code {code!r} of {ch.name!r} is not 16 characters",
+                field="parameter 'codes'",
+                expected="a 16-character ISO/TS 13499 code",
+            )
         ref = None if ch.is_uniform else time_channel_for(ch.time_explicit)
         lines = _channel_header(code, ch.name, unit, values, ch, ref, ch.t0, digits)
         entries.append((code, ch.name, lines))
@@ -694,19 +848,21 @@ def write_mme(target: str | Path, run: Run, *, test_number: str | None = None,
         files[f"Channel/{test}.{i:03d}"] = _encode(lines)
     files[f"Channel/{test}.chn"] = _encode(chn)
 
-    mme = [_line("Data format edition number", "1.6"),
-           _line("Laboratory name", laboratory),
-           _line("Customer name", None),
-           _line("Test number", test),
-           _line("Title", run.configuration),
-           _line("Test date", run.meta.get("test_date")),
-           _line("Test type", run.meta.get("test_type", "drop test")),
-           _line("Number of test objects", 1)]
+    mme = [
+        _line("Data format edition number", "1.6"),
+        _line("Laboratory name", laboratory),
+        _line("Customer name", None),
+        _line("Test number", test),
+        _line("Title", run.configuration),
+        _line("Test date", run.meta.get("test_date")),
+        _line("Test type", run.meta.get("test_type", "drop test")),
+        _line("Number of test objects", 1),
+    ]
     vel = run.scalars.get("impact_velocity")
     mme.append(_line("Impact velocity", None if vel is None else repr(float(vel.value))))
     for text in (comments if comments is not None else run.meta.get("comments", [])) or []:
         for k in range(0, max(len(str(text)), 1), 80 - KEY_WIDTH - 1):
-            mme.append(_line("Comments", str(text)[k:k + 80 - KEY_WIDTH - 1]))
+            mme.append(_line("Comments", str(text)[k : k + 80 - KEY_WIDTH - 1]))
     files[f"{test}.mme"] = _encode(mme)
     return _write_files(Path(target), test, files, overwrite)
 
@@ -732,24 +888,31 @@ def _channel_header(code, name, unit, values, ch: Channel | None, ref, t0, digit
         _line("Channel amplitude class", None),
     ]
     if ref is None and ch is not None:
-        lines += [_line("Reference channel", "implicit"),
-                  _line("Sampling interval", repr(ch.dt)),
-                  _line("Time of first sample", repr(float(t0)))]
+        lines += [
+            _line("Reference channel", "implicit"),
+            _line("Sampling interval", repr(ch.dt)),
+            _line("Time of first sample", repr(float(t0))),
+        ]
     elif ref is not None:
-        lines += [_line("Reference channel", "explicit"),
-                  _line("Reference channel name", ref)]
+        lines += [_line("Reference channel", "explicit"), _line("Reference channel name", ref)]
     else:  # the time channel itself: its values are the times
         lines += [_line("Reference channel", None)]
-    lines += [_line("Bit resolution", None), _line("Number of samples", values.size),
-              _line("Data source", "correlate"), _line("Data status", None)]
+    lines += [
+        _line("Bit resolution", None),
+        _line("Number of samples", values.size),
+        _line("Data source", "correlate"),
+        _line("Data status", None),
+    ]
     if values.size:
         i = int(np.argmax(values))
         j = int(np.argmin(values))
         times = None if ch is None else ch.time
-        lines += [_line("First global maximum value", _fmt(values[i], 7)),
-                  _line("Time of maximum value", None if times is None else _fmt(times[i], 7)),
-                  _line("First global minimum value", _fmt(values[j], 7)),
-                  _line("Time of minimum value", None if times is None else _fmt(times[j], 7))]
+        lines += [
+            _line("First global maximum value", _fmt(values[i], 7)),
+            _line("Time of maximum value", None if times is None else _fmt(times[i], 7)),
+            _line("First global minimum value", _fmt(values[j], 7)),
+            _line("Time of minimum value", None if times is None else _fmt(times[j], 7)),
+        ]
     lines += [_fmt(v, digits) for v in values]
     return lines
 
@@ -759,24 +922,29 @@ def _write_files(target: Path, test: str, files: dict[str, bytes], overwrite: bo
     if name.endswith(".zip"):
         if target.exists() and not overwrite:
             raise InputError("already exists", source=target, expected="a new path, or overwrite=True")
-        with atomic_path(target, suffix=".zip.tmp") as tmp:
-            with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
-                for rel, data in files.items():
-                    z.writestr(f"{test}/{rel}", data)
+        with (
+            atomic_path(target, suffix=".zip.tmp") as tmp,
+            zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z,
+        ):
+            for rel, data in files.items():
+                z.writestr(f"{test}/{rel}", data)
         return target
     if name.endswith((".tar.gz", ".tgz")):
         if target.exists() and not overwrite:
             raise InputError("already exists", source=target, expected="a new path, or overwrite=True")
         import gzip
 
-        with atomic_path(target, suffix=".tar.tmp") as tmp:
-            with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as gz, \
-                    tarfile.open(fileobj=gz, mode="w") as tar:
-                for rel, data in files.items():
-                    info = tarfile.TarInfo(f"{test}/{rel}")
-                    info.size = len(data)
-                    info.mtime = 0  # reproducible archives
-                    tar.addfile(info, io.BytesIO(data))
+        with (
+            atomic_path(target, suffix=".tar.tmp") as tmp,
+            open(tmp, "wb") as raw,
+            gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as gz,
+            tarfile.open(fileobj=gz, mode="w") as tar,
+        ):
+            for rel, data in files.items():
+                info = tarfile.TarInfo(f"{test}/{rel}")
+                info.size = len(data)
+                info.mtime = 0  # reproducible archives
+                tar.addfile(info, io.BytesIO(data))
         return target
     with atomic_folder(target, overwrite=overwrite) as tmp:
         (tmp / "Channel").mkdir()

@@ -39,8 +39,22 @@ _PATTERNS: list[tuple[re.Pattern, str, str]] = [
 ]
 
 #: Names a time column goes by (compared lower-case, unit stripped).
-TIME_NAMES = ("time", "t", "zeit", "temps", "tiempo", "tempo", "time_s", "time_ms",
-              "t_s", "t_ms", "timestamp", "timestamps", "relative time", "x_time")
+TIME_NAMES = (
+    "time",
+    "t",
+    "zeit",
+    "temps",
+    "tiempo",
+    "tempo",
+    "time_s",
+    "time_ms",
+    "t_s",
+    "t_ms",
+    "timestamp",
+    "timestamps",
+    "relative time",
+    "x_time",
+)
 
 _UNIT_IN_NAME = re.compile(r"^\s*(?P<name>.*?)\s*(?:\[(?P<u1>[^\]]*)\]|\((?P<u2>[^)]*)\))\s*$")
 
@@ -116,11 +130,13 @@ def check_options_map(option: str, value, source) -> dict[str, str]:
     """Validate a ``{file name -> something}`` option such as ``channel_map``."""
     if value is None:
         return {}
-    if not isinstance(value, Mapping) or not all(isinstance(k, str) and isinstance(v, str)
-                                                   for k, v in value.items()):
-        raise ParameterError(f"option {option!r} must map names to strings, got {value!r}",
-                             source=source, field=f"parameter {option!r}",
-                             expected="a dict such as {'Druck 1': 'P1'}")
+    if not isinstance(value, Mapping) or not all(isinstance(k, str) and isinstance(v, str) for k, v in value.items()):
+        raise ParameterError(
+            f"option {option!r} must map names to strings, got {value!r}",
+            source=source,
+            field=f"parameter {option!r}",
+            expected="a dict such as {'Druck 1': 'P1'}",
+        )
     return dict(value)
 
 

@@ -47,7 +47,9 @@ def _time_values(ch, source, field, tolerance):
         try:
             t, _, _ = to_si(np.asarray(data, dtype=np.float64), unit, "time")
         except UnitError as exc:
-            raise UnitError(exc.problem, source=source, field=field, expected="a unit of time such as s or ms") from None
+            raise UnitError(
+                exc.problem, source=source, field=field, expected="a unit of time such as s or ms"
+            ) from None
     return assemble.time_base(t, source=source, where=lambda i: f"{field}, sample {i}", tolerance=tolerance)
 
 
@@ -62,7 +64,7 @@ class _Warnings(logging.Handler):
             self.messages.append(msg)
 
 
-def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str | None = None, **options) -> Run:
+def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str | None = None, **options) -> Run:  # noqa: C901  (to split: issue 10)
     """Read an NI TDMS file into a Run.
 
     Parameters
@@ -92,33 +94,48 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
     log.addHandler(heard)
     try:
         tdms = TdmsFile.read(p)
-    except Exception as exc:  # npTDMS raises ValueError, KeyError, struct.error, EOFError ... on bad files
-        raise InputError(f"not a readable TDMS file ({type(exc).__name__}: {exc})", source=p,
-                         expected="a complete TDMS file (truncated?)") from None
+    except Exception as exc:  # noqa: BLE001  npTDMS raises ValueError, KeyError, struct.error, EOFError ... on bad files
+        raise InputError(
+            f"not a readable TDMS file ({type(exc).__name__}: {exc})",
+            source=p,
+            expected="a complete TDMS file (truncated?)",
+        ) from None
     finally:
         log.removeHandler(heard)
     if heard.messages:
-        raise InputError(f"the file is incomplete ({heard.messages[0]})", source=p,
-                         expected="a complete TDMS file (truncated or still being written?)")
+        raise InputError(
+            f"the file is incomplete ({heard.messages[0]})",
+            source=p,
+            expected="a complete TDMS file (truncated or still being written?)",
+        )
     groups = tdms.groups()
     if group is not None:
         groups = [g for g in groups if g.name == group]
         if not groups:
-            raise InputError(f"no group {group!r}", source=p, field="parameter 'group'",
-                             expected="one of " + ", ".join(g.name for g in tdms.groups()))
+            raise InputError(
+                f"no group {group!r}",
+                source=p,
+                field="parameter 'group'",
+                expected="one of " + ", ".join(g.name for g in tdms.groups()),
+            )
     channels = []
     for g in groups:
         chans = g.channels()
         t_chan = None
         for c in chans:
             base, _ = names.split_unit(c.name)
-            if (time_channel is not None and c.name == time_channel) or \
-                    (time_channel is None and names.is_time_name(base) and "wf_increment" not in c.properties):
+            if (time_channel is not None and c.name == time_channel) or (
+                time_channel is None and names.is_time_name(base) and "wf_increment" not in c.properties
+            ):
                 t_chan = c
                 break
         if time_channel is not None and t_chan is None and len(groups) == 1:
-            raise InputError(f"no time channel {time_channel!r} in group {g.name!r}", source=p,
-                             field="parameter 'time_channel'", expected="one of " + ", ".join(c.name for c in chans))
+            raise InputError(
+                f"no time channel {time_channel!r} in group {g.name!r}",
+                source=p,
+                field="parameter 'time_channel'",
+                expected="one of " + ", ".join(c.name for c in chans),
+            )
         shared = None
         for c in chans:
             if c is t_chan:
@@ -127,8 +144,9 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
             try:
                 values = np.asarray(c[:], dtype=np.float64)
             except (TypeError, ValueError):
-                raise InputError(f"channel data of type {c.dtype} is not numeric", source=p, field=field,
-                                 expected="numeric samples") from None
+                raise InputError(
+                    f"channel data of type {c.dtype} is not numeric", source=p, field=field, expected="numeric samples"
+                ) from None
             if values.size == 0:
                 continue  # empty placeholder channels are common in TDMS exports
             assemble.check_finite(values, source=p, where=lambda i, f=field: f"{f}, sample {i}")
@@ -139,35 +157,59 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
                 try:
                     scale = float(to_si([1.0], xunit, "time")[0][0])
                 except UnitError as exc:
-                    raise UnitError(exc.problem, source=p, field=f"{field}, property 'wf_xunit_string'",
-                                    expected="a unit of time") from None
+                    raise UnitError(
+                        exc.problem, source=p, field=f"{field}, property 'wf_xunit_string'", expected="a unit of time"
+                    ) from None
                 if not dt > 0:
-                    raise InputError(f"wf_increment {dt!r} is not positive", source=p,
-                                     field=f"{field}, property 'wf_increment'", expected="a positive interval [s]")
+                    raise InputError(
+                        f"wf_increment {dt!r} is not positive",
+                        source=p,
+                        field=f"{field}, property 'wf_increment'",
+                        expected="a positive interval [s]",
+                    )
                 timing = {"dt": dt * scale, "t0": float(props.get("wf_start_offset", 0.0)) * scale}
             elif t_chan is not None:
                 if shared is None:
-                    shared = _time_values(t_chan, p, f"group {g.name!r}, channel {t_chan.name!r}",
-                                          opts["uniform_tolerance"])
+                    shared = _time_values(
+                        t_chan, p, f"group {g.name!r}, channel {t_chan.name!r}", opts["uniform_tolerance"]
+                    )
                 timing = shared
                 n_t = len(t_chan)
                 if n_t != values.size:
-                    raise InputError(f"{values.size} samples but time channel {t_chan.name!r} has {n_t}",
-                                     source=p, field=field, expected="one time per sample")
+                    raise InputError(
+                        f"{values.size} samples but time channel {t_chan.name!r} has {n_t}",
+                        source=p,
+                        field=field,
+                        expected="one time per sample",
+                    )
             else:
-                raise InputError("no time base", source=p, field=field,
-                                 expected="waveform properties wf_increment/wf_start_offset, a time channel in the "
-                                          "group, or time_channel=")
+                raise InputError(
+                    "no time base",
+                    source=p,
+                    field=field,
+                    expected="waveform properties wf_increment/wf_start_offset, a time channel in the "
+                    "group, or time_channel=",
+                )
             base, embedded = names.split_unit(c.name)
             unit = props.get("unit_string") or embedded
             meta = {"tdms_group": g.name}
             if "wf_start_time" in props:
                 meta["start_time"] = str(props["wf_start_time"])
             original = c.name if len(groups) == 1 else f"{g.name}/{c.name}"
-            channels.append(assemble.make_channel(original, values, None if unit is None else str(unit),
-                                                  timing=timing, source=p, field=field, options=opts,
-                                                  base_name=base, meta=meta,
-                                                  aliases=(f"{g.name}/{c.name}", f"{g.name}/{base}", c.name)))
+            channels.append(
+                assemble.make_channel(
+                    original,
+                    values,
+                    None if unit is None else str(unit),
+                    timing=timing,
+                    source=p,
+                    field=field,
+                    options=opts,
+                    base_name=base,
+                    meta=meta,
+                    aliases=(f"{g.name}/{c.name}", f"{g.name}/{base}", c.name),
+                )
+            )
     if not channels:
         raise InputError("no channels with data", source=p, expected="at least one channel with samples")
     root = dict(tdms.properties)
@@ -178,10 +220,19 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
     scalars = []
     vel = _prop(root, _VELOCITY_KEYS)
     if vel:
-        s = assemble.scalar_from_text("impact_velocity", str(vel[1]), "m/s", quantity="velocity", source=p,
-                                      field=f"property {vel[0]!r}")
+        s = assemble.scalar_from_text(
+            "impact_velocity", str(vel[1]), "m/s", quantity="velocity", source=p, field=f"property {vel[0]!r}"
+        )
         if s is not None:
             scalars.append(s)
     meta = {"tdms_properties": {str(k): str(v) for k, v in root.items()}}
-    return assemble.build_run(run_id, channels, source=p, hashes={str(p.resolve()): digest}, options=opts,
-                              fmt="tdms", scalars=scalars, meta=meta)
+    return assemble.build_run(
+        run_id,
+        channels,
+        source=p,
+        hashes={str(p.resolve()): digest},
+        options=opts,
+        fmt="tdms",
+        scalars=scalars,
+        meta=meta,
+    )

@@ -12,8 +12,8 @@
 Definitions and every choice the standards leave open: docs/metrics.md.
 """
 
-from .comparison import Comparison, ComparisonRow, Tolerance, compare
 from . import cora, iso18571  # the modules (their rating functions share the names)
+from .comparison import Comparison, ComparisonRow, Tolerance, compare
 from .cora import CORAParameters
 from .geers import geers_1984, russell, sprague_geers
 from .iso18571 import ISOParameters, grade
@@ -23,8 +23,29 @@ from .scores import ALL_METRICS, GROUPS, ChannelScores, metric_keys, score_chann
 from .timebase import Aligned, align
 
 __all__ = [
-    "Aligned", "align", "ALL_METRICS", "GROUPS", "ChannelScores", "metric_keys", "score_channels",
-    "score_pair", "ISOParameters", "iso18571", "grade", "CORAParameters", "cora", "sprague_geers",
-    "geers_1984", "russell", "PHASES", "Phases", "detect_phases", "score_phases", "Comparison",
-    "ComparisonRow", "Tolerance", "compare", "score_matrix",
+    "ALL_METRICS",
+    "GROUPS",
+    "PHASES",
+    "Aligned",
+    "CORAParameters",
+    "ChannelScores",
+    "Comparison",
+    "ComparisonRow",
+    "ISOParameters",
+    "Phases",
+    "Tolerance",
+    "align",
+    "compare",
+    "cora",
+    "detect_phases",
+    "geers_1984",
+    "grade",
+    "iso18571",
+    "metric_keys",
+    "russell",
+    "score_channels",
+    "score_matrix",
+    "score_pair",
+    "score_phases",
+    "sprague_geers",
 ]

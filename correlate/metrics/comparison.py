@@ -48,17 +48,29 @@ from ..errors import ComparisonError, CorrelateError, CorrelateWarning, Paramete
 from ..units import DISPLAY_UNIT, QUANTITY_SI, conversion, to_display, to_si
 from .phases import Phases, score_phases
 from .scores import ChannelScores, resolve_metrics
-from .uncertainty import (DEFAULT_K, check_uncertainty_map, feature_data_uncertainty, is_significant,
-                          validation_uncertainty)
+from .uncertainty import (
+    DEFAULT_K,
+    check_uncertainty_map,
+    feature_data_uncertainty,
+    is_significant,
+    validation_uncertainty,
+)
 
 #: Tolerance of every row unless the user sets one: 10 % of the test value.
 DEFAULT_TOLERANCE = 0.10
 
 #: Run-level rows, in table order, with their wording.
-RUN_ROWS_HEAD = (("impact_velocity", "velocity impact"), ("rebound_velocity", "velocity rebound"),
-                 ("peak_acceleration", "peak acceleration"), ("stroke", "stroke"))
-RUN_ROWS_TAIL = (("restitution", "restitution"), ("contact_duration", "contact duration"),
-                 ("peak_time", "time of peak acceleration"))
+RUN_ROWS_HEAD = (
+    ("impact_velocity", "velocity impact"),
+    ("rebound_velocity", "velocity rebound"),
+    ("peak_acceleration", "peak acceleration"),
+    ("stroke", "stroke"),
+)
+RUN_ROWS_TAIL = (
+    ("restitution", "restitution"),
+    ("contact_duration", "contact duration"),
+    ("peak_time", "time of peak acceleration"),
+)
 #: Channel features shown by default, in order.
 CHANNEL_ROWS = ("initial", "peak")
 
@@ -99,8 +111,9 @@ def default_keys(test_features, analysis_features) -> list[str]:
         f = test_features[k]
         if f.channel is not None and f.quantity in ("pressure", "force"):
             chans.setdefault(f.channel, f.quantity)
-    order = sorted(chans, key=lambda c: (0 if chans[c] == "pressure" else 1,
-                                         0 if re.fullmatch(r"[PF]\d+", c) else 1, _natural(c)))
+    order = sorted(
+        chans, key=lambda c: (0 if chans[c] == "pressure" else 1, 0 if re.fullmatch(r"[PF]\d+", c) else 1, _natural(c))
+    )
     for c in order:
         keys += [f"{c}.{n}" for n in CHANNEL_ROWS if f"{c}.{n}" in common]
     keys += [k for k, _ in RUN_ROWS_TAIL if k in common]
@@ -131,13 +144,19 @@ def parse_tolerance(spec, quantity: str, key: str, source: str = "user") -> Tole
     """A tolerance from ``0.1``, ``"10 %"`` or ``"0.5 kPa"`` for a row of ``quantity``."""
     field = f"tolerance {source!r}"
     if isinstance(spec, bool):
-        raise ParameterError(f"tolerance {spec!r} for {key!r}", field=field,
-                             expected="a fraction (0.1), a percentage ('10 %') or an amount ('0.5 kPa')")
+        raise ParameterError(
+            f"tolerance {spec!r} for {key!r}",
+            field=field,
+            expected="a fraction (0.1), a percentage ('10 %') or an amount ('0.5 kPa')",
+        )
     if isinstance(spec, (int, float)):
         v = float(spec)
         if not (math.isfinite(v) and 0 <= v <= 1):
-            raise ParameterError(f"relative tolerance {spec!r} for {key!r}", field=field,
-                                 expected="a fraction between 0 and 1 (0.1 = 10 %), or a string such as '15 %'")
+            raise ParameterError(
+                f"relative tolerance {spec!r} for {key!r}",
+                field=field,
+                expected="a fraction between 0 and 1 (0.1 = 10 %), or a string such as '15 %'",
+            )
         return Tolerance(v, True, source)
     if isinstance(spec, str):
         text = spec.strip()
@@ -148,8 +167,9 @@ def parse_tolerance(spec, quantity: str, key: str, source: str = "user") -> Tole
             except ValueError:
                 v = float("nan")
             if not (math.isfinite(v) and v >= 0):
-                raise ParameterError(f"tolerance {spec!r} for {key!r}", field=field,
-                                     expected="a non-negative percentage such as '10 %'")
+                raise ParameterError(
+                    f"tolerance {spec!r} for {key!r}", field=field, expected="a non-negative percentage such as '10 %'"
+                )
             return Tolerance(v, True, source)
         m = re.fullmatch(r"([0-9.eE+-]+)\s*(.+)", text)
         if m:
@@ -161,13 +181,18 @@ def parse_tolerance(spec, quantity: str, key: str, source: str = "user") -> Tole
                 try:
                     si, _, _ = to_si([amount], m.group(2), quantity)
                 except CorrelateError as exc:
-                    raise ParameterError(f"tolerance {spec!r} for {key!r}: {exc.problem}", field=field,
-                                         expected=f"an amount in a unit of {quantity} such as "
-                                                  f"'1 {DISPLAY_UNIT.get(quantity, QUANTITY_SI[quantity])}'"
-                                         ) from None
+                    raise ParameterError(
+                        f"tolerance {spec!r} for {key!r}: {exc.problem}",
+                        field=field,
+                        expected=f"an amount in a unit of {quantity} such as "
+                        f"'1 {DISPLAY_UNIT.get(quantity, QUANTITY_SI[quantity])}'",
+                    ) from None
                 return Tolerance(abs(float(si[0]) - float(to_si([0.0], m.group(2), quantity)[0][0])), False, source)
-    raise ParameterError(f"tolerance {spec!r} for {key!r}", field=field,
-                         expected="a fraction (0.1), a percentage ('10 %') or an amount with a unit ('0.5 kPa')")
+    raise ParameterError(
+        f"tolerance {spec!r} for {key!r}",
+        field=field,
+        expected="a fraction (0.1), a percentage ('10 %') or an amount with a unit ('0.5 kPa')",
+    )
 
 
 def resolve_tolerance(tolerances: Mapping[str, Any], feature) -> Tolerance:
@@ -236,28 +261,47 @@ class ComparisonRow:
     def record(self, units: str = "display") -> dict[str, Any]:
         """The row as a flat dict, values in display or SI units."""
         if units == "si":
-            conv = (lambda v: v)
+            conv = lambda v: v
             dconv = conv
             unit = QUANTITY_SI[self.quantity]
         elif units == "display":
-            conv = (lambda v: None if v is None else to_display(v, self.quantity)[0])
+            conv = lambda v: None if v is None else to_display(v, self.quantity)[0]
             scale = _display_scale(self.quantity)[0]
-            dconv = (lambda v: None if v is None else v * scale)
+            dconv = lambda v: None if v is None else v * scale
             unit = self.unit
         else:
             raise ParameterError(f"units {units!r}", field="parameter 'units'", expected="'display' or 'si'")
-        return {"key": self.key, "response": self.label, "unit": unit, "test": conv(self.test),
-                "analysis": conv(self.analysis), "delta": dconv(self.delta), "delta_pct": self.delta_pct,
-                "tolerance": self.tolerance.describe(self.quantity), "flag": self.flag,
-                "u_data": dconv(self.u_data), "u_val": dconv(self.u_val), "k": self.k,
-                "significant": self.significant, "note": self.note}
+        return {
+            "key": self.key,
+            "response": self.label,
+            "unit": unit,
+            "test": conv(self.test),
+            "analysis": conv(self.analysis),
+            "delta": dconv(self.delta),
+            "delta_pct": self.delta_pct,
+            "tolerance": self.tolerance.describe(self.quantity),
+            "flag": self.flag,
+            "u_data": dconv(self.u_data),
+            "u_val": dconv(self.u_val),
+            "k": self.k,
+            "significant": self.significant,
+            "note": self.note,
+        }
 
 
-COLUMNS = ("response", "unit", "test", "analysis", "delta", "delta_pct", "tolerance", "flag",
-           "u_val", "significant")
-_HEAD = {"response": "response", "unit": "unit", "test": "test", "analysis": "analysis", "delta": "delta",
-         "delta_pct": "delta %", "tolerance": "tolerance", "flag": "flag", "u_val": "u_val",
-         "significant": "significant"}
+COLUMNS = ("response", "unit", "test", "analysis", "delta", "delta_pct", "tolerance", "flag", "u_val", "significant")
+_HEAD = {
+    "response": "response",
+    "unit": "unit",
+    "test": "test",
+    "analysis": "analysis",
+    "delta": "delta",
+    "delta_pct": "delta %",
+    "tolerance": "tolerance",
+    "flag": "flag",
+    "u_val": "u_val",
+    "significant": "significant",
+}
 
 
 @dataclasses.dataclass
@@ -325,9 +369,20 @@ class Comparison:
         rows = []
         for r in self.records():
             sig = r["significant"]
-            rows.append([r["response"], r["unit"], r["test"], r["analysis"], r["delta"],
-                         None if r["delta_pct"] is None else round(r["delta_pct"], 1), r["tolerance"],
-                         r["flag"], r["u_val"], "-" if sig is None else ("yes" if sig else "no")])
+            rows.append(
+                [
+                    r["response"],
+                    r["unit"],
+                    r["test"],
+                    r["analysis"],
+                    r["delta"],
+                    None if r["delta_pct"] is None else round(r["delta_pct"], 1),
+                    r["tolerance"],
+                    r["flag"],
+                    r["u_val"],
+                    "-" if sig is None else ("yes" if sig else "no"),
+                ]
+            )
         head = f"test {self.measured_id}  vs  analysis {self.simulated_id}"
         out = [head, format_table([_HEAD[c] for c in COLUMNS], rows, digits=digits)]
         if self.missing:
@@ -339,10 +394,12 @@ class Comparison:
         from ..textable import format_value
 
         e = html.escape
-        parts = ['<table class="correlate-comparison">',
-                 f"<caption>test {e(self.measured_id)} vs analysis {e(self.simulated_id)}</caption>",
-                 "<thead><tr>" + "".join(f"<th>{e(_HEAD[c])}</th>" for c in COLUMNS) + "</tr></thead>",
-                 "<tbody>"]
+        parts = [
+            '<table class="correlate-comparison">',
+            f"<caption>test {e(self.measured_id)} vs analysis {e(self.simulated_id)}</caption>",
+            "<thead><tr>" + "".join(f"<th>{e(_HEAD[c])}</th>" for c in COLUMNS) + "</tr></thead>",
+            "<tbody>",
+        ]
         for r in self.records():
             cells = []
             for c in COLUMNS:
@@ -360,8 +417,21 @@ class Comparison:
         """The table as CSV text (key, response, unit, values ...); written
         atomically to ``path`` when given."""
         buf = io.StringIO()
-        cols = ["key", "response", "unit", "test", "analysis", "delta", "delta_pct", "tolerance", "flag",
-                "u_data", "u_val", "k", "significant"]
+        cols = [
+            "key",
+            "response",
+            "unit",
+            "test",
+            "analysis",
+            "delta",
+            "delta_pct",
+            "tolerance",
+            "flag",
+            "u_data",
+            "u_val",
+            "k",
+            "significant",
+        ]
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(cols)
         for r in self.records(units):
@@ -388,11 +458,16 @@ class Comparison:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form: rows in display and SI units, scores, phases."""
-        return {"measured": self.measured_id, "simulated": self.simulated_id,
-                "rows": self.records("display"), "rows_si": self.records("si"),
-                "scores": {ch: {ph: s.to_dict() for ph, s in d.items()} for ch, d in self.scores.items()},
-                "phases": None if self.phases is None else self.phases.to_dict(),
-                "missing": dict(self.missing), "notes": list(self.notes)}
+        return {
+            "measured": self.measured_id,
+            "simulated": self.simulated_id,
+            "rows": self.records("display"),
+            "rows_si": self.records("si"),
+            "scores": {ch: {ph: s.to_dict() for ph, s in d.items()} for ch, d in self.scores.items()},
+            "phases": None if self.phases is None else self.phases.to_dict(),
+            "missing": dict(self.missing),
+            "notes": list(self.notes),
+        }
 
 
 def phases_from_features(fs) -> Phases | None:
@@ -406,9 +481,17 @@ def phases_from_features(fs) -> Phases | None:
         m = fs["peak_time"].value if "peak_time" in fs else 0.5 * (c + s)
     m = min(max(m, c), s)
     det = fs.meta.get("detection", {})
-    return Phases(contact=c, max_compression=m, separation=s, channel=str(det.get("channel", "")),
-                  method={"contact": "drop_features", "max_compression": "time of max stroke (drop_features)",
-                          "separation": "drop_features"})
+    return Phases(
+        contact=c,
+        max_compression=m,
+        separation=s,
+        channel=str(det.get("channel", "")),
+        method={
+            "contact": "drop_features",
+            "max_compression": "time of max stroke (drop_features)",
+            "separation": "drop_features",
+        },
+    )
 
 
 def _channel_order(names: Iterable[str], run: Run) -> list[str]:
@@ -416,15 +499,25 @@ def _channel_order(names: Iterable[str], run: Run) -> list[str]:
         q = run[n].quantity
         group = {"acceleration": 0, "velocity": 1, "displacement": 2, "pressure": 3, "force": 4}.get(q, 5)
         return (group, _natural(n))
+
     return sorted(names, key=rank)
 
 
-def compare(measured_run: Run, simulated_run: Run, tolerances: Mapping[str, Any] | None = None, *,
-            input_uncertainty: Mapping[str, Any] | None = None,
-            numerical_uncertainty: Mapping[str, float] | None = None, k: float = DEFAULT_K,
-            keys: Iterable[str] | None = None, scores: bool = True, metrics=None, phases: bool = True,
-            window: tuple[float | None, float | None] | None = None,
-            feature_options: Mapping[str, Any] | None = None) -> Comparison:
+def compare(
+    measured_run: Run,
+    simulated_run: Run,
+    tolerances: Mapping[str, Any] | None = None,
+    *,
+    input_uncertainty: Mapping[str, Any] | None = None,
+    numerical_uncertainty: Mapping[str, float] | None = None,
+    k: float = DEFAULT_K,
+    keys: Iterable[str] | None = None,
+    scores: bool = True,
+    metrics=None,
+    phases: bool = True,
+    window: tuple[float | None, float | None] | None = None,
+    feature_options: Mapping[str, Any] | None = None,
+) -> Comparison:
     """Compare a measured and a simulated run.
 
     Parameters
@@ -480,8 +573,11 @@ def compare(measured_run: Run, simulated_run: Run, tolerances: Mapping[str, Any]
         for key in keys:
             if key not in fs_t or key not in fs_a:
                 side = "measured" if key not in fs_t else "simulated"
-                raise ParameterError(f"feature {key!r} is not found in the {side} run", field="parameter 'keys'",
-                                     expected="keys both runs have: " + ", ".join(x for x in fs_t if x in fs_a))
+                raise ParameterError(
+                    f"feature {key!r} is not found in the {side} run",
+                    field="parameter 'keys'",
+                    expected="keys both runs have: " + ", ".join(x for x in fs_t if x in fs_a),
+                )
     missing = {}
     for key in fs_t:
         if key not in fs_a:
@@ -498,10 +594,21 @@ def compare(measured_run: Run, simulated_run: Run, tolerances: Mapping[str, Any]
         used.add(tol.source)
         ud = u_d.get(key)
         chq = measured_run[f.channel].quantity if f.channel in measured_run else None
-        rows.append(ComparisonRow(key=key, label=row_label(key, f.quantity, chq), quantity=f.quantity,
-                                  test=f.value, analysis=fs_a[key].value, tolerance=tol,
-                                  u_data=None if ud is None else ud.value, u_input=u_in.get(key),
-                                  u_num=u_num.get(key), k=float(k), note="" if ud is None else ud.note))
+        rows.append(
+            ComparisonRow(
+                key=key,
+                label=row_label(key, f.quantity, chq),
+                quantity=f.quantity,
+                test=f.value,
+                analysis=fs_a[key].value,
+                tolerance=tol,
+                u_data=None if ud is None else ud.value,
+                u_input=u_in.get(key),
+                u_num=u_num.get(key),
+                k=float(k),
+                note="" if ud is None else ud.note,
+            )
+        )
     notes = []
     unused = [t for t in tolerances if t not in used]
     if unused:
@@ -520,13 +627,25 @@ def compare(measured_run: Run, simulated_run: Run, tolerances: Mapping[str, Any]
         for name in _channel_order(common, measured_run):
             try:
                 if ph is not None:
-                    score_map[name] = score_phases(measured_run[name], simulated_run[name], ph, metrics,
-                                                   window=window, skipped=notes)
+                    score_map[name] = score_phases(
+                        measured_run[name], simulated_run[name], ph, metrics, window=window, skipped=notes
+                    )
                 else:
                     from .scores import score_channels
-                    score_map[name] = {"whole": score_channels(measured_run[name], simulated_run[name],
-                                                               window, metrics)}
+
+                    score_map[name] = {
+                        "whole": score_channels(measured_run[name], simulated_run[name], window, metrics)
+                    }
             except ComparisonError as exc:
                 notes.append(f"channel {name!r} not scored: {exc.message}")
-    return Comparison(measured_id=measured_run.id, simulated_id=simulated_run.id, rows=rows, scores=score_map,
-                      phases=ph, test_features=fs_t, analysis_features=fs_a, missing=missing, notes=notes)
+    return Comparison(
+        measured_id=measured_run.id,
+        simulated_id=simulated_run.id,
+        rows=rows,
+        scores=score_map,
+        phases=ph,
+        test_features=fs_t,
+        analysis_features=fs_a,
+        missing=missing,
+        notes=notes,
+    )

@@ -55,18 +55,26 @@ class CORAParameters:
         for name in ("a0", "b0", "k_z", "d_max", "k_v", "k_g", "k_p"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ParameterError(f"CORA constant {name} = {v!r}", field=f"parameter {name!r}",
-                                     expected="a positive number")
+                raise ParameterError(
+                    f"CORA constant {name} = {v!r}", field=f"parameter {name!r}", expected="a positive number"
+                )
         if not 0 <= self.d_min < self.d_max:
-            raise ParameterError(f"shift limits d_min = {self.d_min}, d_max = {self.d_max}",
-                                 field="parameter 'd_min'", expected="0 <= d_min < d_max")
+            raise ParameterError(
+                f"shift limits d_min = {self.d_min}, d_max = {self.d_max}",
+                field="parameter 'd_min'",
+                expected="0 <= d_min < d_max",
+            )
         if not 0 < self.overlap_min <= 1:
-            raise ParameterError(f"overlap_min = {self.overlap_min}", field="parameter 'overlap_min'",
-                                 expected="a fraction in (0, 1]")
+            raise ParameterError(
+                f"overlap_min = {self.overlap_min}", field="parameter 'overlap_min'", expected="a fraction in (0, 1]"
+            )
         for group in ((self.g_1, self.g_2), (self.g_v, self.g_g, self.g_p)):
             if any(w < 0 for w in group) or abs(sum(group) - 1.0) > 1e-9:
-                raise ParameterError(f"CORA weights {group}", field="parameter 'g_1'",
-                                     expected="non-negative weights summing to 1 in each group")
+                raise ParameterError(
+                    f"CORA weights {group}",
+                    field="parameter 'g_1'",
+                    expected="non-negative weights summing to 1 in each group",
+                )
 
 
 DEFAULT = CORAParameters()
@@ -81,8 +89,8 @@ class CORAResult:
     size: float
     phase: float
     rating: float
-    shift: int        # signed [samples], positive when the model is late
-    xcorr: float      # K(d*)
+    shift: int  # signed [samples], positive when the model is late
+    xcorr: float  # K(d*)
 
 
 def cora(test, model, p: CORAParameters = DEFAULT, *, norm: float | None = None) -> CORAResult:
@@ -114,5 +122,12 @@ def cora(test, model, p: CORAParameters = DEFAULT, *, norm: float | None = None)
     else:
         e_p = ((hi - d) / (hi - lo)) ** p.k_p
     rating = p.g_1 * z + p.g_2 * (p.g_v * e_v + p.g_g * e_g + p.g_p * e_p)
-    return CORAResult(corridor=z, progression=float(e_v), size=float(e_g), phase=float(e_p),
-                      rating=float(rating), shift=shift, xcorr=kd)
+    return CORAResult(
+        corridor=z,
+        progression=float(e_v),
+        size=float(e_g),
+        phase=float(e_p),
+        rating=float(rating),
+        shift=shift,
+        xcorr=kd,
+    )

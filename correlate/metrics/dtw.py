@@ -76,9 +76,9 @@ def _dtw_band_kernel(x, y, w, diagonal_first):
     # three anti-diagonals indexed by row, shifted by one (slot i+1 holds row
     # i, slot 0 is row -1); slots outside a diagonal's cells are kept at +inf
     # so that the recurrence needs no bounds tests
-    d0 = np.full(n + 1, _INF)   # diagonal s
-    d1 = np.full(n + 1, _INF)   # diagonal s-1
-    d2 = np.full(n + 1, _INF)   # diagonal s-2
+    d0 = np.full(n + 1, _INF)  # diagonal s
+    d1 = np.full(n + 1, _INF)  # diagonal s-1
+    d2 = np.full(n + 1, _INF)  # diagonal s-2
     # step into each cell: 0 = from (i-1, j), 1 = from (i, j-1), 2 = from (i-1, j-1);
     # row s holds diagonal s, column i - ceil((s - w) / 2)
     n_diag = n + m - 1
@@ -88,15 +88,23 @@ def _dtw_band_kernel(x, y, w, diagonal_first):
         hi = min(n - 1, s, (s + w) // 2)
         base = (s - w + 1) // 2
         if lo > hi:
-            d0[:] = _INF   # an empty diagonal (odd s in a band of half width 0)
+            d0[:] = _INF  # an empty diagonal (odd s in a band of half width 0)
         elif s == 0:
             diff = x[0] - y[0]
             d0[1] = diff * diff
             steps[0, -base] = 0
         else:
             off = m - 1 - s
-            _diagonal(x[lo:hi + 1], yr[off + lo:off + hi + 1], d1[lo:hi + 1], d1[lo + 1:hi + 2],
-                      d2[lo:hi + 1], d0[lo + 1:hi + 2], steps[s, lo - base:hi - base + 1], diagonal_first)
+            _diagonal(
+                x[lo : hi + 1],
+                yr[off + lo : off + hi + 1],
+                d1[lo : hi + 1],
+                d1[lo + 1 : hi + 2],
+                d2[lo : hi + 1],
+                d0[lo + 1 : hi + 2],
+                steps[s, lo - base : hi - base + 1],
+                diagonal_first,
+            )
         if lo <= hi:
             # the cells just outside this diagonal must read as +inf later
             d0[lo] = _INF
@@ -162,16 +170,19 @@ def dtw_l1(x, y, *, half_width: int, ties: str = "reference") -> tuple[float, fl
     path_length : int
     """
     if ties not in TIE_ORDERS:
-        raise ParameterError(f"unknown DTW tie order {ties!r}", field="parameter 'ties'",
-                             expected=" or ".join(TIE_ORDERS))
+        raise ParameterError(
+            f"unknown DTW tie order {ties!r}", field="parameter 'ties'", expected=" or ".join(TIE_ORDERS)
+        )
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
     if x.size == 0 or y.size == 0:
-        raise ParameterError("dynamic time warping of an empty curve", field="parameter 'x'",
-                             expected="at least one sample")
+        raise ParameterError(
+            "dynamic time warping of an empty curve", field="parameter 'x'", expected="at least one sample"
+        )
     if x.size != y.size:
-        raise ParameterError(f"curves of {x.size} and {y.size} samples", field="parameter 'y'",
-                             expected="curves of equal length")
+        raise ParameterError(
+            f"curves of {x.size} and {y.size} samples", field="parameter 'y'", expected="curves of equal length"
+        )
     w = max(0, int(half_width))
     _, sd, sy, length = _dtw_band_kernel(x, y, w, ties == "diagonal")
     return float(sd), float(sy), int(length)

@@ -57,8 +57,10 @@ def _degenerate(psi_mm: float, psi_cc: float, measure: str, name: str) -> bool:
     side = "test" if psi_mm == 0.0 else "model"
     raise ComparisonError(
         f"the {side} curve is identically zero over the window: the {measure} magnitude and phase "
-        "are infinite or undefined", field=f"channel {name!r}",
-        expected="curves that are not identically zero (choose another window or drop this measure)")
+        "are infinite or undefined",
+        field=f"channel {name!r}",
+        expected="curves that are not identically zero (choose another window or drop this measure)",
+    )
 
 
 def _cos(psi_mm, psi_cc, psi_mc) -> float:

@@ -10,7 +10,7 @@ Four parts, each in [0, 1] (1 = perfect), combined into the overall rating R:
   shifted pair;
 
 ``R = 0.4 Z + 0.2 E_P + 0.2 E_M + 0.2 E_S``.  Definitions and constants are
-those of /work/shared/reference/metrics.md sec. 3; the choices the standard
+those of docs/metrics_background.md sec. 3; the choices the standard
 leaves open are listed in docs/metrics.md (DTW tie order, band convention,
 ties of the phase search, degenerate curves).
 
@@ -81,20 +81,28 @@ class ISOParameters:
         for name in ("a0", "b0", "k_z", "eps_p", "k_p", "eps_m", "k_m", "eps_s", "k_s", "dtw_band"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ParameterError(f"ISO/TS 18571 constant {name} = {v!r}", field=f"parameter {name!r}",
-                                     expected="a positive number")
+                raise ParameterError(
+                    f"ISO/TS 18571 constant {name} = {v!r}", field=f"parameter {name!r}", expected="a positive number"
+                )
         if not self.a0 < self.b0:
-            raise ParameterError(f"inner corridor a0 = {self.a0} is not inside the outer b0 = {self.b0}",
-                                 field="parameter 'a0'", expected="a0 < b0")
+            raise ParameterError(
+                f"inner corridor a0 = {self.a0} is not inside the outer b0 = {self.b0}",
+                field="parameter 'a0'",
+                expected="a0 < b0",
+            )
         if self.eps_p >= 1:
             raise ParameterError(f"eps_p = {self.eps_p}", field="parameter 'eps_p'", expected="a fraction below 1")
         weights = (self.w_z, self.w_p, self.w_m, self.w_s)
         if any(w < 0 for w in weights) or abs(sum(weights) - 1.0) > 1e-9:
-            raise ParameterError(f"weights {weights} of the overall rating", field="parameter 'w_z'",
-                                 expected="non-negative weights that sum to 1")
+            raise ParameterError(
+                f"weights {weights} of the overall rating",
+                field="parameter 'w_z'",
+                expected="non-negative weights that sum to 1",
+            )
         if self.dtw_ties not in TIE_ORDERS:
-            raise ParameterError(f"DTW tie order {self.dtw_ties!r}", field="parameter 'dtw_ties'",
-                                 expected=" or ".join(TIE_ORDERS))
+            raise ParameterError(
+                f"DTW tie order {self.dtw_ties!r}", field="parameter 'dtw_ties'", expected=" or ".join(TIE_ORDERS)
+            )
 
 
 DEFAULT = ISOParameters()
@@ -132,7 +140,7 @@ class ISOResult:
 
 
 def grade(rating: float) -> str:
-    """"excellent" (R > 0.94), "good" (> 0.80), "fair" (> 0.58) or "poor"."""
+    """ "excellent" (R > 0.94), "good" (> 0.80), "fair" (> 0.58) or "poor"."""
     for name, limit in GRADES:
         if rating > limit:
             return name
@@ -215,14 +223,14 @@ def smoothed_derivative(y, dt: float = 1.0) -> np.ndarray:
     out = np.empty(n)
     c = np.concatenate(([0.0], np.cumsum(d)))
     if n >= 9:
-        out[4:n - 4] = (c[9:] - c[:-9]) / 9.0
+        out[4 : n - 4] = (c[9:] - c[:-9]) / 9.0
     for k in range(min(4, (n + 1) // 2)):
         w = 2 * k + 1
         out[k] = c[w] / w
         out[n - 1 - k] = (c[n] - c[n - w]) / w
     if n < 9:  # short curve: centred average over what fits
         for i in range(4, n - 4):
-            out[i] = d[i - 4:i + 5].mean()
+            out[i] = d[i - 4 : i + 5].mean()
     return out
 
 
@@ -245,8 +253,7 @@ def slope_score(e_slope: float, p: ISOParameters = DEFAULT) -> float:
     return float(((p.eps_s - e_slope) / p.eps_s) ** p.k_s)
 
 
-def iso18571(test, model, dt: float = 1.0, p: ISOParameters = DEFAULT, *,
-             norm: float | None = None) -> ISOResult:
+def iso18571(test, model, dt: float = 1.0, p: ISOParameters = DEFAULT, *, norm: float | None = None) -> ISOResult:
     """All parts of ISO/TS 18571 for two curves on one uniform time base.
 
     Parameters
@@ -271,5 +278,14 @@ def iso18571(test, model, dt: float = 1.0, p: ISOParameters = DEFAULT, *,
     e_sl = slope_error(ts, ms, dt)
     e_s = slope_score(e_sl, p)
     r = p.w_z * z + p.w_p * e_p + p.w_m * e_m + p.w_s * e_s
-    return ISOResult(corridor=z, phase=e_p, magnitude=e_m, slope=e_s, rating=float(r), shift=shift,
-                     rho=rho, e_mag=e_mag, e_slope=e_sl)
+    return ISOResult(
+        corridor=z,
+        phase=e_p,
+        magnitude=e_m,
+        slope=e_s,
+        rating=float(r),
+        shift=shift,
+        rho=rho,
+        e_mag=e_mag,
+        e_slope=e_sl,
+    )

@@ -48,9 +48,15 @@ def run_phases(run: Run) -> tuple[Phases | None, str | None]:
         return None, exc.problem
 
 
-def score_matrix(pairs: Sequence[tuple[Run, Run]], metrics=None, *, channels: Iterable[str] | None = None,
-                 phases: bool = True, window: tuple[float | None, float | None] | None = None,
-                 dt: float | None = None):
+def score_matrix(
+    pairs: Sequence[tuple[Run, Run]],
+    metrics=None,
+    *,
+    channels: Iterable[str] | None = None,
+    phases: bool = True,
+    window: tuple[float | None, float | None] | None = None,
+    dt: float | None = None,
+):
     """The score matrix of a campaign.
 
     Parameters
@@ -82,33 +88,52 @@ def score_matrix(pairs: Sequence[tuple[Run, Run]], metrics=None, *, channels: It
         try:
             measured, simulated = pair
         except (TypeError, ValueError):
-            raise ParameterError(f"{pair!r} is not a (measured run, simulated run) pair",
-                                 field="parameter 'pairs'", expected="a list of (Run, Run)") from None
+            raise ParameterError(
+                f"{pair!r} is not a (measured run, simulated run) pair",
+                field="parameter 'pairs'",
+                expected="a list of (Run, Run)",
+            ) from None
         if not isinstance(measured, Run) or not isinstance(simulated, Run):
-            raise ParameterError("a pair holds something that is not a Run", field="parameter 'pairs'",
-                                 expected="a list of (Run, Run)")
+            raise ParameterError(
+                "a pair holds something that is not a Run", field="parameter 'pairs'", expected="a list of (Run, Run)"
+            )
         rid = measured.id
         if rid in seen:
-            raise ParameterError(f"run id {rid!r} appears in two pairs", field="parameter 'pairs'",
-                                 expected="one pair per measured run")
+            raise ParameterError(
+                f"run id {rid!r} appears in two pairs", field="parameter 'pairs'", expected="one pair per measured run"
+            )
         seen.add(rid)
         ph, why = run_phases(measured) if phases else (None, None)
         phase_info[rid] = None if ph is None else ph.to_dict()
         if phases and ph is None:
-            skipped.append({"run": rid, "channel": None, "phase": None,
-                            "reason": f"no impact phases ({why}); only whole windows scored"})
+            skipped.append(
+                {
+                    "run": rid,
+                    "channel": None,
+                    "phase": None,
+                    "reason": f"no impact phases ({why}); only whole windows scored",
+                }
+            )
         names = [n for n in measured.names if n in simulated] if channels is None else list(channels)
         for name in names:
             if name not in measured or name not in simulated:
-                skipped.append({"run": rid, "channel": name, "phase": None,
-                                "reason": "channel missing in the " + ("measured" if name not in measured
-                                                                       else "simulated") + " run"})
+                skipped.append(
+                    {
+                        "run": rid,
+                        "channel": name,
+                        "phase": None,
+                        "reason": "channel missing in the "
+                        + ("measured" if name not in measured else "simulated")
+                        + " run",
+                    }
+                )
                 continue
             notes: list[str] = []
             try:
                 if ph is not None:
-                    by_phase = score_phases(measured[name], simulated[name], ph, metrics, window=window, dt=dt,
-                                            skipped=notes)
+                    by_phase = score_phases(
+                        measured[name], simulated[name], ph, metrics, window=window, dt=dt, skipped=notes
+                    )
                 else:
                     by_phase = {"whole": score_channels(measured[name], simulated[name], window, metrics, dt=dt)}
             except ComparisonError as exc:
@@ -126,6 +151,9 @@ def score_matrix(pairs: Sequence[tuple[Run, Run]], metrics=None, *, channels: It
     df.attrs["skipped"] = skipped
     df.attrs["phases"] = phase_info
     if skipped:
-        warnings.warn(f"score matrix: {len(skipped)} row(s) or channel(s) not scored; see df.attrs['skipped']",
-                      CorrelateWarning, stacklevel=2)
+        warnings.warn(
+            f"score matrix: {len(skipped)} row(s) or channel(s) not scored; see df.attrs['skipped']",
+            CorrelateWarning,
+            stacklevel=2,
+        )
     return df

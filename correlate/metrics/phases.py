@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import G0
 from ..data import Channel, Run
 from ..errors import ComparisonError, ReductionError
 from ..reduce.timezero import find_pulse
-from ..synthetic import G0
 from .scores import ChannelScores, score_aligned
 from .timebase import MIN_SAMPLES, align
 
@@ -69,28 +69,39 @@ class Phases:
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {"contact_s": self.contact, "max_compression_s": self.max_compression,
-                "separation_s": self.separation, "channel": self.channel, "method": dict(self.method)}
+        return {
+            "contact_s": self.contact,
+            "max_compression_s": self.max_compression,
+            "separation_s": self.separation,
+            "channel": self.channel,
+            "method": dict(self.method),
+        }
 
 
 def _pick_accel(run: Run, channel: str | None) -> Channel:
     if channel is not None:
         if channel not in run:
-            raise ComparisonError(f"run {run.id!r} has no channel {channel!r}", field=f"channel {channel!r}",
-                                  expected="one of " + ", ".join(run.names))
+            raise ComparisonError(
+                f"run {run.id!r} has no channel {channel!r}",
+                field=f"channel {channel!r}",
+                expected="one of " + ", ".join(run.names),
+            )
         return run[channel]
     cands = [c for c in run if c.quantity == "acceleration" and c.name.startswith("accel_")]
     if not cands:
         cands = run.by_quantity("acceleration")
     if not cands:
-        raise ComparisonError(f"run {run.id!r} has no acceleration channel to find the impact phases from",
-                              field="channels", expected="an accel_<body>_<dir> channel")
+        raise ComparisonError(
+            f"run {run.id!r} has no acceleration channel to find the impact phases from",
+            field="channels",
+            expected="an accel_<body>_<dir> channel",
+        )
 
     def excursion(c: Channel) -> tuple[float, bool]:
         v = c.values[np.isfinite(c.values)]
         if v.size == 0:
             return (0.0, False)
-        base = np.median(v[:max(5, v.size // 20)])
+        base = np.median(v[: max(5, v.size // 20)])
         return (float(np.abs(v - base).max()), c.name.endswith("_z"))
 
     return max(cands, key=excursion)
@@ -114,33 +125,40 @@ def detect_phases(run: Run, channel: str | None = None, *, threshold: float = 0.
         No acceleration channel, NaN in it, or no pulse above the threshold.
     """
     if not 0 < threshold < 1:
-        raise ComparisonError(f"contact threshold {threshold!r}", field="parameter 'threshold'",
-                              expected="a fraction of the peak between 0 and 1")
+        raise ComparisonError(
+            f"contact threshold {threshold!r}",
+            field="parameter 'threshold'",
+            expected="a fraction of the peak between 0 and 1",
+        )
     acc = _pick_accel(run, channel)
     t, a = acc.time, acc.values
     if not np.all(np.isfinite(a)):
         k = int(np.argmax(~np.isfinite(a)))
-        raise ComparisonError(f"acceleration channel {acc.name!r} holds NaN/inf at t = {t[k]:.6g} s",
-                              source=acc.meta.get("source_file"), field=f"channel {acc.name!r}",
-                              expected="finite samples to find the impact phases")
+        raise ComparisonError(
+            f"acceleration channel {acc.name!r} holds NaN/inf at t = {t[k]:.6g} s",
+            source=acc.meta.get("source_file"),
+            field=f"channel {acc.name!r}",
+            expected="finite samples to find the impact phases",
+        )
     # One contact / separation rule for the whole workbench: the reduction's.
     try:
         pulse = find_pulse(acc, fraction=threshold)
     except ReductionError as exc:
-        raise ComparisonError(f"acceleration channel {acc.name!r} of run {run.id!r} shows no impact pulse "
-                              f"({exc.problem})", field=f"channel {acc.name!r}",
-                              expected="a pulse above the pre-impact level") from None
+        raise ComparisonError(
+            f"acceleration channel {acc.name!r} of run {run.id!r} shows no impact pulse ({exc.problem})",
+            field=f"channel {acc.name!r}",
+            expected="a pulse above the pre-impact level",
+        ) from None
     base, contact, separation = pulse.baseline, pulse.start, pulse.end
     rule = f"{threshold:.0%} of the pulse on {acc.name} (correlate.reduce.timezero.find_pulse)"
-    method = {"contact": "record start (pulse from the first sample)" if pulse.meta.get("starts_in_pulse")
-              else rule,
-              "separation": "record end (pulse to the last sample)" if pulse.meta.get("ends_in_pulse")
-              else rule}
+    method = {
+        "contact": "record start (pulse from the first sample)" if pulse.meta.get("starts_in_pulse") else rule,
+        "separation": "record end (pulse to the last sample)" if pulse.meta.get("ends_in_pulse") else rule,
+    }
     tmax, how = _max_compression(run, acc, base, contact, separation)
     method["max_compression"] = how
     tmax = min(max(tmax, contact), separation)
-    return Phases(contact=contact, max_compression=tmax, separation=separation, channel=acc.name,
-                  method=method)
+    return Phases(contact=contact, max_compression=tmax, separation=separation, channel=acc.name, method=method)
 
 
 def _inside(ch: Channel, a: float, b: float):
@@ -149,8 +167,7 @@ def _inside(ch: Channel, a: float, b: float):
     return t[m], ch.values[m]
 
 
-def _max_compression(run: Run, acc: Channel, base: float, contact: float, separation: float
-                     ) -> tuple[float, str]:
+def _max_compression(run: Run, acc: Channel, base: float, contact: float, separation: float) -> tuple[float, str]:
     if "stroke" in run:
         t, v = _inside(run["stroke"], contact, separation)
         if v.size:
@@ -178,10 +195,18 @@ def _max_compression(run: Run, acc: Channel, base: float, contact: float, separa
     return 0.5 * (contact + separation), "middle of contact"
 
 
-def score_phases(test: Channel, model: Channel, phases: Phases, metrics=None, *,
-                 window: tuple[float | None, float | None] | None = None, dt: float | None = None,
-                 min_samples: int = MIN_SAMPLES, skipped: list | None = None, **params
-                 ) -> dict[str, ChannelScores]:
+def score_phases(
+    test: Channel,
+    model: Channel,
+    phases: Phases,
+    metrics=None,
+    *,
+    window: tuple[float | None, float | None] | None = None,
+    dt: float | None = None,
+    min_samples: int = MIN_SAMPLES,
+    skipped: list | None = None,
+    **params,
+) -> dict[str, ChannelScores]:
     """Scores of the whole window and of each impact phase.
 
     Every phase is scored on its own samples, with the corridor / NRMSE /

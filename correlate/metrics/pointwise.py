@@ -25,11 +25,11 @@ from ..errors import ComparisonError
 
 @dataclasses.dataclass(frozen=True)
 class PeakResult:
-    time_shift: float      # [s]
-    error: float           # relative
-    test_time: float       # [s]
+    time_shift: float  # [s]
+    error: float  # relative
+    test_time: float  # [s]
     test_value: float
-    model_time: float      # [s]
+    model_time: float  # [s]
     model_value: float
 
 
@@ -40,9 +40,11 @@ def _scale(test, norm):
 def _zero_test(model, what: str, name: str) -> float:
     if not np.any(model):
         return 0.0
-    raise ComparisonError(f"the test curve is identically zero over the window: the {what} "
-                          "(relative to the test scale) is infinite", field=f"channel {name!r}",
-                          expected="a test curve that is not identically zero")
+    raise ComparisonError(
+        f"the test curve is identically zero over the window: the {what} (relative to the test scale) is infinite",
+        field=f"channel {name!r}",
+        expected="a test curve that is not identically zero",
+    )
 
 
 def nrmse(test, model, *, norm: float | None = None, name: str = "signal") -> float:
@@ -80,5 +82,11 @@ def peak(t, test, model, *, norm: float | None = None, name: str = "signal") -> 
         err = _zero_test(model, "relative peak error", name)
     else:
         err = sign * (vm - vt) / ref
-    return PeakResult(time_shift=float(t[im] - t[it]), error=float(err), test_time=float(t[it]),
-                      test_value=vt, model_time=float(t[im]), model_value=vm)
+    return PeakResult(
+        time_shift=float(t[im] - t[it]),
+        error=float(err),
+        test_time=float(t[it]),
+        test_value=vt,
+        model_time=float(t[im]),
+        model_value=vm,
+    )

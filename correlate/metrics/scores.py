@@ -66,13 +66,17 @@ def resolve_metrics(metrics: str | Iterable[str] | None) -> tuple[str, ...]:
         if m == "all":
             return ALL_METRICS
         if m not in GROUPS:
-            raise ParameterError(f"unknown metric group {m!r}", field="parameter 'metrics'",
-                                 expected="some of " + ", ".join(GROUPS) + " or 'all'")
+            raise ParameterError(
+                f"unknown metric group {m!r}",
+                field="parameter 'metrics'",
+                expected="some of " + ", ".join(GROUPS) + " or 'all'",
+            )
         if m not in out:
             out.append(m)
     if not out:
-        raise ParameterError("no metric group chosen", field="parameter 'metrics'",
-                             expected="some of " + ", ".join(GROUPS))
+        raise ParameterError(
+            "no metric group chosen", field="parameter 'metrics'", expected="some of " + ", ".join(GROUPS)
+        )
     return tuple(out)
 
 
@@ -126,15 +130,31 @@ class ChannelScores:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (times in s)."""
-        return {"test_channel": self.test_channel, "model_channel": self.model_channel,
-                "quantity": self.quantity, "phase": self.phase, "window_s": list(self.window),
-                "samples": self.n, "dt_s": self.dt, "resampled": list(self.resampled),
-                "scores": dict(self.values), "iso_grade": self.iso_grade, "notes": list(self.notes)}
+        return {
+            "test_channel": self.test_channel,
+            "model_channel": self.model_channel,
+            "quantity": self.quantity,
+            "phase": self.phase,
+            "window_s": list(self.window),
+            "samples": self.n,
+            "dt_s": self.dt,
+            "resampled": list(self.resampled),
+            "scores": dict(self.values),
+            "iso_grade": self.iso_grade,
+            "notes": list(self.notes),
+        }
 
 
-def score_aligned(al: Aligned, metrics=None, *, iso: _iso.ISOParameters = _iso.DEFAULT,
-                  cora: _cora.CORAParameters = _cora.DEFAULT, norm: float | None = None,
-                  phase: str = "whole", notes: Iterable[str] = ()) -> ChannelScores:
+def score_aligned(
+    al: Aligned,
+    metrics=None,
+    *,
+    iso: _iso.ISOParameters = _iso.DEFAULT,
+    cora: _cora.CORAParameters = _cora.DEFAULT,
+    norm: float | None = None,
+    phase: str = "whole",
+    notes: Iterable[str] = (),
+) -> ChannelScores:
     """Scores of two curves already on one time base.
 
     ``norm`` replaces max |test| as the scale of the corridors, the NRMSE and
@@ -146,12 +166,24 @@ def score_aligned(al: Aligned, metrics=None, *, iso: _iso.ISOParameters = _iso.D
     for g in groups:
         if g == "iso":
             r = _iso.iso18571(y_t, y_m, al.dt, iso, norm=norm)
-            v.update(iso_corridor=r.corridor, iso_phase=r.phase, iso_magnitude=r.magnitude,
-                     iso_slope=r.slope, iso_rating=r.rating, iso_shift=r.shift * al.dt)
+            v.update(
+                iso_corridor=r.corridor,
+                iso_phase=r.phase,
+                iso_magnitude=r.magnitude,
+                iso_slope=r.slope,
+                iso_rating=r.rating,
+                iso_shift=r.shift * al.dt,
+            )
         elif g == "cora":
             r = _cora.cora(y_t, y_m, cora, norm=norm)
-            v.update(cora_corridor=r.corridor, cora_progression=r.progression, cora_size=r.size,
-                     cora_phase=r.phase, cora_rating=r.rating, cora_shift=r.shift * al.dt)
+            v.update(
+                cora_corridor=r.corridor,
+                cora_progression=r.progression,
+                cora_size=r.size,
+                cora_phase=r.phase,
+                cora_rating=r.rating,
+                cora_shift=r.shift * al.dt,
+            )
         elif g == "sprague_geers":
             r = _geers.sprague_geers(y_t, y_m, name=name)
             v.update(sg_magnitude=r.magnitude, sg_phase=r.phase, sg_comprehensive=r.comprehensive)
@@ -160,28 +192,43 @@ def score_aligned(al: Aligned, metrics=None, *, iso: _iso.ISOParameters = _iso.D
             v.update(geers_magnitude=r.magnitude, geers_phase=r.phase, geers_comprehensive=r.comprehensive)
         elif g == "russell":
             r = _geers.russell(y_t, y_m, name=name)
-            v.update(russell_magnitude=r.magnitude, russell_phase=r.phase,
-                     russell_comprehensive=r.comprehensive)
+            v.update(russell_magnitude=r.magnitude, russell_phase=r.phase, russell_comprehensive=r.comprehensive)
         elif g == "nrmse":
-            v.update(nrmse=_pw.nrmse(y_t, y_m, norm=norm, name=name),
-                     bias=_pw.bias(y_t, y_m, norm=norm, name=name))
+            v.update(nrmse=_pw.nrmse(y_t, y_m, norm=norm, name=name), bias=_pw.bias(y_t, y_m, norm=norm, name=name))
         elif g == "peak":
             r = _pw.peak(al.time, y_t, y_m, norm=norm, name=name)
             v.update(peak_time_shift=r.time_shift, peak_error=r.error)
     v = {k: float(x) for k, x in v.items()}
     bad = [k for k, x in v.items() if not np.isfinite(x)]
     if bad:  # every metric defines its degenerate cases; this is a guard, not a path
-        raise ComparisonError(f"scores {', '.join(bad)} came out non-finite", field=f"channel {name!r}",
-                              expected="finite curves")
-    return ChannelScores(test_channel=al.test_name, model_channel=al.model_name, quantity=al.quantity,
-                         window=al.window, n=al.n, dt=al.dt, values=v, phase=phase,
-                         resampled=al.resampled, notes=tuple(notes))
+        raise ComparisonError(
+            f"scores {', '.join(bad)} came out non-finite", field=f"channel {name!r}", expected="finite curves"
+        )
+    return ChannelScores(
+        test_channel=al.test_name,
+        model_channel=al.model_name,
+        quantity=al.quantity,
+        window=al.window,
+        n=al.n,
+        dt=al.dt,
+        values=v,
+        phase=phase,
+        resampled=al.resampled,
+        notes=tuple(notes),
+    )
 
 
-def score_channels(test: Channel, model: Channel, window: tuple[float | None, float | None] | None = None,
-                   metrics=None, *, dt: float | None = None, iso: _iso.ISOParameters = _iso.DEFAULT,
-                   cora: _cora.CORAParameters = _cora.DEFAULT, min_samples: int = MIN_SAMPLES
-                   ) -> ChannelScores:
+def score_channels(
+    test: Channel,
+    model: Channel,
+    window: tuple[float | None, float | None] | None = None,
+    metrics=None,
+    *,
+    dt: float | None = None,
+    iso: _iso.ISOParameters = _iso.DEFAULT,
+    cora: _cora.CORAParameters = _cora.DEFAULT,
+    min_samples: int = MIN_SAMPLES,
+) -> ChannelScores:
     """Every chosen time-history score of a test and a model channel.
 
     Parameters
@@ -211,9 +258,17 @@ def score_channels(test: Channel, model: Channel, window: tuple[float | None, fl
     return score_aligned(al, metrics, iso=iso, cora=cora, notes=notes)
 
 
-def score_pair(t, y_test, y_model, window: tuple[float | None, float | None] | None = None, metrics=None, *,
-               name: str = "signal", iso: _iso.ISOParameters = _iso.DEFAULT,
-               cora: _cora.CORAParameters = _cora.DEFAULT) -> ChannelScores:
+def score_pair(
+    t,
+    y_test,
+    y_model,
+    window: tuple[float | None, float | None] | None = None,
+    metrics=None,
+    *,
+    name: str = "signal",
+    iso: _iso.ISOParameters = _iso.DEFAULT,
+    cora: _cora.CORAParameters = _cora.DEFAULT,
+) -> ChannelScores:
     """Scores of two sample arrays on one time base ``t`` [s]."""
     al = aligned_arrays(t, y_test, y_model, window=window, name=name)
     return score_aligned(al, metrics, iso=iso, cora=cora)

@@ -31,8 +31,8 @@ class LaggedSums:
     All arrays run over the candidate order ``shifts = [0, +1, -1, +2, ...]``.
     """
 
-    shifts: np.ndarray   # signed shift [samples]
-    count: np.ndarray    # overlap length m
+    shifts: np.ndarray  # signed shift [samples]
+    count: np.ndarray  # overlap length m
     sa: np.ndarray
     sb: np.ndarray
     saa: np.ndarray
@@ -117,8 +117,9 @@ def pearson_by_shift(test: np.ndarray, model: np.ndarray, max_shift: int) -> tup
     return s.shifts, rho
 
 
-def normalised_xcorr_by_shift(test: np.ndarray, model: np.ndarray, max_shift: int
-                              ) -> tuple[np.ndarray, np.ndarray, LaggedSums]:
+def normalised_xcorr_by_shift(
+    test: np.ndarray, model: np.ndarray, max_shift: int
+) -> tuple[np.ndarray, np.ndarray, LaggedSums]:
     """Uncentred normalised cross-correlation ``sum(a b) / sqrt(sum a^2 sum b^2)``
     of the overlapping parts at every candidate shift (CORA's K); ``-inf``
     where either part has zero energy."""
@@ -134,5 +135,5 @@ def shifted_pair(test: np.ndarray, model: np.ndarray, shift: int) -> tuple[np.nd
     n = test.size
     k = abs(int(shift))
     if shift >= 0:
-        return test[:n - k], model[k:]
-    return test[k:], model[:n - k]
+        return test[: n - k], model[k:]
+    return test[k:], model[: n - k]

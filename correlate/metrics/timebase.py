@@ -70,7 +70,7 @@ class Aligned:
     def window(self) -> tuple[float, float]:
         return float(self.time[0]), float(self.time[-1])
 
-    def slice(self, mask: np.ndarray) -> "Aligned":
+    def slice(self, mask: np.ndarray) -> Aligned:
         """The samples where ``mask`` is true (a contiguous block)."""
         idx = np.flatnonzero(mask)
         if idx.size == 0:
@@ -101,8 +101,10 @@ def check_finite(ch: Channel, side: str, start: float, end: float) -> None:
         raise ComparisonError(
             f"{_describe(ch, side)} holds {what} at t = {t[k]:.6g} s (sample {k}); "
             f"{int(bad.sum())} bad samples in the scored window",
-            source=_source(ch), field=f"channel {ch.name!r}",
-            expected="finite samples (cut the window or repair the channel)")
+            source=_source(ch),
+            field=f"channel {ch.name!r}",
+            expected="finite samples (cut the window or repair the channel)",
+        )
 
 
 def _check_pair(test: Channel, model: Channel) -> None:
@@ -110,18 +112,26 @@ def _check_pair(test: Channel, model: Channel) -> None:
         raise ComparisonError(
             f"test channel {test.name!r} is a {test.quantity} [{test.unit}] but model channel "
             f"{model.name!r} is a {model.quantity} [{model.unit}]",
-            source=_source(test) or _source(model), field=f"channel {model.name!r}",
-            expected="two channels of the same quantity")
+            source=_source(test) or _source(model),
+            field=f"channel {model.name!r}",
+            expected="two channels of the same quantity",
+        )
     rt, rm = test.meta.get("pressure_reference"), model.meta.get("pressure_reference")
     if test.quantity == "pressure" and rt and rm and rt != rm:
         raise ComparisonError(
             f"test channel {test.name!r} is {rt} pressure but model channel {model.name!r} is {rm}",
-            source=_source(test) or _source(model), field=f"channel {model.name!r}",
-            expected="both absolute or both gauge (convert one first)")
+            source=_source(test) or _source(model),
+            field=f"channel {model.name!r}",
+            expected="both absolute or both gauge (convert one first)",
+        )
     for ch, side in ((test, "test"), (model, "model")):
         if ch.n < 2:
-            raise ComparisonError(f"{_describe(ch, side)} has {ch.n} sample(s)", source=_source(ch),
-                                  field=f"channel {ch.name!r}", expected="a time history")
+            raise ComparisonError(
+                f"{_describe(ch, side)} has {ch.n} sample(s)",
+                source=_source(ch),
+                field=f"channel {ch.name!r}",
+                expected="a time history",
+            )
 
 
 def _on_grid(ch: Channel, t0: float, dt: float) -> bool:
@@ -135,13 +145,19 @@ def _take(ch: Channel, grid: np.ndarray, dt: float) -> tuple[np.ndarray, bool]:
     """Values of ``ch`` on ``grid``: by index when on the grid, else interpolated."""
     if _on_grid(ch, float(grid[0]), dt):
         i0 = int(round((grid[0] - ch.t0) / dt))
-        if 0 <= i0 and i0 + grid.size <= ch.n:
-            return np.asarray(ch.values[i0:i0 + grid.size]), False
+        if i0 >= 0 and i0 + grid.size <= ch.n:
+            return np.asarray(ch.values[i0 : i0 + grid.size]), False
     return np.interp(grid, ch.time, ch.values), True
 
 
-def align(test: Channel, model: Channel, window: tuple[float | None, float | None] | None = None, *,
-          dt: float | None = None, min_samples: int = MIN_SAMPLES) -> Aligned:
+def align(
+    test: Channel,
+    model: Channel,
+    window: tuple[float | None, float | None] | None = None,
+    *,
+    dt: float | None = None,
+    min_samples: int = MIN_SAMPLES,
+) -> Aligned:
     """Both channels on one uniform time base over the window.
 
     Parameters
@@ -170,25 +186,35 @@ def align(test: Channel, model: Channel, window: tuple[float | None, float | Non
         raise ComparisonError(
             f"the curves do not overlap in time: test {test.name!r} spans [{test.time[0]:.6g}, "
             f"{test.time[-1]:.6g}] s, model {model.name!r} spans [{model.time[0]:.6g}, {model.time[-1]:.6g}] s",
-            source=_source(test) or _source(model), field=field,
-            expected="channels recorded over a common time span")
+            source=_source(test) or _source(model),
+            field=field,
+            expected="channels recorded over a common time span",
+        )
     step = float(dt) if dt is not None else float(test.sample_interval)
     if not (math.isfinite(step) and step > 0):
-        raise ComparisonError(f"common sample interval {dt!r} is not a positive number",
-                              field="parameter 'dt'", expected="a sample interval in s")
+        raise ComparisonError(
+            f"common sample interval {dt!r} is not a positive number",
+            field="parameter 'dt'",
+            expected="a sample interval in s",
+        )
     w0, w1 = (None, None) if window is None else window
     tol = 0.5 * step
     if w0 is not None or w1 is not None:
         a = lo if w0 is None else float(w0)
         b = hi if w1 is None else float(w1)
         if not (math.isfinite(a) and math.isfinite(b)) or b <= a:
-            raise ComparisonError(f"window [{w0}, {w1}] s is empty or not a pair of times",
-                                  field="parameter 'window'", expected="T0 < T1 in s")
+            raise ComparisonError(
+                f"window [{w0}, {w1}] s is empty or not a pair of times",
+                field="parameter 'window'",
+                expected="T0 < T1 in s",
+            )
         if a < lo - tol or b > hi + tol:
             raise ComparisonError(
-                f"window [{a:.6g}, {b:.6g}] s reaches outside the time span both curves cover, "
-                f"[{lo:.6g}, {hi:.6g}] s", source=_source(test) or _source(model), field=field,
-                expected=f"a window inside [{lo:.6g}, {hi:.6g}] s")
+                f"window [{a:.6g}, {b:.6g}] s reaches outside the time span both curves cover, [{lo:.6g}, {hi:.6g}] s",
+                source=_source(test) or _source(model),
+                field=field,
+                expected=f"a window inside [{lo:.6g}, {hi:.6g}] s",
+            )
         lo, hi = max(a, lo), min(b, hi)
     # grid: the test's own samples when it is the reference grid, else a fresh one
     if dt is None and test.is_uniform:
@@ -201,25 +227,39 @@ def align(test: Channel, model: Channel, window: tuple[float | None, float | Non
     if grid.size < min_samples:
         raise ComparisonError(
             f"the window [{lo:.6g}, {hi:.6g}] s holds {grid.size} common samples at dt = {step:.6g} s",
-            source=_source(test) or _source(model), field=field,
-            expected=f"at least {min_samples} samples (widen the window)")
+            source=_source(test) or _source(model),
+            field=field,
+            expected=f"at least {min_samples} samples (widen the window)",
+        )
     check_finite(test, "test", float(grid[0]), float(grid[-1]))
     check_finite(model, "model", float(grid[0]), float(grid[-1]))
     yt, rt = _take(test, grid, step)
     ym, rm = _take(model, grid, step)
-    return Aligned(time=grid, test=yt, model=ym, dt=step, test_name=test.name, model_name=model.name,
-                   quantity=test.quantity, resampled=(rt, rm))
+    return Aligned(
+        time=grid,
+        test=yt,
+        model=ym,
+        dt=step,
+        test_name=test.name,
+        model_name=model.name,
+        quantity=test.quantity,
+        resampled=(rt, rm),
+    )
 
 
-def aligned_arrays(t, y_test, y_model, *, window=None, name: str = "signal",
-                   quantity: str = "dimensionless") -> Aligned:
+def aligned_arrays(
+    t, y_test, y_model, *, window=None, name: str = "signal", quantity: str = "dimensionless"
+) -> Aligned:
     """Two sample arrays on one time base ``t`` [s] (checked, cut to ``window``) as :class:`Aligned`."""
     t = np.asarray(t, dtype=np.float64)
     yt = np.asarray(y_test, dtype=np.float64)
     ym = np.asarray(y_model, dtype=np.float64)
     if not (t.ndim == yt.ndim == ym.ndim == 1 and t.size == yt.size == ym.size):
-        raise ComparisonError(f"time, test and model arrays have shapes {t.shape}, {yt.shape}, {ym.shape}",
-                              field=f"channel {name!r}", expected="three 1-D arrays of one length")
+        raise ComparisonError(
+            f"time, test and model arrays have shapes {t.shape}, {yt.shape}, {ym.shape}",
+            field=f"channel {name!r}",
+            expected="three 1-D arrays of one length",
+        )
     test = Channel(name, quantity, yt, time_explicit=t)
     model = Channel(name, quantity, ym, time_explicit=t)
     d = np.diff(t)

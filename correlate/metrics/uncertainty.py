@@ -60,10 +60,10 @@ MIN_NOISE_SAMPLES = 8
 class Noise:
     """Noise of one channel over its pre-impact window."""
 
-    sigma: float      # [SI unit of the channel]
-    rho: float        # lag-1 autocorrelation, clipped to [0, 0.99]
+    sigma: float  # [SI unit of the channel]
+    rho: float  # lag-1 autocorrelation, clipped to [0, 0.99]
     samples: int
-    dt: float         # [s]
+    dt: float  # [s]
 
     def n_eff(self, n: int) -> float:
         """Effective number of independent samples among ``n``."""
@@ -100,7 +100,7 @@ class DataUncertainty:
     note: str
 
 
-def feature_data_uncertainty(run: Run, features) -> dict[str, DataUncertainty]:
+def feature_data_uncertainty(run: Run, features) -> dict[str, DataUncertainty]:  # noqa: C901  (to split: issue 10)
     """u_D [SI unit of each feature] of every feature of a measured run.
 
     Parameters
@@ -148,11 +148,17 @@ def feature_data_uncertainty(run: Run, features) -> dict[str, DataUncertainty]:
         if name in ("peak_time", "contact_time", "separation_time"):
             put(key, None if dt_acc is None else dt_acc * quant, "sampling interval / sqrt(12)")
         elif name == "contact_duration":
-            put(key, None if dt_acc is None else math.sqrt(2.0) * dt_acc * quant,
-                "two threshold times, each sampling interval / sqrt(12)")
+            put(
+                key,
+                None if dt_acc is None else math.sqrt(2.0) * dt_acc * quant,
+                "two threshold times, each sampling interval / sqrt(12)",
+            )
         elif name == "peak_acceleration":
-            put(key, None if acc is None else acc.sigma,
-                f"noise std of {acc_name!r}" if acc is not None else "no pre-impact accelerometer window")
+            put(
+                key,
+                None if acc is None else acc.sigma,
+                f"noise std of {acc_name!r}" if acc is not None else "no pre-impact accelerometer window",
+            )
     # velocities and stroke depend on each other
     u_imp = None
     if "impact_velocity" in features:
@@ -198,12 +204,18 @@ def feature_data_uncertainty(run: Run, features) -> dict[str, DataUncertainty]:
                     src = c
         if src is not None:
             n = nz(src)
-            put("stroke", None if n is None else n.sigma,
-                f"noise std of {src!r}" if n is not None else f"no pre-impact window on {src!r}")
+            put(
+                "stroke",
+                None if n is None else n.sigma,
+                f"noise std of {src!r}" if n is not None else f"no pre-impact window on {src!r}",
+            )
         elif acc is not None and f.time is not None and t_c is not None:
             n = max(1, int(round((f.time - t_c) / acc.dt)))
-            put("stroke", acc.sigma * acc.dt ** 2 * math.sqrt(n ** 3 / 3.0 * acc.var_factor()),
-                f"accelerometer noise integrated twice over {n} samples")
+            put(
+                "stroke",
+                acc.sigma * acc.dt**2 * math.sqrt(n**3 / 3.0 * acc.var_factor()),
+                f"accelerometer noise integrated twice over {n} samples",
+            )
         else:
             put("stroke", None, "no noise estimate for the stroke source")
     for key in features:
@@ -220,19 +232,27 @@ def combine_input(spec) -> float:
         try:
             u = math.sqrt(sum((float(s) * float(ux)) ** 2 for s, ux in spec))
         except (TypeError, ValueError):
-            raise ParameterError(f"input uncertainty {spec!r}", field="parameter 'input_uncertainty'",
-                                 expected="a number or a list of (sensitivity dS/dx, u_x) pairs") from None
+            raise ParameterError(
+                f"input uncertainty {spec!r}",
+                field="parameter 'input_uncertainty'",
+                expected="a number or a list of (sensitivity dS/dx, u_x) pairs",
+            ) from None
     else:
-        raise ParameterError(f"input uncertainty {spec!r}", field="parameter 'input_uncertainty'",
-                             expected="a number or a list of (sensitivity dS/dx, u_x) pairs")
+        raise ParameterError(
+            f"input uncertainty {spec!r}",
+            field="parameter 'input_uncertainty'",
+            expected="a number or a list of (sensitivity dS/dx, u_x) pairs",
+        )
     if not (math.isfinite(u) and u >= 0):
-        raise ParameterError(f"input uncertainty {spec!r} gives {u}", field="parameter 'input_uncertainty'",
-                             expected="a finite, non-negative uncertainty")
+        raise ParameterError(
+            f"input uncertainty {spec!r} gives {u}",
+            field="parameter 'input_uncertainty'",
+            expected="a finite, non-negative uncertainty",
+        )
     return u
 
 
-def validation_uncertainty(u_d: float | None, u_input: float | None = None, u_num: float | None = None
-                           ) -> float | None:
+def validation_uncertainty(u_d: float | None, u_input: float | None = None, u_num: float | None = None) -> float | None:
     """sqrt(u_num^2 + u_input^2 + u_D^2) of the parts that are known; None if none is."""
     parts = [u for u in (u_d, u_input, u_num) if u is not None]
     if not parts:
@@ -257,10 +277,14 @@ def check_uncertainty_map(values: Mapping | None, name: str) -> dict[str, float]
         try:
             u = float(v)
         except (TypeError, ValueError):
-            raise ParameterError(f"{name} of {key!r} is {v!r}", field=f"parameter {name!r}",
-                                 expected="a number [SI unit of the feature]") from None
+            raise ParameterError(
+                f"{name} of {key!r} is {v!r}", field=f"parameter {name!r}", expected="a number [SI unit of the feature]"
+            ) from None
         if not (math.isfinite(u) and u >= 0):
-            raise ParameterError(f"{name} of {key!r} is {v!r}", field=f"parameter {name!r}",
-                                 expected="a finite, non-negative uncertainty")
+            raise ParameterError(
+                f"{name} of {key!r} is {v!r}",
+                field=f"parameter {name!r}",
+                expected="a finite, non-negative uncertainty",
+            )
         out[str(key)] = u
     return out

@@ -9,18 +9,55 @@ recorded in the channel's ``meta["history"]`` and the run's
 
 from .features import Feature, FeatureSet, channel_features, drop_features
 from .filters import CFC_CLASSES, cfc_filter, cfc_response, cfc_sos, filter_run, minimum_sample_rate
-from .integrate import (acceleration_to_velocity, cumulative_integral, integrate_motion, remove_linear_drift,
-                        velocity_to_displacement)
+from .integrate import (
+    acceleration_to_velocity,
+    cumulative_integral,
+    integrate_motion,
+    remove_linear_drift,
+    velocity_to_displacement,
+)
 from .pipeline import DEFAULT_CFC, Pipeline, ReductionSettings, Step, features_table, reduce_run
 from .resample import TimeBase, align_channels, common_time_base, resample, resample_run, uniform_interval
 from .timezero import Pulse, TimeZero, find_pulse, find_time_zero, noise_sigma, pick_accel_channel
 from .zeroing import bias, remove_bias, set_time_zero, shift_time, zero_run
 
 __all__ = [
-    "CFC_CLASSES", "DEFAULT_CFC", "Feature", "FeatureSet", "Pipeline", "Pulse", "ReductionSettings", "Step",
-    "TimeBase", "TimeZero", "acceleration_to_velocity", "align_channels", "bias", "cfc_filter", "cfc_response",
-    "cfc_sos", "channel_features", "common_time_base", "cumulative_integral", "drop_features", "features_table",
-    "filter_run", "find_pulse", "find_time_zero", "integrate_motion", "minimum_sample_rate", "noise_sigma",
-    "pick_accel_channel", "reduce_run", "remove_bias", "remove_linear_drift", "resample", "resample_run",
-    "set_time_zero", "shift_time", "uniform_interval", "velocity_to_displacement", "zero_run",
+    "CFC_CLASSES",
+    "DEFAULT_CFC",
+    "Feature",
+    "FeatureSet",
+    "Pipeline",
+    "Pulse",
+    "ReductionSettings",
+    "Step",
+    "TimeBase",
+    "TimeZero",
+    "acceleration_to_velocity",
+    "align_channels",
+    "bias",
+    "cfc_filter",
+    "cfc_response",
+    "cfc_sos",
+    "channel_features",
+    "common_time_base",
+    "cumulative_integral",
+    "drop_features",
+    "features_table",
+    "filter_run",
+    "find_pulse",
+    "find_time_zero",
+    "integrate_motion",
+    "minimum_sample_rate",
+    "noise_sigma",
+    "pick_accel_channel",
+    "reduce_run",
+    "remove_bias",
+    "remove_linear_drift",
+    "resample",
+    "resample_run",
+    "set_time_zero",
+    "shift_time",
+    "uniform_interval",
+    "velocity_to_displacement",
+    "zero_run",
 ]

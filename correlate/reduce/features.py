@@ -44,9 +44,9 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import G0
 from ..data import Channel, Run
 from ..errors import ParameterError, ReductionError
-from ..synthetic import G0
 from ..units import QUANTITY_SI
 from .integrate import integrate_motion, is_vertical
 from .timezero import DEFAULT_FRACTION, DEFAULT_SUSTAIN, find_pulse, pick_accel_channel
@@ -93,8 +93,11 @@ class Feature:
 
     def __post_init__(self):
         if self.quantity not in QUANTITY_SI:
-            raise ParameterError(f"feature {self.name!r}: unknown quantity {self.quantity!r}",
-                                 field="quantity", expected="a key of QUANTITY_SI")
+            raise ParameterError(
+                f"feature {self.name!r}: unknown quantity {self.quantity!r}",
+                field="quantity",
+                expected="a key of QUANTITY_SI",
+            )
         object.__setattr__(self, "value", float(self.value))
         if self.time is not None:
             object.__setattr__(self, "time", float(self.time))
@@ -108,8 +111,16 @@ class Feature:
         return QUANTITY_SI[self.quantity]
 
     def as_dict(self) -> dict[str, Any]:
-        return {"key": self.key, "name": self.name, "channel": self.channel, "value": self.value,
-                "quantity": self.quantity, "unit": self.unit, "time": self.time, "meta": dict(self.meta)}
+        return {
+            "key": self.key,
+            "name": self.name,
+            "channel": self.channel,
+            "value": self.value,
+            "quantity": self.quantity,
+            "unit": self.unit,
+            "time": self.time,
+            "meta": dict(self.meta),
+        }
 
 
 class FeatureSet(Mapping[str, Feature]):
@@ -124,13 +135,15 @@ class FeatureSet(Mapping[str, Feature]):
         How the set was found (contact detection, skipped features ...).
     """
 
-    def __init__(self, features: Iterable[Feature] = (), *, run_id: str | None = None,
-                 meta: Mapping[str, Any] | None = None):
+    def __init__(
+        self, features: Iterable[Feature] = (), *, run_id: str | None = None, meta: Mapping[str, Any] | None = None
+    ):
         self._items: dict[str, Feature] = {}
         for f in features:
             if f.key in self._items:
-                raise ParameterError(f"two features with key {f.key!r}", field="features",
-                                     expected="unique feature keys")
+                raise ParameterError(
+                    f"two features with key {f.key!r}", field="features", expected="unique feature keys"
+                )
             self._items[f.key] = f
         self.run_id = run_id
         self.meta: dict[str, Any] = dict(meta or {})
@@ -158,9 +171,19 @@ class FeatureSet(Mapping[str, Feature]):
         """A :class:`pandas.DataFrame` indexed by key: name, channel, value, unit, quantity, time, method."""
         import pandas as pd
 
-        rows = [{"key": f.key, "name": f.name, "channel": f.channel, "value": f.value, "unit": f.unit,
-                 "quantity": f.quantity, "time": f.time, "method": f.meta.get("method")}
-                for f in self._items.values()]
+        rows = [
+            {
+                "key": f.key,
+                "name": f.name,
+                "channel": f.channel,
+                "value": f.value,
+                "unit": f.unit,
+                "quantity": f.quantity,
+                "time": f.time,
+                "method": f.meta.get("method"),
+            }
+            for f in self._items.values()
+        ]
         cols = ["key", "name", "channel", "value", "unit", "quantity", "time", "method"]
         return pd.DataFrame(rows, columns=cols).set_index("key")
 
@@ -181,27 +204,45 @@ def _window_pair(window, name: str) -> tuple[float, float]:
     try:
         a, b = float(window[0]), float(window[1])
     except (TypeError, ValueError, IndexError):
-        raise ParameterError(f"{name} {window!r} is not a (start, end) pair", field=f"parameter '{name}'",
-                             expected="(start, end) in seconds") from None
+        raise ParameterError(
+            f"{name} {window!r} is not a (start, end) pair",
+            field=f"parameter '{name}'",
+            expected="(start, end) in seconds",
+        ) from None
     if not a < b:
-        raise ParameterError(f"{name} {window!r} is empty or reversed", field=f"parameter '{name}'",
-                             expected="start < end [s]")
+        raise ParameterError(
+            f"{name} {window!r} is empty or reversed", field=f"parameter '{name}'", expected="start < end [s]"
+        )
     return a, b
 
 
 def _check_channel(ch: Channel) -> None:
     if ch.n < 2:
-        raise ReductionError(f"channel {ch.name!r}: {ch.n} samples are too few for features",
-                             source=ch.meta.get("source_file"), field="values", expected="at least 2 samples")
+        raise ReductionError(
+            f"channel {ch.name!r}: {ch.n} samples are too few for features",
+            source=ch.meta.get("source_file"),
+            field="values",
+            expected="at least 2 samples",
+        )
     if not np.all(np.isfinite(ch.values)):
         i = int(np.argmax(~np.isfinite(ch.values)))
-        raise ReductionError(f"channel {ch.name!r}: sample {i} (t = {ch.time[i]:g} s) is not finite",
-                             source=ch.meta.get("source_file"), field="values", expected="finite values")
+        raise ReductionError(
+            f"channel {ch.name!r}: sample {i} (t = {ch.time[i]:g} s) is not finite",
+            source=ch.meta.get("source_file"),
+            field="values",
+            expected="finite values",
+        )
 
 
-def channel_features(ch: Channel, *, t_impact: float, t_separation: float | None = None,
-                     pre_window: tuple[float, float] | None = None,
-                     steady_window: tuple[float, float] | None = None, peak: str | None = None) -> FeatureSet:
+def channel_features(
+    ch: Channel,
+    *,
+    t_impact: float,
+    t_separation: float | None = None,
+    pre_window: tuple[float, float] | None = None,
+    steady_window: tuple[float, float] | None = None,
+    peak: str | None = None,
+) -> FeatureSet:
     """Initial, peak, peak time and steady state of one channel.
 
     Parameters
@@ -249,13 +290,28 @@ def channel_features(ch: Channel, *, t_impact: float, t_separation: float | None
     initial = None
     if m.any():
         initial = float(np.mean(x[m]))
-        feats.append(Feature("initial", ch.name, initial, q, time=pw[1],
-                             meta={"method": "mean of pre-impact window", "window": list(pw),
-                                   "samples": int(m.sum())}))
+        feats.append(
+            Feature(
+                "initial",
+                ch.name,
+                initial,
+                q,
+                time=pw[1],
+                meta={"method": "mean of pre-impact window", "window": list(pw), "samples": int(m.sum())},
+            )
+        )
     elif t[0] <= t_impact + half:
         initial = float(np.interp(t_impact, t, x))
-        feats.append(Feature("initial", ch.name, initial, q, time=t_impact,
-                             meta={"method": "value at contact (no pre-impact samples)"}))
+        feats.append(
+            Feature(
+                "initial",
+                ch.name,
+                initial,
+                q,
+                time=t_impact,
+                meta={"method": "value at contact (no pre-impact samples)"},
+            )
+        )
     else:
         skipped["initial"] = f"record starts at {t[0]:g} s, after contact at {t_impact:g} s"
 
@@ -276,20 +332,32 @@ def channel_features(ch: Channel, *, t_impact: float, t_separation: float | None
     elif peak == "abs":
         k = int(np.argmax(np.abs(seg)))
     else:
-        raise ParameterError(f"unknown peak rule {peak!r}", field="parameter 'peak'",
-                             expected="'auto', 'max', 'min' or 'abs'")
+        raise ParameterError(
+            f"unknown peak rule {peak!r}", field="parameter 'peak'", expected="'auto', 'max', 'min' or 'abs'"
+        )
     i = int(idx[k])
     pmeta = {"method": f"extreme ({peak}) in contact window", "window": [t_impact, end]}
     feats.append(Feature("peak", ch.name, float(x[i]), q, time=float(t[i]), meta=pmeta))
     feats.append(Feature("peak_time", ch.name, float(t[i]), "time", time=float(t[i]), meta=pmeta))
 
     # steady state: mean of a late window
-    sw = (float(t[-1]) - STEADY_WINDOW, float(t[-1])) if steady_window is None \
+    sw = (
+        (float(t[-1]) - STEADY_WINDOW, float(t[-1]))
+        if steady_window is None
         else _window_pair(steady_window, "steady_window")
+    )
     sm = _mask(t, *sw, closed_end=True)
     if sm.any():
-        feats.append(Feature("steady_state", ch.name, float(np.mean(x[sm])), q, time=sw[0],
-                             meta={"method": "mean of late window", "window": list(sw), "samples": int(sm.sum())}))
+        feats.append(
+            Feature(
+                "steady_state",
+                ch.name,
+                float(np.mean(x[sm])),
+                q,
+                time=sw[0],
+                meta={"method": "mean of late window", "window": list(sw), "samples": int(sm.sum())},
+            )
+        )
     else:
         skipped["steady_state"] = f"no samples in {sw[0]:g}..{sw[1]:g} s"
     return FeatureSet(feats, meta={"skipped": skipped} if skipped else {})
@@ -298,7 +366,7 @@ def channel_features(ch: Channel, *, t_impact: float, t_separation: float | None
 def _partner(run: Run, accel: Channel, prefix: str, quantity: str) -> Channel | None:
     """The vel_/disp_ channel of the same body and direction as the accelerometer."""
     if accel.name.startswith("accel_"):
-        name = prefix + accel.name[len("accel_"):]
+        name = prefix + accel.name[len("accel_") :]
         ch = run.get(name)
         if ch is not None and ch.quantity == quantity:
             return ch
@@ -310,27 +378,37 @@ def _scalar(run: Run, name: str, quantity: str) -> float | None:
     if s is None:
         return None
     if s.quantity != quantity:
-        raise ReductionError(f"run {run.id!r}: scalar {name!r} holds {s.quantity}, not {quantity}",
-                             field=f"scalar {name!r}", expected=f"a {quantity} [{QUANTITY_SI[quantity]}]")
+        raise ReductionError(
+            f"run {run.id!r}: scalar {name!r} holds {s.quantity}, not {quantity}",
+            field=f"scalar {name!r}",
+            expected=f"a {quantity} [{QUANTITY_SI[quantity]}]",
+        )
     if not math.isfinite(s.value):
-        raise ReductionError(f"run {run.id!r}: scalar {name!r} is not finite", field=f"scalar {name!r}",
-                             expected="a finite value")
+        raise ReductionError(
+            f"run {run.id!r}: scalar {name!r} is not finite", field=f"scalar {name!r}", expected="a finite value"
+        )
     return float(s.value)
 
 
-def _impact_velocity(run: Run, accel: Channel, t_imp: float, d: int, given, vertical: bool,
-                     gravity: float) -> tuple[float, dict]:
+def _impact_velocity(
+    run: Run, accel: Channel, t_imp: float, d: int, given, vertical: bool, gravity: float
+) -> tuple[float, dict]:
     """Impact speed towards the bag [m/s] and how it was found."""
     if given is not None:
         v = float(given)
         if not math.isfinite(v):
-            raise ParameterError(f"impact_velocity {given!r} is not finite", field="parameter 'impact_velocity'",
-                                 expected="a speed [m/s]")
+            raise ParameterError(
+                f"impact_velocity {given!r} is not finite",
+                field="parameter 'impact_velocity'",
+                expected="a speed [m/s]",
+            )
         return abs(v), {"method": "given"}
     v = _scalar(run, "impact_velocity", "velocity")
     if v is not None:
-        return abs(v), {"method": "scalar 'impact_velocity'",
-                        "source": run.scalars["impact_velocity"].meta.get("source")}
+        return abs(v), {
+            "method": "scalar 'impact_velocity'",
+            "source": run.scalars["impact_velocity"].meta.get("source"),
+        }
     vel = _partner(run, accel, "vel_", "velocity")
     if vel is not None and vel.time[0] <= t_imp + 0.5 * vel.sample_interval and t_imp <= vel.time[-1]:
         _check_channel(vel)
@@ -343,15 +421,20 @@ def _impact_velocity(run: Run, accel: Channel, t_imp: float, d: int, given, vert
         if m.sum() >= 5:
             # free fall is a parabola: fit it and take the slope at contact
             c = np.polyfit(t[m] - t_imp, z[m], 2)
-            return d * float(c[1]), {"method": f"quadratic fit of {disp.name!r} before contact",
-                                     "window": [t_imp - FIT_WINDOW, t_imp]}
+            return d * float(c[1]), {
+                "method": f"quadratic fit of {disp.name!r} before contact",
+                "window": [t_imp - FIT_WINDOW, t_imp],
+            }
         v_t = np.gradient(z, t, edge_order=2)
         return d * float(np.interp(t_imp, t, v_t)), {"method": f"derivative of {disp.name!r} at contact"}
     h = _scalar(run, "drop_height", "displacement")
     if h is not None and vertical:
         if h < 0:
-            raise ReductionError(f"run {run.id!r}: drop height {h:g} m is negative", field="scalar 'drop_height'",
-                                 expected="a height [m] >= 0")
+            raise ReductionError(
+                f"run {run.id!r}: drop height {h:g} m is negative",
+                field="scalar 'drop_height'",
+                expected="a height [m] >= 0",
+            )
         return math.sqrt(2.0 * gravity * h), {"method": "sqrt(2 g h) from scalar 'drop_height'"}
     release = run.meta.get("release_time")
     if release is None and "release_time" in run.scalars:
@@ -359,24 +442,39 @@ def _impact_velocity(run: Run, accel: Channel, t_imp: float, d: int, given, vert
     if release is not None:
         release = float(release)
         if not (accel.time[0] <= release < t_imp):
-            raise ReductionError(f"run {run.id!r}: release time {release:g} s is not inside the record before "
-                                 f"contact at {t_imp:g} s", field="meta key 'release_time'",
-                                 expected="a release time between the record start and contact")
+            raise ReductionError(
+                f"run {run.id!r}: release time {release:g} s is not inside the record before contact at {t_imp:g} s",
+                field="meta key 'release_time'",
+                expected="a release time between the record start and contact",
+            )
         vel_ch, _ = integrate_motion(accel, v0=0.0, t_pin=release, vertical=vertical, gravity=gravity)
         v = float(np.interp(t_imp, vel_ch.time, vel_ch.values))
         return d * v, {"method": "integral of the free fall from release at rest", "release_time": release}
-    raise ReductionError(f"run {run.id!r}: the impact velocity is unknown", field="impact_velocity",
-                         expected="impact_velocity=..., a scalar 'impact_velocity' (light gate), a "
-                                  f"vel_/disp_ channel matching {accel.name!r}, a scalar 'drop_height' or a "
-                                  "'release_time' in the run metadata")
+    raise ReductionError(
+        f"run {run.id!r}: the impact velocity is unknown",
+        field="impact_velocity",
+        expected="impact_velocity=..., a scalar 'impact_velocity' (light gate), a "
+        f"vel_/disp_ channel matching {accel.name!r}, a scalar 'drop_height' or a "
+        "'release_time' in the run metadata",
+    )
 
 
-def drop_features(run: Run, *, accel: str | None = None, vertical: bool | None = None,
-                  impact_velocity: float | None = None, t_impact: float | None = None,
-                  t_separation: float | None = None, fraction: float = DEFAULT_FRACTION,
-                  sustain: float = DEFAULT_SUSTAIN, gravity: float = G0, stroke: str = "auto",
-                  channels: Iterable[str] | None = None, pre_window: tuple[float, float] | None = None,
-                  steady_window: tuple[float, float] | None = None) -> FeatureSet:
+def drop_features(
+    run: Run,
+    *,
+    accel: str | None = None,
+    vertical: bool | None = None,
+    impact_velocity: float | None = None,
+    t_impact: float | None = None,
+    t_separation: float | None = None,
+    fraction: float = DEFAULT_FRACTION,
+    sustain: float = DEFAULT_SUSTAIN,
+    gravity: float = G0,
+    stroke: str = "auto",
+    channels: Iterable[str] | None = None,
+    pre_window: tuple[float, float] | None = None,
+    steady_window: tuple[float, float] | None = None,
+) -> FeatureSet:
     """The features of a drop test (measured or simulated, the same way).
 
     Parameters
@@ -429,21 +527,33 @@ def drop_features(run: Run, *, accel: str | None = None, vertical: bool | None =
     t_imp = pulse.start if t_impact is None else float(t_impact)
     t_sep = pulse.end if t_separation is None else float(t_separation)
     if not t_sep > t_imp:
-        raise ReductionError(f"run {run.id!r}: separation {t_sep:g} s is not after contact {t_imp:g} s",
-                             field="parameter 't_separation'", expected="t_separation > t_impact")
+        raise ReductionError(
+            f"run {run.id!r}: separation {t_sep:g} s is not after contact {t_imp:g} s",
+            field="parameter 't_separation'",
+            expected="t_separation > t_impact",
+        )
     vert = is_vertical(acc, vertical)
     d = -pulse.sign  # the bag pushes against the motion
-    detection = {"channel": acc.name, "contact": "given" if t_impact is not None else "threshold",
-                 "separation": "given" if t_separation is not None else "threshold",
-                 "fraction": fraction, "sustain": sustain, "band": pulse.band, "noise": pulse.noise,
-                 "direction_of_travel": d, **pulse.meta}
+    detection = {
+        "channel": acc.name,
+        "contact": "given" if t_impact is not None else "threshold",
+        "separation": "given" if t_separation is not None else "threshold",
+        "fraction": fraction,
+        "sustain": sustain,
+        "band": pulse.band,
+        "noise": pulse.noise,
+        "direction_of_travel": d,
+        **pulse.meta,
+    }
     meta: dict[str, Any] = {"detection": detection, "vertical": vert, "gravity": gravity if vert else 0.0}
 
     v_imp, vmeta = _impact_velocity(run, acc, t_imp, d, impact_velocity, vert, gravity)
     if not v_imp > 0:
-        raise ReductionError(f"run {run.id!r}: impact velocity {v_imp:g} m/s is not towards the bag "
-                             f"({vmeta['method']})",
-                             field="impact_velocity", expected="a positive impact speed")
+        raise ReductionError(
+            f"run {run.id!r}: impact velocity {v_imp:g} m/s is not towards the bag ({vmeta['method']})",
+            field="impact_velocity",
+            expected="a positive impact speed",
+        )
     vel, disp = integrate_motion(acc, v0=d * v_imp, t_pin=t_imp, vertical=vert, gravity=gravity)
     v_sep_axis = float(np.interp(t_sep, vel.time, vel.values))
     dv = -d * (v_sep_axis - d * v_imp)
@@ -451,22 +561,47 @@ def drop_features(run: Run, *, accel: str | None = None, vertical: bool | None =
     contact = {"window": [t_imp, t_sep]}
     feats = [
         Feature("impact_velocity", None, v_imp, "velocity", time=t_imp, meta=vmeta),
-        Feature("rebound_velocity", None, v_reb, "velocity", time=t_sep,
-                meta={"method": "impact_velocity - velocity_change (towards the bag)", **contact}),
-        Feature("velocity_change", None, dv, "velocity", time=t_sep,
-                meta={"method": "integral of the kinematic acceleration over contact", **contact}),
-        Feature("restitution", None, abs(v_reb) / v_imp, "dimensionless",
-                time=t_sep, meta={"method": "|rebound_velocity| / impact_velocity"}),
+        Feature(
+            "rebound_velocity",
+            None,
+            v_reb,
+            "velocity",
+            time=t_sep,
+            meta={"method": "impact_velocity - velocity_change (towards the bag)", **contact},
+        ),
+        Feature(
+            "velocity_change",
+            None,
+            dv,
+            "velocity",
+            time=t_sep,
+            meta={"method": "integral of the kinematic acceleration over contact", **contact},
+        ),
+        Feature(
+            "restitution",
+            None,
+            abs(v_reb) / v_imp,
+            "dimensionless",
+            time=t_sep,
+            meta={"method": "|rebound_velocity| / impact_velocity"},
+        ),
     ]
 
     # stroke: largest travel into the bag after contact
     sch = run.get("stroke")
     dch = _partner(run, acc, "disp_", "displacement")
-    order = {"auto": ("channel", "displacement", "integration"), "channel": ("channel",),
-             "displacement": ("displacement",), "integration": ("integration",)}
+    order = {
+        "auto": ("channel", "displacement", "integration"),
+        "channel": ("channel",),
+        "displacement": ("displacement",),
+        "integration": ("integration",),
+    }
     if stroke not in order:
-        raise ParameterError(f"unknown stroke source {stroke!r}", field="parameter 'stroke'",
-                             expected="'auto', 'channel', 'displacement' or 'integration'")
+        raise ParameterError(
+            f"unknown stroke source {stroke!r}",
+            field="parameter 'stroke'",
+            expected="'auto', 'channel', 'displacement' or 'integration'",
+        )
     found = None
     for src in order[stroke]:
         if src == "channel" and sch is not None and sch.quantity == "displacement":
@@ -484,20 +619,29 @@ def drop_features(run: Run, *, accel: str | None = None, vertical: bool | None =
                 idx = np.flatnonzero(m)
                 travel = d * (dch.values[idx] - z0)
                 k = int(np.argmax(travel))
-                found = (float(travel[k]), float(dch.time[idx[k]]),
-                         {"method": f"max travel of {dch.name!r} past the contact point"})
+                found = (
+                    float(travel[k]),
+                    float(dch.time[idx[k]]),
+                    {"method": f"max travel of {dch.name!r} past the contact point"},
+                )
         elif src == "integration":
             m = _mask(disp.time, t_imp, t_sep, closed_end=True)
             idx = np.flatnonzero(m)
             travel = d * disp.values[idx]
             k = int(np.argmax(travel))
-            found = (float(travel[k]), float(disp.time[idx[k]]),
-                     {"method": "double integration of the accelerometer from contact"})
+            found = (
+                float(travel[k]),
+                float(disp.time[idx[k]]),
+                {"method": "double integration of the accelerometer from contact"},
+            )
         if found is not None:
             break
     if found is None:
-        raise ReductionError(f"run {run.id!r}: no source for the stroke ({stroke!r})", field="parameter 'stroke'",
-                             expected="a 'stroke' channel, a matching disp_ channel, or stroke='integration'")
+        raise ReductionError(
+            f"run {run.id!r}: no source for the stroke ({stroke!r})",
+            field="parameter 'stroke'",
+            expected="a 'stroke' channel, a matching disp_ channel, or stroke='integration'",
+        )
     feats.append(Feature("stroke", None, found[0], "displacement", time=found[1], meta={**found[2], **contact}))
 
     # accelerometer peak within contact
@@ -506,8 +650,7 @@ def drop_features(run: Run, *, accel: str | None = None, vertical: bool | None =
     k = int(idx[np.argmax(pulse.sign * acc.values[idx])])
     pk_meta = {"method": f"extreme of {acc.name!r} in contact", "channel": acc.name, **contact}
     feats += [
-        Feature("peak_acceleration", None, float(acc.values[k]), "acceleration", time=float(acc.time[k]),
-                meta=pk_meta),
+        Feature("peak_acceleration", None, float(acc.values[k]), "acceleration", time=float(acc.time[k]), meta=pk_meta),
         Feature("peak_time", None, float(acc.time[k]), "time", time=float(acc.time[k]), meta=pk_meta),
         Feature("contact_time", None, t_imp, "time", time=t_imp, meta={"method": detection["contact"]}),
         Feature("separation_time", None, t_sep, "time", time=t_sep, meta={"method": detection["separation"]}),
@@ -518,10 +661,14 @@ def drop_features(run: Run, *, accel: str | None = None, vertical: bool | None =
     skipped: dict[str, Any] = {}
     for name in names:
         if name not in run:
-            raise ReductionError(f"run {run.id!r} has no channel {name!r}", field="parameter 'channels'",
-                                 expected="one of " + ", ".join(run.names))
-        fs = channel_features(run[name], t_impact=t_imp, t_separation=t_sep, pre_window=pre_window,
-                              steady_window=steady_window)
+            raise ReductionError(
+                f"run {run.id!r} has no channel {name!r}",
+                field="parameter 'channels'",
+                expected="one of " + ", ".join(run.names),
+            )
+        fs = channel_features(
+            run[name], t_impact=t_imp, t_separation=t_sep, pre_window=pre_window, steady_window=steady_window
+        )
         feats.extend(fs.values())
         if fs.meta.get("skipped"):
             skipped[name] = fs.meta["skipped"]

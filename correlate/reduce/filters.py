@@ -57,7 +57,7 @@ import numpy as np
 from scipy import signal
 
 from ..data import Channel
-from ..errors import ParameterError, ReductionError, CorrelateWarning
+from ..errors import CorrelateWarning, ParameterError, ReductionError
 
 #: Design-frequency factor k (wd = 2 pi CFC k) of each standard.
 STANDARD_FACTORS: dict[str, float] = {"SAE": 2.0775, "ISO": 25.0 / 12.0}
@@ -85,8 +85,11 @@ def _standard_factor(standard: str) -> float:
         return STANDARD_FACTORS["SAE"]
     if key.startswith("ISO") or key == "6487":
         return STANDARD_FACTORS["ISO"]
-    raise ParameterError(f"unknown filter standard {standard!r}", field="parameter 'standard'",
-                         expected="'SAE' (SAE J211-1) or 'ISO' (ISO 6487)")
+    raise ParameterError(
+        f"unknown filter standard {standard!r}",
+        field="parameter 'standard'",
+        expected="'SAE' (SAE J211-1) or 'ISO' (ISO 6487)",
+    )
 
 
 def _check_cfc(cfc) -> float:
@@ -95,8 +98,11 @@ def _check_cfc(cfc) -> float:
     except (TypeError, ValueError):
         value = float("nan")
     if not (math.isfinite(value) and value > 0):
-        raise ParameterError(f"channel frequency class {cfc!r} is not a positive number",
-                             field="parameter 'cfc'", expected="a class such as 60, 180, 600 or 1000")
+        raise ParameterError(
+            f"channel frequency class {cfc!r} is not a positive number",
+            field="parameter 'cfc'",
+            expected="a class such as 60, 180, 600 or 1000",
+        )
     return value
 
 
@@ -132,15 +138,20 @@ def cfc_sos(cfc: float, dt: float, *, standard: str = "SAE") -> np.ndarray:
     cfc = _check_cfc(cfc)
     dt = float(dt)
     if not (math.isfinite(dt) and dt > 0):
-        raise ParameterError(f"sample interval {dt!r} is not a positive number", field="parameter 'dt'",
-                             expected="a sample interval [s] > 0")
+        raise ParameterError(
+            f"sample interval {dt!r} is not a positive number",
+            field="parameter 'dt'",
+            expected="a sample interval [s] > 0",
+        )
     fd = 2.0 * math.pi * cfc * _standard_factor(standard)
     half_angle = fd * dt / 2.0
     if half_angle >= math.pi / 2.0:
-        raise ReductionError(f"CFC {cfc:g} cannot be designed at {1.0 / dt:g} Hz: its design frequency "
-                             f"{fd / (2 * math.pi):g} Hz reaches the Nyquist frequency {0.5 / dt:g} Hz",
-                             field="parameter 'cfc'",
-                             expected=f"a sample rate of at least {minimum_sample_rate(cfc):g} Hz")
+        raise ReductionError(
+            f"CFC {cfc:g} cannot be designed at {1.0 / dt:g} Hz: its design frequency "
+            f"{fd / (2 * math.pi):g} Hz reaches the Nyquist frequency {0.5 / dt:g} Hz",
+            field="parameter 'cfc'",
+            expected=f"a sample rate of at least {minimum_sample_rate(cfc):g} Hz",
+        )
     wa = math.tan(half_angle)
     den = 1.0 + math.sqrt(2.0) * wa + wa * wa
     a0 = wa * wa / den
@@ -160,8 +171,11 @@ def cfc_response(cfc: float, freqs, dt: float, *, standard: str = "SAE") -> np.n
     f = np.atleast_1d(np.asarray(freqs, dtype=np.float64))
     fs = 1.0 / float(dt)
     if f.size and (np.any(~np.isfinite(f)) or f.min() < 0 or f.max() > fs / 2.0 * (1 + 1e-12)):
-        raise ParameterError("response frequencies must lie between 0 and the Nyquist frequency",
-                             field="parameter 'freqs'", expected=f"frequencies in [0, {fs / 2:g}] Hz")
+        raise ParameterError(
+            "response frequencies must lie between 0 and the Nyquist frequency",
+            field="parameter 'freqs'",
+            expected=f"frequencies in [0, {fs / 2:g}] Hz",
+        )
     _, h = signal.sosfreqz(sos, worN=f, fs=fs)
     with np.errstate(divide="ignore"):
         return 40.0 * np.log10(np.abs(h))
@@ -174,9 +188,11 @@ def _pad_length(n: int, dt: float, padding, where: str) -> int:
         if key in ("none", "off"):
             return 0
         if key not in ("iso", "iso6487", "reflect", "odd"):
-            raise ParameterError(f"unknown padding {padding!r}", field="parameter 'padding'",
-                                 expected="'iso' (point reflection over max(0.01 s, 100 samples)), "
-                                          "'none', or a number of samples")
+            raise ParameterError(
+                f"unknown padding {padding!r}",
+                field="parameter 'padding'",
+                expected="'iso' (point reflection over max(0.01 s, 100 samples)), 'none', or a number of samples",
+            )
         want = max(int(math.ceil(PAD_SECONDS / dt - 1e-9)), PAD_SAMPLES)
     elif padding is None:
         return 0
@@ -184,14 +200,23 @@ def _pad_length(n: int, dt: float, padding, where: str) -> int:
         try:
             want = int(padding)
         except (TypeError, ValueError):
-            raise ParameterError(f"padding {padding!r} is not a number of samples", field="parameter 'padding'",
-                                 expected="'iso', 'none' or a non-negative integer") from None
+            raise ParameterError(
+                f"padding {padding!r} is not a number of samples",
+                field="parameter 'padding'",
+                expected="'iso', 'none' or a non-negative integer",
+            ) from None
         if want < 0:
-            raise ParameterError(f"padding {padding!r} is negative", field="parameter 'padding'",
-                                 expected="'iso', 'none' or a non-negative integer")
+            raise ParameterError(
+                f"padding {padding!r} is negative",
+                field="parameter 'padding'",
+                expected="'iso', 'none' or a non-negative integer",
+            )
     if want > n - 1:
-        warnings.warn(f"{where}: {n} samples are too few for {want} samples of end padding; "
-                      f"padding by {n - 1}", CorrelateWarning, stacklevel=4)
+        warnings.warn(
+            f"{where}: {n} samples are too few for {want} samples of end padding; padding by {n - 1}",
+            CorrelateWarning,
+            stacklevel=4,
+        )
         want = n - 1
     return want
 
@@ -201,14 +226,20 @@ def _check_rate(cfc: float, dt: float, standard: str, where: str, source: str | 
     need = minimum_sample_rate(cfc)
     design = cfc * _standard_factor(standard)
     if design >= fs / 2.0:
-        raise ReductionError(f"{where}: sample rate {fs:g} Hz is too low for CFC {cfc:g}: the filter's design "
-                             f"frequency {design:g} Hz reaches the Nyquist frequency {fs / 2:g} Hz",
-                             source=source, field="parameter 'cfc'",
-                             expected=f"a sample rate of at least {need:g} Hz (10 x CFC) or a lower class")
+        raise ReductionError(
+            f"{where}: sample rate {fs:g} Hz is too low for CFC {cfc:g}: the filter's design "
+            f"frequency {design:g} Hz reaches the Nyquist frequency {fs / 2:g} Hz",
+            source=source,
+            field="parameter 'cfc'",
+            expected=f"a sample rate of at least {need:g} Hz (10 x CFC) or a lower class",
+        )
     if fs < need * (1.0 - 1e-9):
-        warnings.warn(f"{where}{' in ' + source if source else ''}: sample rate {fs:g} Hz is below the "
-                      f"{need:g} Hz (10 x CFC) that CFC {cfc:g} calls for; filtered anyway",
-                      CorrelateWarning, stacklevel=4)
+        warnings.warn(
+            f"{where}{' in ' + source if source else ''}: sample rate {fs:g} Hz is below the "
+            f"{need:g} Hz (10 x CFC) that CFC {cfc:g} calls for; filtered anyway",
+            CorrelateWarning,
+            stacklevel=4,
+        )
 
 
 def _check_finite(x: np.ndarray, where: str, source: str | None, dt: float, t0: float) -> None:
@@ -223,13 +254,21 @@ def _check_finite(x: np.ndarray, where: str, source: str | None, dt: float, t0: 
         return  # the sum overflowed, the data are finite
     if x.ndim == 1:
         i = int(np.argmax(bad))
-        raise ReductionError(f"{where}: sample {i} (t = {t0 + i * dt:g} s) is {x[i]!r}; "
-                             "a CFC filter would spread it over the whole record",
-                             source=source, field="values", expected="finite values (fill or cut gaps first)")
+        raise ReductionError(
+            f"{where}: sample {i} (t = {t0 + i * dt:g} s) is {x[i]!r}; "
+            "a CFC filter would spread it over the whole record",
+            source=source,
+            field="values",
+            expected="finite values (fill or cut gaps first)",
+        )
     row = int(np.argmax(bad.any(axis=-1)))
     i = int(np.argmax(bad[row]))
-    raise ReductionError(f"{where}: row {row}, sample {i} is {x[row, i]!r}",
-                         source=source, field="values", expected="finite values (fill or cut gaps first)")
+    raise ReductionError(
+        f"{where}: row {row}, sample {i} is {x[row, i]!r}",
+        source=source,
+        field="values",
+        expected="finite values (fill or cut gaps first)",
+    )
 
 
 def _filter_block(x: np.ndarray, sos: np.ndarray, npad: int) -> np.ndarray:
@@ -251,8 +290,9 @@ def _filter_block(x: np.ndarray, sos: np.ndarray, npad: int) -> np.ndarray:
     return out
 
 
-def cfc_filter(data, cfc: float, *, dt: float | None = None, standard: str = "SAE", padding="iso",
-               name: str | None = None):
+def cfc_filter(
+    data, cfc: float, *, dt: float | None = None, standard: str = "SAE", padding="iso", name: str | None = None
+):
     """Filter a channel (or an array) with a CFC filter, zero phase.
 
     Parameters
@@ -295,44 +335,67 @@ def cfc_filter(data, cfc: float, *, dt: float | None = None, standard: str = "SA
 
             step = uniform_interval(ch)
             if step is None:
-                raise ReductionError(f"{where} has a non-uniform time base; a CFC filter needs equal "
-                                     "sample intervals", source=source, field="time",
-                                     expected="a uniform time base: resample it first "
-                                              "(correlate.reduce.resample.resample)")
+                raise ReductionError(
+                    f"{where} has a non-uniform time base; a CFC filter needs equal sample intervals",
+                    source=source,
+                    field="time",
+                    expected="a uniform time base: resample it first (correlate.reduce.resample.resample)",
+                )
             ch_dt = step
         else:
             ch_dt = ch.dt
         if dt is not None and not math.isclose(float(dt), ch_dt, rel_tol=1e-9):
-            raise ParameterError(f"{where}: dt={dt!r} contradicts the channel's sample interval {ch_dt!r}",
-                                 field="parameter 'dt'", expected="no dt for a channel")
+            raise ParameterError(
+                f"{where}: dt={dt!r} contradicts the channel's sample interval {ch_dt!r}",
+                field="parameter 'dt'",
+                expected="no dt for a channel",
+            )
         y, npad = _filter_values(ch.values, cfc_value, ch_dt, std_key, padding, where, source, ch.t0)
         meta = dict(ch.meta)
         meta["cfc"] = int(cfc_value) if cfc_value.is_integer() else cfc_value
-        step = {"step": "cfc_filter",
-                "params": {"cfc": meta["cfc"], "standard": std_key, "padding": padding,
-                           "pad_samples": npad, "sample_rate_hz": 1.0 / ch_dt}}
+        step = {
+            "step": "cfc_filter",
+            "params": {
+                "cfc": meta["cfc"],
+                "standard": std_key,
+                "padding": padding,
+                "pad_samples": npad,
+                "sample_rate_hz": 1.0 / ch_dt,
+            },
+        }
         return ch.replace(values=y, meta=meta, step=step)
     if dt is None:
-        raise ParameterError("an array needs the sample interval dt [s]", field="parameter 'dt'",
-                             expected="dt=1/sample_rate, or pass a Channel")
+        raise ParameterError(
+            "an array needs the sample interval dt [s]",
+            field="parameter 'dt'",
+            expected="dt=1/sample_rate, or pass a Channel",
+        )
     x = np.asarray(data, dtype=np.float64)
     if x.ndim not in (1, 2):
-        raise ParameterError(f"array of shape {x.shape} cannot be filtered", field="parameter 'data'",
-                             expected="a 1-D array or a 2-D array with time along the last axis")
+        raise ParameterError(
+            f"array of shape {x.shape} cannot be filtered",
+            field="parameter 'data'",
+            expected="a 1-D array or a 2-D array with time along the last axis",
+        )
     where = name or "array"
     dt_value = float(dt)
     if not (math.isfinite(dt_value) and dt_value > 0):
-        raise ParameterError(f"sample interval {dt!r} is not a positive number", field="parameter 'dt'",
-                             expected="a sample interval [s] > 0")
+        raise ParameterError(
+            f"sample interval {dt!r} is not a positive number",
+            field="parameter 'dt'",
+            expected="a sample interval [s] > 0",
+        )
     return _filter_values(x, cfc_value, dt_value, std_key, padding, where, None, 0.0)[0]
 
 
-def _filter_values(x: np.ndarray, cfc: float, dt: float, standard: str, padding, where: str,
-                   source: str | None, t0: float) -> tuple[np.ndarray, int]:
+def _filter_values(
+    x: np.ndarray, cfc: float, dt: float, standard: str, padding, where: str, source: str | None, t0: float
+) -> tuple[np.ndarray, int]:
     n = x.shape[-1]
     if n < 3:
-        raise ReductionError(f"{where}: {n} samples are too few to filter", source=source, field="values",
-                             expected="at least 3 samples")
+        raise ReductionError(
+            f"{where}: {n} samples are too few to filter", source=source, field="values", expected="at least 3 samples"
+        )
     _check_rate(cfc, dt, standard, where, source)
     _check_finite(x, where, source, dt, t0)
     npad = _pad_length(n, dt, padding, where)
@@ -340,8 +403,14 @@ def _filter_values(x: np.ndarray, cfc: float, dt: float, standard: str, padding,
     return _filter_block(x, sos, npad), npad
 
 
-def filter_run(run, cfc_by_quantity: Mapping[str, Any] | None = None, *, channels: Mapping[str, Any] | None = None,
-               standard: str = "SAE", padding="iso"):
+def filter_run(
+    run,
+    cfc_by_quantity: Mapping[str, Any] | None = None,
+    *,
+    channels: Mapping[str, Any] | None = None,
+    standard: str = "SAE",
+    padding="iso",
+):
     """CFC-filter the channels of a run by quantity (and/or by name).
 
     Parameters
@@ -373,7 +442,14 @@ def filter_run(run, cfc_by_quantity: Mapping[str, Any] | None = None, *, channel
             continue
         new.append(cfc_filter(ch, cls, standard=standard, padding=padding))
         applied[ch.name] = new[-1].meta["cfc"]
-    step = {"step": "cfc_filter", "params": {"by_quantity": by_q, "by_channel": by_name,
-                                             "standard": standard, "padding": padding,
-                                             "applied": applied}}
+    step = {
+        "step": "cfc_filter",
+        "params": {
+            "by_quantity": by_q,
+            "by_channel": by_name,
+            "standard": standard,
+            "padding": padding,
+            "applied": applied,
+        },
+    }
     return run.replace(channels=new, step=step)

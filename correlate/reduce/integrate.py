@@ -32,9 +32,9 @@ import math
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 
+from ..constants import G0
 from ..data import Channel
 from ..errors import ParameterError, ReductionError
-from ..synthetic import G0
 
 _NEXT = {"acceleration": "velocity", "velocity": "displacement"}
 _PREFIX = {"acceleration": ("accel_", "vel_"), "velocity": ("vel_", "disp_")}
@@ -50,12 +50,20 @@ def is_vertical(channel: Channel, vertical: bool | None = None) -> bool:
 def _check_finite(ch: Channel) -> None:
     if not np.all(np.isfinite(ch.values)):
         i = int(np.argmax(~np.isfinite(ch.values)))
-        raise ReductionError(f"channel {ch.name!r}: sample {i} (t = {ch.time[i]:g} s) is not finite; "
-                             "an integral would carry it to every later sample",
-                             source=ch.meta.get("source_file"), field="values", expected="finite values")
+        raise ReductionError(
+            f"channel {ch.name!r}: sample {i} (t = {ch.time[i]:g} s) is not finite; "
+            "an integral would carry it to every later sample",
+            source=ch.meta.get("source_file"),
+            field="values",
+            expected="finite values",
+        )
     if ch.n < 2:
-        raise ReductionError(f"channel {ch.name!r}: {ch.n} samples cannot be integrated",
-                             source=ch.meta.get("source_file"), field="values", expected="at least 2 samples")
+        raise ReductionError(
+            f"channel {ch.name!r}: {ch.n} samples cannot be integrated",
+            source=ch.meta.get("source_file"),
+            field="values",
+            expected="at least 2 samples",
+        )
 
 
 def _next_name(ch: Channel, name: str | None) -> str:
@@ -63,7 +71,7 @@ def _next_name(ch: Channel, name: str | None) -> str:
         return name
     old, new = _PREFIX[ch.quantity]
     if ch.name.startswith(old):
-        return new + ch.name[len(old):]
+        return new + ch.name[len(old) :]
     return f"{ch.name}_{_NEXT[ch.quantity][:4]}"
 
 
@@ -75,8 +83,11 @@ def cumulative_integral(values, time, *, t_pin: float = 0.0, initial: float = 0.
     t = np.asarray(time, dtype=np.float64)
     x = np.asarray(values, dtype=np.float64)
     if not (t[0] - 1e-12 <= t_pin <= t[-1] + 1e-12):
-        raise ReductionError(f"the integration pin t = {t_pin:g} s lies outside the record {t[0]:g}..{t[-1]:g} s",
-                             field="parameter 't_pin'", expected="a pin time inside the record")
+        raise ReductionError(
+            f"the integration pin t = {t_pin:g} s lies outside the record {t[0]:g}..{t[-1]:g} s",
+            field="parameter 't_pin'",
+            expected="a pin time inside the record",
+        )
     c = cumulative_trapezoid(x, t, initial=0.0)
     return c - np.interp(t_pin, t, c) + float(initial)
 
@@ -95,24 +106,39 @@ def remove_linear_drift(channel: Channel, *, t_known: float, value_known: float,
     """
     t_known, t_pin = float(t_known), float(t_pin)
     if abs(t_known - t_pin) < 0.5 * channel.sample_interval:
-        raise ParameterError(f"drift reference t = {t_known:g} s coincides with the pin t = {t_pin:g} s",
-                             field="parameter 't_known'", expected="a known value away from the pin")
+        raise ParameterError(
+            f"drift reference t = {t_known:g} s coincides with the pin t = {t_pin:g} s",
+            field="parameter 't_known'",
+            expected="a known value away from the pin",
+        )
     t = channel.time
     if not (t[0] <= t_known <= t[-1]):
-        raise ReductionError(f"channel {channel.name!r}: drift reference t = {t_known:g} s lies outside the "
-                             f"record {t[0]:g}..{t[-1]:g} s", field="parameter 't_known'",
-                             expected="a time inside the record")
+        raise ReductionError(
+            f"channel {channel.name!r}: drift reference t = {t_known:g} s lies outside the "
+            f"record {t[0]:g}..{t[-1]:g} s",
+            field="parameter 't_known'",
+            expected="a time inside the record",
+        )
     err = float(np.interp(t_known, t, channel.values)) - float(value_known)
     slope = err / (t_known - t_pin)
-    step = {"step": "remove_linear_drift", "params": {"t_known": t_known, "value_known": float(value_known),
-                                                     "t_pin": t_pin, "slope": slope}}
+    step = {
+        "step": "remove_linear_drift",
+        "params": {"t_known": t_known, "value_known": float(value_known), "t_pin": t_pin, "slope": slope},
+    }
     return channel.with_values(channel.values - slope * (t - t_pin), step=step)
 
 
-def acceleration_to_velocity(channel: Channel, *, v0: float = 0.0, t_pin: float = 0.0,
-                             vertical: bool | None = None, gravity: float = G0,
-                             known: tuple[float, float] | None = None,
-                             free_fall: tuple[float, float] | None = None, name: str | None = None) -> Channel:
+def acceleration_to_velocity(
+    channel: Channel,
+    *,
+    v0: float = 0.0,
+    t_pin: float = 0.0,
+    vertical: bool | None = None,
+    gravity: float = G0,
+    known: tuple[float, float] | None = None,
+    free_fall: tuple[float, float] | None = None,
+    name: str | None = None,
+) -> Channel:
     """Integrate an accelerometer channel to velocity.
 
     Parameters
@@ -141,8 +167,11 @@ def acceleration_to_velocity(channel: Channel, *, v0: float = 0.0, t_pin: float 
         Velocity [m/s] with the integration step in its history.
     """
     if channel.quantity != "acceleration":
-        raise ReductionError(f"channel {channel.name!r} holds {channel.quantity}, not acceleration",
-                             field="parameter 'channel'", expected="an acceleration channel")
+        raise ReductionError(
+            f"channel {channel.name!r} holds {channel.quantity}, not acceleration",
+            field="parameter 'channel'",
+            expected="an acceleration channel",
+        )
     _check_finite(channel)
     vert = is_vertical(channel, vertical)
     f = channel.values
@@ -151,47 +180,81 @@ def acceleration_to_velocity(channel: Channel, *, v0: float = 0.0, t_pin: float 
         ta, tb = float(free_fall[0]), float(free_fall[1])
         mask = (channel.time >= ta) & (channel.time < tb)
         if not mask.any():
-            raise ReductionError(f"channel {channel.name!r}: the free-fall window {ta:g}..{tb:g} s holds no "
-                                 "samples", source=channel.meta.get("source_file"), field="parameter 'free_fall'",
-                                 expected="a window inside the free fall of the record")
+            raise ReductionError(
+                f"channel {channel.name!r}: the free-fall window {ta:g}..{tb:g} s holds no samples",
+                source=channel.meta.get("source_file"),
+                field="parameter 'free_fall'",
+                expected="a window inside the free fall of the record",
+            )
         offset = float(np.mean(f[mask]))
         f = f - offset
     a = f - gravity if vert else f
     v = cumulative_integral(a, channel.time, t_pin=t_pin, initial=v0)
-    params = {"v0": float(v0), "t_pin": float(t_pin), "vertical": vert,
-              "gravity": float(gravity) if vert else 0.0, "free_fall_offset": offset,
-              "method": "cumulative_trapezoid"}
+    params = {
+        "v0": float(v0),
+        "t_pin": float(t_pin),
+        "vertical": vert,
+        "gravity": float(gravity) if vert else 0.0,
+        "free_fall_offset": offset,
+        "method": "cumulative_trapezoid",
+    }
     meta = dict(channel.meta)
     meta.pop("original_unit", None)
-    out = channel.replace(name=_next_name(channel, name), quantity="velocity", values=v, meta=meta,
-                          step={"step": "integrate", "params": params})
+    out = channel.replace(
+        name=_next_name(channel, name),
+        quantity="velocity",
+        values=v,
+        meta=meta,
+        step={"step": "integrate", "params": params},
+    )
     if known is not None:
         out = remove_linear_drift(out, t_known=known[0], value_known=known[1], t_pin=t_pin)
     return out
 
 
-def velocity_to_displacement(channel: Channel, *, z0: float = 0.0, t_pin: float = 0.0,
-                             name: str | None = None) -> Channel:
+def velocity_to_displacement(
+    channel: Channel, *, z0: float = 0.0, t_pin: float = 0.0, name: str | None = None
+) -> Channel:
     """Integrate a velocity channel to displacement [m], ``z0`` at ``t_pin``."""
     if channel.quantity != "velocity":
-        raise ReductionError(f"channel {channel.name!r} holds {channel.quantity}, not velocity",
-                             field="parameter 'channel'", expected="a velocity channel")
+        raise ReductionError(
+            f"channel {channel.name!r} holds {channel.quantity}, not velocity",
+            field="parameter 'channel'",
+            expected="a velocity channel",
+        )
     _check_finite(channel)
     z = cumulative_integral(channel.values, channel.time, t_pin=t_pin, initial=z0)
     meta = dict(channel.meta)
     meta.pop("original_unit", None)
-    return channel.replace(name=_next_name(channel, name), quantity="displacement", values=z, meta=meta,
-                           step={"step": "integrate", "params": {"z0": float(z0), "t_pin": float(t_pin),
-                                                                 "method": "cumulative_trapezoid"}})
+    return channel.replace(
+        name=_next_name(channel, name),
+        quantity="displacement",
+        values=z,
+        meta=meta,
+        step={
+            "step": "integrate",
+            "params": {"z0": float(z0), "t_pin": float(t_pin), "method": "cumulative_trapezoid"},
+        },
+    )
 
 
-def integrate_motion(channel: Channel, *, v0: float, z0: float = 0.0, t_pin: float = 0.0,
-                     vertical: bool | None = None, gravity: float = G0, known: tuple[float, float] | None = None,
-                     free_fall: tuple[float, float] | None = None) -> tuple[Channel, Channel]:
+def integrate_motion(
+    channel: Channel,
+    *,
+    v0: float,
+    z0: float = 0.0,
+    t_pin: float = 0.0,
+    vertical: bool | None = None,
+    gravity: float = G0,
+    known: tuple[float, float] | None = None,
+    free_fall: tuple[float, float] | None = None,
+) -> tuple[Channel, Channel]:
     """Velocity and displacement from an accelerometer channel (see the functions above)."""
     if not math.isfinite(float(v0)):
-        raise ParameterError(f"initial velocity {v0!r} is not finite", field="parameter 'v0'",
-                             expected="a velocity [m/s]")
-    vel = acceleration_to_velocity(channel, v0=v0, t_pin=t_pin, vertical=vertical, gravity=gravity,
-                                   known=known, free_fall=free_fall)
+        raise ParameterError(
+            f"initial velocity {v0!r} is not finite", field="parameter 'v0'", expected="a velocity [m/s]"
+        )
+    vel = acceleration_to_velocity(
+        channel, v0=v0, t_pin=t_pin, vertical=vertical, gravity=gravity, known=known, free_fall=free_fall
+    )
     return vel, velocity_to_displacement(vel, z0=z0, t_pin=t_pin)

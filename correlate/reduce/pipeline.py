@@ -120,8 +120,12 @@ class ReductionSettings:
         try:
             self._validate(source)
         except (TypeError, ValueError) as exc:
-            raise SchemaError(f"bad reduction setting: {exc}", source=source, field="reduction",
-                              expected="settings as documented in correlate.reduce.pipeline") from None
+            raise SchemaError(
+                f"bad reduction setting: {exc}",
+                source=source,
+                field="reduction",
+                expected="settings as documented in correlate.reduce.pipeline",
+            ) from None
 
     def _validate(self, source: str | None) -> None:
         def bad(key, problem, expected):
@@ -137,8 +141,11 @@ class ReductionSettings:
                 if c is None:
                     continue
                 if isinstance(c, bool) or not isinstance(c, (int, float)) or not (math.isfinite(c) and c > 0):
-                    bad(f"{key}.{k}", f"channel frequency class {c!r} is not a positive number",
-                        "a class such as 60, 180, 600, 1000, or none")
+                    bad(
+                        f"{key}.{k}",
+                        f"channel frequency class {c!r} is not a positive number",
+                        "a class such as 60, 180, 600, 1000, or none",
+                    )
         if str(self.standard).upper() not in ("SAE", "ISO"):
             bad("standard", f"unknown filter standard {self.standard!r}", "'SAE' or 'ISO'")
         if self.time_zero not in _TIME_ZERO_METHODS:
@@ -161,36 +168,53 @@ class ReductionSettings:
             bad("resample_dt", f"{self.resample_dt!r} is not a positive interval", "a sample interval [s]")
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any] | None, *, source: str | None = None) -> "ReductionSettings":
+    def from_dict(cls, data: Mapping[str, Any] | None, *, source: str | None = None) -> ReductionSettings:
         """Settings from a plain mapping (a manifest table); unknown keys are refused."""
         if data is None:
             return cls()
         if isinstance(data, ReductionSettings):
             return data
         if not isinstance(data, Mapping):
-            raise SchemaError(f"reduction settings must be a table, got {type(data).__name__}", source=source,
-                              field="reduction", expected="a table of settings")
+            raise SchemaError(
+                f"reduction settings must be a table, got {type(data).__name__}",
+                source=source,
+                field="reduction",
+                expected="a table of settings",
+            )
         names = {f.name for f in dataclasses.fields(cls)}
         data = dict(data)
         # flat TOML spelling: cfc_acceleration = 180 is cfc = {acceleration = 180}
         flat = {k[4:]: data.pop(k) for k in list(data) if k.startswith("cfc_") and k != "cfc_channels"}
         for q in flat:
             if q not in QUANTITY_SI:
-                raise SchemaError(f"unknown reduction setting 'cfc_{q}'", source=source, field=f"key 'cfc_{q}'",
-                                  expected="cfc_<quantity> with a quantity such as acceleration, pressure, force")
+                raise SchemaError(
+                    f"unknown reduction setting 'cfc_{q}'",
+                    source=source,
+                    field=f"key 'cfc_{q}'",
+                    expected="cfc_<quantity> with a quantity such as acceleration, pressure, force",
+                )
         if flat:
             data["cfc"] = {**dict(data.get("cfc") or {}), **flat}
         unknown = [k for k in data if k not in names]
         if unknown:
-            raise SchemaError(f"unknown reduction setting {unknown[0]!r}", source=source,
-                              field=f"key {unknown[0]!r}", expected="one of " + ", ".join(sorted(names)))
+            raise SchemaError(
+                f"unknown reduction setting {unknown[0]!r}",
+                source=source,
+                field=f"key {unknown[0]!r}",
+                expected="one of " + ", ".join(sorted(names)),
+            )
         kwargs = dict(data)
         for key in ("cfc", "cfc_channels"):
             if isinstance(kwargs.get(key), Mapping):
                 # TOML has no null: "none", "off" or 0 mean unfiltered
-                kwargs[key] = {k: (None if (isinstance(v, str) and v.lower() in ("none", "off"))
-                                   or (v == 0 and not isinstance(v, str)) else v)
-                               for k, v in kwargs[key].items()}
+                kwargs[key] = {
+                    k: (
+                        None
+                        if (isinstance(v, str) and v.lower() in ("none", "off")) or (v == 0 and not isinstance(v, str))
+                        else v
+                    )
+                    for k, v in kwargs[key].items()
+                }
         if isinstance(kwargs.get("cfc"), Mapping):
             kwargs["cfc"] = {**DEFAULT_CFC, **kwargs["cfc"]}  # a partial table overrides the defaults
         for key in ("zero_window", "resample_window", "zero_quantities"):
@@ -198,8 +222,9 @@ class ReductionSettings:
                 try:
                     kwargs[key] = tuple(kwargs[key])
                 except TypeError:
-                    raise SchemaError(f"{key} must be a list", source=source, field=f"key {key!r}",
-                                      expected="a list") from None
+                    raise SchemaError(
+                        f"{key} must be a list", source=source, field=f"key {key!r}", expected="a list"
+                    ) from None
         try:
             obj = cls(**kwargs)
         except SchemaError as exc:
@@ -271,22 +296,51 @@ class Pipeline:
             elif callable(s):
                 self.steps.append(Step(getattr(s, "__name__", "step"), lambda run, _f=s: _f(run)))
             else:
-                raise ParameterError(f"pipeline step {s!r} is not callable", field="parameter 'steps'",
-                                     expected="Step objects or functions Run -> Run")
+                raise ParameterError(
+                    f"pipeline step {s!r} is not callable",
+                    field="parameter 'steps'",
+                    expected="Step objects or functions Run -> Run",
+                )
 
     @classmethod
-    def from_settings(cls, settings: ReductionSettings | Mapping[str, Any] | None = None) -> "Pipeline":
+    def from_settings(cls, settings: ReductionSettings | Mapping[str, Any] | None = None) -> Pipeline:
         s = ReductionSettings.from_dict(settings) if not isinstance(settings, ReductionSettings) else settings
-        steps = [Step("cfc_filter", _filter_step, {"cfc": dict(s.cfc), "cfc_channels": dict(s.cfc_channels),
-                                                   "standard": s.standard, "padding": s.padding}),
-                 Step("time_zero", _time_zero_step, {"method": s.time_zero, "channel": s.time_zero_channel,
-                                                     "time": s.time_zero_time, "fraction": s.time_zero_fraction,
-                                                     "sustain": s.time_zero_sustain})]
+        steps = [
+            Step(
+                "cfc_filter",
+                _filter_step,
+                {
+                    "cfc": dict(s.cfc),
+                    "cfc_channels": dict(s.cfc_channels),
+                    "standard": s.standard,
+                    "padding": s.padding,
+                },
+            ),
+            Step(
+                "time_zero",
+                _time_zero_step,
+                {
+                    "method": s.time_zero,
+                    "channel": s.time_zero_channel,
+                    "time": s.time_zero_time,
+                    "fraction": s.time_zero_fraction,
+                    "sustain": s.time_zero_sustain,
+                },
+            ),
+        ]
         if s.zero:
-            steps.append(Step("remove_bias", _zero_step, {"window": tuple(s.zero_window),
-                                                          "quantities": tuple(s.zero_quantities),
-                                                          "missing": s.zero_missing,
-                                                          "simulated": s.zero_simulated}))
+            steps.append(
+                Step(
+                    "remove_bias",
+                    _zero_step,
+                    {
+                        "window": tuple(s.zero_window),
+                        "quantities": tuple(s.zero_quantities),
+                        "missing": s.zero_missing,
+                        "simulated": s.zero_simulated,
+                    },
+                )
+            )
         if s.resample_dt is not None:
             steps.append(Step("resample", _resample_step, {"dt": s.resample_dt, "window": s.resample_window}))
         return cls(steps)
@@ -321,8 +375,12 @@ def reduce_run(run: Run, settings: ReductionSettings | Mapping[str, Any] | None 
     return out
 
 
-def features_table(runs: Iterable[Run | FeatureSet] | Mapping[str, Run | FeatureSet], *,
-                   features: Mapping[str, FeatureSet] | None = None, **kwargs):
+def features_table(
+    runs: Iterable[Run | FeatureSet] | Mapping[str, Run | FeatureSet],
+    *,
+    features: Mapping[str, FeatureSet] | None = None,
+    **kwargs,
+):
     """A :class:`pandas.DataFrame` of drop-test features: one row per feature, one column per run.
 
     Parameters
@@ -354,8 +412,9 @@ def features_table(runs: Iterable[Run | FeatureSet] | Mapping[str, Run | Feature
         else:
             fs = r
         if not isinstance(fs, FeatureSet):
-            raise ParameterError(f"cannot tabulate a {type(r).__name__}", field="parameter 'runs'",
-                                 expected="Runs or FeatureSets")
+            raise ParameterError(
+                f"cannot tabulate a {type(r).__name__}", field="parameter 'runs'", expected="Runs or FeatureSets"
+            )
         if key in columns:
             raise ParameterError(f"two runs with id {key!r}", field="parameter 'runs'", expected="unique run ids")
         columns[key] = fs.as_dict()

@@ -86,8 +86,11 @@ def _check_dt(dt) -> float:
     except (TypeError, ValueError):
         v = float("nan")
     if not (math.isfinite(v) and v > 0):
-        raise ParameterError(f"sample interval {dt!r} is not a positive number", field="parameter 'dt'",
-                             expected="a sample interval [s] > 0")
+        raise ParameterError(
+            f"sample interval {dt!r} is not a positive number",
+            field="parameter 'dt'",
+            expected="a sample interval [s] > 0",
+        )
     return v
 
 
@@ -97,13 +100,17 @@ def grid(start: float, end: float, dt: float) -> TimeBase:
     k0 = math.ceil(start / dt - 1e-9)
     k1 = math.floor(end / dt + 1e-9)
     if k1 < k0:
-        raise ReductionError(f"no sample of interval {dt:g} s fits between {start:g} s and {end:g} s",
-                             field="parameter 'window'", expected="a window longer than one sample interval")
+        raise ReductionError(
+            f"no sample of interval {dt:g} s fits between {start:g} s and {end:g} s",
+            field="parameter 'window'",
+            expected="a window longer than one sample interval",
+        )
     return TimeBase(k0 * dt, dt, k1 - k0 + 1)
 
 
-def common_time_base(channels: Iterable[Channel] | Run, dt: float | None = None,
-                     window: tuple[float | None, float | None] | None = None) -> TimeBase:
+def common_time_base(
+    channels: Iterable[Channel] | Run, dt: float | None = None, window: tuple[float | None, float | None] | None = None
+) -> TimeBase:
     """The uniform time base that every channel covers.
 
     Parameters
@@ -128,8 +135,11 @@ def common_time_base(channels: Iterable[Channel] | Run, dt: float | None = None,
     """
     chans = list(channels)
     if not chans:
-        raise ReductionError("no channels to build a common time base from", field="parameter 'channels'",
-                             expected="at least one channel")
+        raise ReductionError(
+            "no channels to build a common time base from",
+            field="parameter 'channels'",
+            expected="at least one channel",
+        )
     start = max(float(c.time[0]) for c in chans)
     end = min(float(c.time[-1]) for c in chans)
     if window is not None:
@@ -140,8 +150,11 @@ def common_time_base(channels: Iterable[Channel] | Run, dt: float | None = None,
             end = min(end, float(w1))
     if end < start:
         spans = ", ".join(f"{c.name}: {c.time[0]:g}..{c.time[-1]:g} s" for c in chans)
-        raise ReductionError(f"the channels share no time span ({spans})", field="parameter 'window'",
-                             expected="overlapping time spans (set time zero first)")
+        raise ReductionError(
+            f"the channels share no time span ({spans})",
+            field="parameter 'window'",
+            expected="overlapping time spans (set time zero first)",
+        )
     if dt is None:
         dt = max(c.sample_interval for c in chans)
     return grid(start, end, dt)
@@ -157,9 +170,15 @@ def _ratio(old_dt: float, new_dt: float, limit: int = 64) -> tuple[int, int] | N
     return fr.denominator, fr.numerator
 
 
-def resample(channel: Channel, dt: float | None = None, *, time_base: TimeBase | None = None,
-             window: tuple[float | None, float | None] | None = None, method: str = "auto",
-             anti_alias: bool = True) -> Channel:
+def resample(
+    channel: Channel,
+    dt: float | None = None,
+    *,
+    time_base: TimeBase | None = None,
+    window: tuple[float | None, float | None] | None = None,
+    method: str = "auto",
+    anti_alias: bool = True,
+) -> Channel:
     """Resample one channel onto a uniform time base.
 
     Parameters
@@ -184,17 +203,26 @@ def resample(channel: Channel, dt: float | None = None, *, time_base: TimeBase |
         On the uniform grid, with ``{"step": "resample", ...}`` in its history.
     """
     if (dt is None) == (time_base is None):
-        raise ParameterError("give either dt or time_base", field="parameter 'dt'",
-                             expected="one of dt [s] or a TimeBase")
+        raise ParameterError(
+            "give either dt or time_base", field="parameter 'dt'", expected="one of dt [s] or a TimeBase"
+        )
     where = f"channel {channel.name!r}"
     source = channel.meta.get("source_file")
     if channel.n < 2:
-        raise ReductionError(f"{where}: {channel.n} samples cannot be resampled", source=source,
-                             field="values", expected="at least 2 samples")
+        raise ReductionError(
+            f"{where}: {channel.n} samples cannot be resampled",
+            source=source,
+            field="values",
+            expected="at least 2 samples",
+        )
     if not np.all(np.isfinite(channel.values)):
         i = int(np.argmax(~np.isfinite(channel.values)))
-        raise ReductionError(f"{where}: sample {i} (t = {channel.time[i]:g} s) is not finite", source=source,
-                             field="values", expected="finite values")
+        raise ReductionError(
+            f"{where}: sample {i} (t = {channel.time[i]:g} s) is not finite",
+            source=source,
+            field="values",
+            expected="finite values",
+        )
     t_old = channel.time
     if time_base is None:
         w0, w1 = window if window is not None else (None, None)
@@ -203,23 +231,34 @@ def resample(channel: Channel, dt: float | None = None, *, time_base: TimeBase |
         time_base = grid(start, end, dt)
     tol = 1e-9 * max(1.0, abs(time_base.t0), abs(time_base.t_end))
     if time_base.t0 < t_old[0] - tol or time_base.t_end > t_old[-1] + tol:
-        raise ReductionError(f"{where} spans {t_old[0]:g}..{t_old[-1]:g} s and cannot be resampled onto "
-                             f"{time_base.t0:g}..{time_base.t_end:g} s without extrapolation",
-                             source=source, field="time", expected="a target grid inside the channel's span")
+        raise ReductionError(
+            f"{where} spans {t_old[0]:g}..{t_old[-1]:g} s and cannot be resampled onto "
+            f"{time_base.t0:g}..{time_base.t_end:g} s without extrapolation",
+            source=source,
+            field="time",
+            expected="a target grid inside the channel's span",
+        )
     new_dt = time_base.dt
     old_dt = uniform_interval(channel)
     key = method.lower()
     if key not in ("auto", "linear", "polyphase"):
-        raise ParameterError(f"unknown resampling method {method!r}", field="parameter 'method'",
-                             expected="'auto', 'linear' or 'polyphase'")
+        raise ParameterError(
+            f"unknown resampling method {method!r}",
+            field="parameter 'method'",
+            expected="'auto', 'linear' or 'polyphase'",
+        )
     downsampling = old_dt is not None and new_dt > old_dt * (1 + 1e-9)
     ratio = _ratio(old_dt, new_dt) if old_dt is not None else None
     used = "linear"
     t_new = time_base.time
     if key == "polyphase" and ratio is None:
-        raise ReductionError(f"{where}: the interval ratio {new_dt:g}/{old_dt if old_dt else float('nan'):g} "
-                             "is not a small fraction (or the time base is not uniform)", source=source,
-                             field="parameter 'method'", expected="method 'linear' or 'auto'")
+        raise ReductionError(
+            f"{where}: the interval ratio {new_dt:g}/{old_dt if old_dt else float('nan'):g} "
+            "is not a small fraction (or the time base is not uniform)",
+            source=source,
+            field="parameter 'method'",
+            expected="method 'linear' or 'auto'",
+        )
     x = channel.values
     if key == "polyphase" or (key == "auto" and downsampling and ratio is not None):
         up, down = ratio
@@ -240,16 +279,26 @@ def resample(channel: Channel, dt: float | None = None, *, time_base: TimeBase |
     return channel.replace(values=values, dt=new_dt, t0=time_base.t0, time_explicit=None, step=step)
 
 
-def align_channels(channels: Iterable[Channel] | Run, dt: float | None = None,
-                   window: tuple[float | None, float | None] | None = None, method: str = "auto") -> list[Channel]:
+def align_channels(
+    channels: Iterable[Channel] | Run,
+    dt: float | None = None,
+    window: tuple[float | None, float | None] | None = None,
+    method: str = "auto",
+) -> list[Channel]:
     """Resample channels onto their :func:`common_time_base`."""
     chans = list(channels)
     tb = common_time_base(chans, dt=dt, window=window)
     return [resample(c, time_base=tb, method=method) for c in chans]
 
 
-def resample_run(run: Run, dt: float | None = None, *, window: tuple[float | None, float | None] | None = None,
-                 names: Sequence[str] | None = None, method: str = "auto") -> Run:
+def resample_run(
+    run: Run,
+    dt: float | None = None,
+    *,
+    window: tuple[float | None, float | None] | None = None,
+    names: Sequence[str] | None = None,
+    method: str = "auto",
+) -> Run:
     """A run whose (named, default all) channels share one uniform time base."""
     wanted = run.names if names is None else list(names)
     chans = [run[n] for n in wanted]

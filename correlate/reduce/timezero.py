@@ -153,13 +153,19 @@ def _sustained(flags: np.ndarray, m: int) -> np.ndarray:
     if n < m:
         return out
     c = np.concatenate(([0], np.cumsum(flags, dtype=np.int64)))
-    out[:n - m + 1] = (c[m:] - c[:-m]) == m
+    out[: n - m + 1] = (c[m:] - c[:-m]) == m
     return out
 
 
-def find_pulse(channel: Channel, *, fraction: float = DEFAULT_FRACTION, sustain: float = DEFAULT_SUSTAIN,
-               baseline: float | None = None, window: tuple[float | None, float | None] | None = None,
-               onset: str = "tangent") -> Pulse:
+def find_pulse(
+    channel: Channel,
+    *,
+    fraction: float = DEFAULT_FRACTION,
+    sustain: float = DEFAULT_SUSTAIN,
+    baseline: float | None = None,
+    window: tuple[float | None, float | None] | None = None,
+    onset: str = "tangent",
+) -> Pulse:
     """Find the contact pulse (start, peak, separation) on a channel.
 
     Parameters
@@ -187,29 +193,41 @@ def find_pulse(channel: Channel, *, fraction: float = DEFAULT_FRACTION, sustain:
     where = f"channel {channel.name!r}"
     source = channel.meta.get("source_file")
     if not (0.0 < float(fraction) < 1.0):
-        raise ParameterError(f"threshold fraction {fraction!r} is outside (0, 1)", field="parameter 'fraction'",
-                             expected="a fraction such as 0.05")
+        raise ParameterError(
+            f"threshold fraction {fraction!r} is outside (0, 1)",
+            field="parameter 'fraction'",
+            expected="a fraction such as 0.05",
+        )
     if not (math.isfinite(float(sustain)) and float(sustain) >= 0):
-        raise ParameterError(f"sustain {sustain!r} is not a duration", field="parameter 'sustain'",
-                             expected="a duration [s] >= 0")
+        raise ParameterError(
+            f"sustain {sustain!r} is not a duration", field="parameter 'sustain'", expected="a duration [s] >= 0"
+        )
     if onset not in ("tangent", "band"):
-        raise ParameterError(f"unknown onset rule {onset!r}", field="parameter 'onset'",
-                             expected="'tangent' or 'band'")
+        raise ParameterError(f"unknown onset rule {onset!r}", field="parameter 'onset'", expected="'tangent' or 'band'")
     ch = channel if window is None else channel.window(*window)
     x = ch.values
     t = ch.time
     if x.size < 3:
-        raise ReductionError(f"{where}: {x.size} samples are too few to find a pulse", source=source,
-                             field="values", expected="at least 3 samples")
+        raise ReductionError(
+            f"{where}: {x.size} samples are too few to find a pulse",
+            source=source,
+            field="values",
+            expected="at least 3 samples",
+        )
     if not np.all(np.isfinite(x)):
         i = int(np.argmax(~np.isfinite(x)))
-        raise ReductionError(f"{where}: sample at t = {t[i]:g} s is not finite", source=source, field="values",
-                             expected="finite values")
+        raise ReductionError(
+            f"{where}: sample at t = {t[i]:g} s is not finite", source=source, field="values", expected="finite values"
+        )
     dt_med = float(np.median(np.diff(t)))
     m = max(1, int(round(float(sustain) / dt_med)))
     sigma = noise_sigma(x)
-    meta: dict[str, Any] = {"fraction": float(fraction), "sustain": float(sustain), "sustain_samples": m,
-                            "onset": onset}
+    meta: dict[str, Any] = {
+        "fraction": float(fraction),
+        "sustain": float(sustain),
+        "sustain_samples": m,
+        "onset": onset,
+    }
 
     base = float(x[0]) if baseline is None else float(baseline)
     edges = _edges(x, t, base, fraction, m, onset, sigma)
@@ -229,19 +247,32 @@ def find_pulse(channel: Channel, *, fraction: float = DEFAULT_FRACTION, sustain:
     amp = edges["amp"]
     scale = float(np.max(np.abs(x))) or 1.0
     if not amp > max(10.0 * sigma, 1e-12 * scale):
-        raise ReductionError(f"{where}: no pulse stands out of the noise (peak deviation {amp:g} "
-                             f"{channel.unit}, noise {sigma:g} {channel.unit})", source=source, field="values",
-                             expected="a contact pulse well above the noise")
+        raise ReductionError(
+            f"{where}: no pulse stands out of the noise (peak deviation {amp:g} "
+            f"{channel.unit}, noise {sigma:g} {channel.unit})",
+            source=source,
+            field="values",
+            expected="a contact pulse well above the noise",
+        )
     for flag in ("starts_in_pulse", "ends_in_pulse"):
         if edges[flag]:
             meta[flag] = True
     meta["first_deviation"] = edges["first_deviation"]
     meta["last_deviation"] = edges["last_deviation"]
     sign = edges["sign"]
-    return Pulse(start=edges["start"], end=edges["end"], peak_time=float(t[edges["ipk"]]),
-                 peak=float(x[edges["ipk"]]), baseline=base, sign=sign,
-                 threshold=base + sign * fraction * amp, band=edges["band"], noise=sigma,
-                 channel=channel.name, meta=meta)
+    return Pulse(
+        start=edges["start"],
+        end=edges["end"],
+        peak_time=float(t[edges["ipk"]]),
+        peak=float(x[edges["ipk"]]),
+        baseline=base,
+        sign=sign,
+        threshold=base + sign * fraction * amp,
+        band=edges["band"],
+        noise=sigma,
+        channel=channel.name,
+        meta=meta,
+    )
 
 
 def _line_zero(t: np.ndarray, y: np.ndarray, idx: np.ndarray) -> float | None:
@@ -268,8 +299,14 @@ def _edges(x, t, base, fraction, m, onset, sigma) -> dict[str, Any]:
     band = max(3.0 * sigma, BAND_FLOOR * amp)
     if band >= thr:  # extreme noise: keep the band under the threshold
         band = 0.5 * thr
-    out: dict[str, Any] = {"ipk": ipk, "sign": sign, "amp": amp, "band": band,
-                           "starts_in_pulse": False, "ends_in_pulse": False}
+    out: dict[str, Any] = {
+        "ipk": ipk,
+        "sign": sign,
+        "amp": amp,
+        "band": band,
+        "starts_in_pulse": False,
+        "ends_in_pulse": False,
+    }
     if amp <= 0:
         out.update(start=float(t[0]), end=float(t[-1]), first_deviation=float(t[0]), last_deviation=float(t[-1]))
         return out
@@ -277,8 +314,8 @@ def _edges(x, t, base, fraction, m, onset, sigma) -> dict[str, Any]:
     # rise: first sustained crossing at or before the peak
     above = y > thr
     sus = _sustained(above, min(m, ipk + 1))
-    cand = np.flatnonzero(sus[:ipk + 1])
-    ic = int(cand[0]) if cand.size else int(np.flatnonzero(above[:ipk + 1])[0])
+    cand = np.flatnonzero(sus[: ipk + 1])
+    ic = int(cand[0]) if cand.size else int(np.flatnonzero(above[: ipk + 1])[0])
     low = np.flatnonzero(y[:ic] <= band)
     first_dev = _cross(t, y, int(low[-1]), int(low[-1]) + 1, band) if low.size else float(t[0])
     if ic == 0:
@@ -288,7 +325,7 @@ def _edges(x, t, base, fraction, m, onset, sigma) -> dict[str, Any]:
         start = first_dev
         out["starts_in_pulse"] = not low.size
     else:
-        top = ic + int(np.argmax(y[ic:ipk + 1] >= hi)) if np.any(y[ic:ipk + 1] >= hi) else ipk
+        top = ic + int(np.argmax(y[ic : ipk + 1] >= hi)) if np.any(y[ic : ipk + 1] >= hi) else ipk
         idx = np.arange(ic - 1, top + 1)
         idx = idx[(y[idx] >= LO_FACTOR * thr) & (y[idx] <= hi)] if idx.size > 2 else idx
         if idx.size < 2:
@@ -307,8 +344,9 @@ def _edges(x, t, base, fraction, m, onset, sigma) -> dict[str, Any]:
     sus_b = _sustained(below, min(m, below.size))
     cand = np.flatnonzero(sus_b)
     if not cand.size:
-        out.update(start=start, end=float(t[-1]), ends_in_pulse=True, first_deviation=first_dev,
-                   last_deviation=float(t[-1]))
+        out.update(
+            start=start, end=float(t[-1]), ends_in_pulse=True, first_deviation=first_dev, last_deviation=float(t[-1])
+        )
         return out
     kc = ipk + int(cand[0])
     after = np.flatnonzero(y[kc:] <= band)
@@ -317,7 +355,7 @@ def _edges(x, t, base, fraction, m, onset, sigma) -> dict[str, Any]:
         end = last_dev
         out["ends_in_pulse"] = not after.size
     else:
-        hi_idx = np.flatnonzero(y[ipk:kc + 1] >= hi)
+        hi_idx = np.flatnonzero(y[ipk : kc + 1] >= hi)
         bottom = ipk + int(hi_idx[-1]) if hi_idx.size else ipk
         idx = np.arange(bottom, min(kc + 1, n - 1) + 1)
         idx = idx[(y[idx] >= LO_FACTOR * thr) & (y[idx] <= hi)] if idx.size > 2 else idx
@@ -356,8 +394,11 @@ def pick_accel_channel(run: Run, name: str | None = None) -> Channel:
     """
     if name is not None:
         if name not in run:
-            raise ReductionError(f"run {run.id!r} has no channel {name!r}", field="parameter 'accel'",
-                                 expected="one of " + ", ".join(run.names))
+            raise ReductionError(
+                f"run {run.id!r} has no channel {name!r}",
+                field="parameter 'accel'",
+                expected="one of " + ", ".join(run.names),
+            )
         return run[name]
     if "accel_plate_z" in run:
         return run["accel_plate_z"]
@@ -367,14 +408,24 @@ def pick_accel_channel(run: Run, name: str | None = None) -> Channel:
             return ch
     if accels:
         return accels[0]
-    raise ReductionError(f"run {run.id!r} has no acceleration channel to find the contact pulse on",
-                         field="channels", expected="an accel_<body>_<dir> channel, or give the channel")
+    raise ReductionError(
+        f"run {run.id!r} has no acceleration channel to find the contact pulse on",
+        field="channels",
+        expected="an accel_<body>_<dir> channel, or give the channel",
+    )
 
 
-def find_time_zero(data: Run | Channel, *, method: str = "threshold", channel: str | None = None,
-                   time: float | None = None, fraction: float = DEFAULT_FRACTION,
-                   sustain: float = DEFAULT_SUSTAIN, baseline: float | None = None,
-                   meta_key: str = "trigger_time") -> TimeZero:
+def find_time_zero(
+    data: Run | Channel,
+    *,
+    method: str = "threshold",
+    channel: str | None = None,
+    time: float | None = None,
+    fraction: float = DEFAULT_FRACTION,
+    sustain: float = DEFAULT_SUSTAIN,
+    baseline: float | None = None,
+    meta_key: str = "trigger_time",
+) -> TimeZero:
     """Find time zero (first contact) of a run or channel.
 
     Parameters
@@ -398,31 +449,51 @@ def find_time_zero(data: Run | Channel, *, method: str = "threshold", channel: s
     """
     if method == "given":
         if time is None or not math.isfinite(float(time)):
-            raise ParameterError("time-zero method 'given' needs a finite time", field="parameter 'time'",
-                                 expected="time=<seconds>")
+            raise ParameterError(
+                "time-zero method 'given' needs a finite time", field="parameter 'time'", expected="time=<seconds>"
+            )
         return TimeZero(float(time), "given", channel)
     if method == "meta":
         if not isinstance(data, Run) or meta_key not in data.meta:
-            raise ReductionError(f"no {meta_key!r} in the run metadata", field=f"meta key {meta_key!r}",
-                                 expected="a trigger time [s] given with the data, or another method")
+            raise ReductionError(
+                f"no {meta_key!r} in the run metadata",
+                field=f"meta key {meta_key!r}",
+                expected="a trigger time [s] given with the data, or another method",
+            )
         value = float(data.meta[meta_key])
         return TimeZero(value, "meta", None, {"key": meta_key})
     if isinstance(data, Channel):
         ch = data
     elif isinstance(data, Run):
         if method == "trigger_channel" and channel is None:
-            raise ParameterError("time-zero method 'trigger_channel' needs the channel name",
-                                 field="parameter 'channel'", expected="channel=<trigger channel>")
+            raise ParameterError(
+                "time-zero method 'trigger_channel' needs the channel name",
+                field="parameter 'channel'",
+                expected="channel=<trigger channel>",
+            )
         ch = pick_accel_channel(data, channel)
     else:
-        raise ParameterError(f"cannot find time zero in a {type(data).__name__}", field="parameter 'data'",
-                             expected="a Run or a Channel")
+        raise ParameterError(
+            f"cannot find time zero in a {type(data).__name__}", field="parameter 'data'", expected="a Run or a Channel"
+        )
     if method == "threshold":
         p = find_pulse(ch, fraction=fraction, sustain=sustain, baseline=baseline)
-        return TimeZero(p.start, "threshold", ch.name,
-                        {"fraction": fraction, "sustain": sustain, "threshold": p.threshold, "band": p.band,
-                         "baseline": p.baseline, "noise": p.noise, "separation": p.end,
-                         "peak_time": p.peak_time, **p.meta})
+        return TimeZero(
+            p.start,
+            "threshold",
+            ch.name,
+            {
+                "fraction": fraction,
+                "sustain": sustain,
+                "threshold": p.threshold,
+                "band": p.band,
+                "baseline": p.baseline,
+                "noise": p.noise,
+                "separation": p.end,
+                "peak_time": p.peak_time,
+                **p.meta,
+            },
+        )
     if method == "trigger_channel":
         p = find_pulse(ch, fraction=0.5, sustain=sustain, baseline=baseline)
         x = p.sign * (ch.values - p.baseline)
@@ -432,5 +503,8 @@ def find_time_zero(data: Run | Channel, *, method: str = "threshold", channel: s
         i = int(np.flatnonzero(above)[0]) if above.any() else int(np.argmax(x > lvl))
         t_cross = _cross(t, x, i - 1, i, lvl) if i > 0 else float(t[0])
         return TimeZero(t_cross, "trigger_channel", ch.name, {"level": p.baseline + p.sign * lvl})
-    raise ParameterError(f"unknown time-zero method {method!r}", field="parameter 'method'",
-                         expected="'threshold', 'given', 'trigger_channel' or 'meta'")
+    raise ParameterError(
+        f"unknown time-zero method {method!r}",
+        field="parameter 'method'",
+        expected="'threshold', 'given', 'trigger_channel' or 'meta'",
+    )

@@ -32,20 +32,27 @@ def _window_mask(ch: Channel, window, first) -> tuple[np.ndarray, tuple[float, f
     if first is not None:
         first = float(first)
         if not (math.isfinite(first) and first > 0):
-            raise ParameterError(f"first={first!r} is not a positive duration", field="parameter 'first'",
-                                 expected="a duration [s] > 0")
+            raise ParameterError(
+                f"first={first!r} is not a positive duration", field="parameter 'first'", expected="a duration [s] > 0"
+            )
         start = float(t[0]) if t.size else 0.0
         end = start + first
         return (t >= start) & (t < end), (start, end)
     try:
-        start, end = (float(-np.inf if window[0] is None else window[0]),
-                      float(np.inf if window[1] is None else window[1]))
+        start, end = (
+            float(-np.inf if window[0] is None else window[0]),
+            float(np.inf if window[1] is None else window[1]),
+        )
     except (TypeError, ValueError, IndexError):
-        raise ParameterError(f"bias window {window!r} is not a (start, end) pair", field="parameter 'window'",
-                             expected="(start, end) in seconds, e.g. (-0.010, 0.0)") from None
+        raise ParameterError(
+            f"bias window {window!r} is not a (start, end) pair",
+            field="parameter 'window'",
+            expected="(start, end) in seconds, e.g. (-0.010, 0.0)",
+        ) from None
     if not start < end:
-        raise ParameterError(f"bias window {window!r} is empty or reversed", field="parameter 'window'",
-                             expected="start < end [s]")
+        raise ParameterError(
+            f"bias window {window!r} is empty or reversed", field="parameter 'window'", expected="start < end [s]"
+        )
     return (t >= start) & (t < end), (start, end)
 
 
@@ -61,16 +68,21 @@ def bias(channel: Channel, window=DEFAULT_WINDOW, *, first: float | None = None)
     n = int(mask.sum())
     if n == 0:
         span = f"{channel.time[0]:g}..{channel.time[-1]:g} s" if channel.n else "no samples"
-        raise ReductionError(f"channel {channel.name!r}: the bias window {start:g}..{end:g} s holds no samples "
-                             f"(the record spans {span})", source=channel.meta.get("source_file"),
-                             field="parameter 'window'",
-                             expected="a pre-trigger window inside the record, or no zeroing for a record "
-                                      "without pre-trigger data")
+        raise ReductionError(
+            f"channel {channel.name!r}: the bias window {start:g}..{end:g} s holds no samples "
+            f"(the record spans {span})",
+            source=channel.meta.get("source_file"),
+            field="parameter 'window'",
+            expected="a pre-trigger window inside the record, or no zeroing for a record without pre-trigger data",
+        )
     vals = channel.values[mask]
     if not np.all(np.isfinite(vals)):
-        raise ReductionError(f"channel {channel.name!r}: the bias window {start:g}..{end:g} s holds non-finite "
-                             "samples", source=channel.meta.get("source_file"), field="values",
-                             expected="finite values")
+        raise ReductionError(
+            f"channel {channel.name!r}: the bias window {start:g}..{end:g} s holds non-finite samples",
+            source=channel.meta.get("source_file"),
+            field="values",
+            expected="finite values",
+        )
     return float(np.mean(vals))
 
 
@@ -94,14 +106,19 @@ def remove_bias(channel: Channel, window=DEFAULT_WINDOW, *, first: float | None 
     """
     offset = bias(channel, window, first=first)
     mask, (start, end) = _window_mask(channel, window, first)
-    step = {"step": "remove_bias", "params": {"window": [start, end], "offset": offset,
-                                             "samples": int(mask.sum())}}
+    step = {"step": "remove_bias", "params": {"window": [start, end], "offset": offset, "samples": int(mask.sum())}}
     return channel.with_values(channel.values - offset, step=step)
 
 
-def zero_run(run: Run, window=DEFAULT_WINDOW, *, first: float | None = None,
-             quantities: Iterable[str] = ("acceleration",), names: Iterable[str] | None = None,
-             missing: str = "error") -> Run:
+def zero_run(
+    run: Run,
+    window=DEFAULT_WINDOW,
+    *,
+    first: float | None = None,
+    quantities: Iterable[str] = ("acceleration",),
+    names: Iterable[str] | None = None,
+    missing: str = "error",
+) -> Run:
     """Remove the bias of the channels of some quantities (or names) of a run.
 
     Parameters
@@ -143,9 +160,13 @@ def zero_run(run: Run, window=DEFAULT_WINDOW, *, first: float | None = None,
         zeroed = remove_bias(ch, window, first=first)
         offsets[ch.name] = zeroed.meta["history"][-1]["params"]["offset"]
         new.append(zeroed)
-    params = {"window": None if first is not None else list(window), "first": first,
-              "quantities": sorted(qset) if wanted is None else None,
-              "names": sorted(wanted) if wanted is not None else None, "offsets": offsets}
+    params = {
+        "window": None if first is not None else list(window),
+        "first": first,
+        "quantities": sorted(qset) if wanted is None else None,
+        "names": sorted(wanted) if wanted is not None else None,
+        "offsets": offsets,
+    }
     if skipped:
         params["skipped_no_samples"] = skipped
     return run.replace(channels=new, step={"step": "remove_bias", "params": params})

@@ -9,4 +9,4 @@ atomically.
 from .builder import Block, ReportResult, Section, build_report, collect, render_html
 from .content import NotAvailable
 
-__all__ = ["build_report", "collect", "render_html", "ReportResult", "Section", "Block", "NotAvailable"]
+__all__ = ["Block", "NotAvailable", "ReportResult", "Section", "build_report", "collect", "render_html"]

@@ -37,13 +37,20 @@ class CampaignAnalysis:
         test and model share one time axis (time zero at first contact).
     """
 
-    def __init__(self, campaign: Campaign | None, reduced: Sequence[Run], *,
-                 simulated: Mapping[str, Run] | None = None, settings: Mapping[str, Any] | None = None):
+    def __init__(
+        self,
+        campaign: Campaign | None,
+        reduced: Sequence[Run],
+        *,
+        simulated: Mapping[str, Run] | None = None,
+        settings: Mapping[str, Any] | None = None,
+    ):
         self.campaign = campaign
         self.reduced = list(reduced)
         self.given_simulated = None if simulated is None else dict(simulated)
-        self.settings = dict(settings) if settings is not None else (
-            campaign.reduction_settings if campaign is not None else {})
+        self.settings = (
+            dict(settings) if settings is not None else (campaign.reduction_settings if campaign is not None else {})
+        )
         self.model_state: dict[str, Any] = {}
         #: run id -> why it has no model run (a configuration that cannot be simulated ...)
         self.sim_errors: dict[str, str] = {}
@@ -80,8 +87,9 @@ class CampaignAnalysis:
             return {rid: reduce_runs([r], self.settings)[0] for rid, r in self.given_simulated.items()}
         from .content import model_runs
 
-        runs, errors = model_runs(self.campaign, self.reduced, model=self.model, overrides=self.overrides,
-                                  settings=self.settings)
+        runs, errors = model_runs(
+            self.campaign, self.reduced, model=self.model, overrides=self.overrides, settings=self.settings
+        )
         self.sim_errors.update(errors)
         return runs
 
@@ -116,8 +124,11 @@ class CampaignAnalysis:
         import pandas as pd
 
         df = cmp_.to_frame()
-        show = [c for c in ("unit", "test", "analysis", "delta", "delta_pct", "tolerance", "flag", "u_val",
-                            "significant") if c in df.columns]
+        show = [
+            c
+            for c in ("unit", "test", "analysis", "delta", "delta_pct", "tolerance", "flag", "u_val", "significant")
+            if c in df.columns
+        ]
         frame = df[show].rename(columns={"delta_pct": "delta %"})
         flags = df["flag"].astype(str).tolist()
         css = pd.DataFrame("", index=frame.index, columns=frame.columns)
@@ -149,8 +160,20 @@ class CampaignAnalysis:
         grade = optional("grades", "correlate.metrics", "grade")
         m = self.score_matrix()
         whole = m.xs("whole", level="phase") if "phase" in m.index.names else m
-        keys = [k for k in ("iso_rating", "cora_rating", "sg_magnitude", "sg_phase", "sg_comprehensive",
-                            "russell_comprehensive", "nrmse", "peak_error") if k in whole.columns]
+        keys = [
+            k
+            for k in (
+                "iso_rating",
+                "cora_rating",
+                "sg_magnitude",
+                "sg_phase",
+                "sg_comprehensive",
+                "russell_comprehensive",
+                "nrmse",
+                "peak_error",
+            )
+            if k in whole.columns
+        ]
         frame = whole[keys].copy()
         if "iso_rating" in frame.columns:
             frame.insert(1, "ISO grade", [grade(float(v)) for v in frame["iso_rating"]])
@@ -173,11 +196,15 @@ class CampaignAnalysis:
         comps = self.comparisons()
         rows = [(rid, r) for rid, c in comps.items() for r in c.rows]
         out = [(rid, r) for rid, r in rows if not r.within]
-        text = (f"{len(rows) - len(out)} of {len(rows)} responses within tolerance over {len(comps)} run(s)"
-                + (": the model correlates." if not out else f"; {len(out)} outside."))
-        details = [f"{rid}: {r.label} off by {r.record()['delta_pct']:.1f} % (tolerance {r.record()['tolerance']})"
-                   if r.record().get("delta_pct") is not None else f"{rid}: {r.label} outside tolerance"
-                   for rid, r in out[:12]]
+        text = f"{len(rows) - len(out)} of {len(rows)} responses within tolerance over {len(comps)} run(s)" + (
+            ": the model correlates." if not out else f"; {len(out)} outside."
+        )
+        details = [
+            f"{rid}: {r.label} off by {r.record()['delta_pct']:.1f} % (tolerance {r.record()['tolerance']})"
+            if r.record().get("delta_pct") is not None
+            else f"{rid}: {r.label} outside tolerance"
+            for rid, r in out[:12]
+        ]
         missing = [rid for rid, (_, s) in self.pairs().items() if s is None]
         if missing:
             details.append("not compared (no model run): " + ", ".join(missing))
@@ -222,15 +249,26 @@ class CampaignAnalysis:
                 sign = "wrong sign: inadmissible"
             else:
                 sign = "no effect on the residual" if not s.get("lm") else "inadmissible"
-            out.append({"effect": s["name"], "label": s["name"], "z": s.get("z"), "lm": s.get("lm"),
-                        "lm_eff": s.get("lm_eff"), "p_value": s.get("p_value"),
-                        "admissible": bool(s.get("admissible")), "sign": sign, "step": dict(s.get("step") or {}),
-                        "predicted_fraction": s.get("predicted_fraction"),
-                        "achieved_fraction": None if ref is None else ref.get("drop_fraction"),
-                        "delta_bic": None if ref is None else ref.get("delta_bic"),
-                        "accepted": None if ref is None else bool(ref.get("accepted")),
-                        "fitted": {} if ref is None else dict(ref.get("fitted") or {}),
-                        "where": list(s.get("where") or []), "explanation": s.get("explanation") or ""})
+            out.append(
+                {
+                    "effect": s["name"],
+                    "label": s["name"],
+                    "z": s.get("z"),
+                    "lm": s.get("lm"),
+                    "lm_eff": s.get("lm_eff"),
+                    "p_value": s.get("p_value"),
+                    "admissible": bool(s.get("admissible")),
+                    "sign": sign,
+                    "step": dict(s.get("step") or {}),
+                    "predicted_fraction": s.get("predicted_fraction"),
+                    "achieved_fraction": None if ref is None else ref.get("drop_fraction"),
+                    "delta_bic": None if ref is None else ref.get("delta_bic"),
+                    "accepted": None if ref is None else bool(ref.get("accepted")),
+                    "fitted": {} if ref is None else dict(ref.get("fitted") or {}),
+                    "where": list(s.get("where") or []),
+                    "explanation": s.get("explanation") or "",
+                }
+            )
         return out
 
     @classmethod
@@ -252,48 +290,114 @@ class CampaignAnalysis:
 
         diag = result.get("diagnosis", result)
         screen = diag.get("screen") or {}
-        blocks: list[tuple] = [("text", f"Verdict: {diag.get('verdict', '-')}"),
-                               ("text", f"Why: {diag.get('explanation') or '-'}")]
+        blocks: list[tuple] = [
+            ("text", f"Verdict: {diag.get('verdict', '-')}"),
+            ("text", f"Why: {diag.get('explanation') or '-'}"),
+        ]
         if diag.get("also"):
             blocks.append(("note", "May also be missing: " + ", ".join(map(str, diag["also"]))))
         rank = cls.ranking(result)
         if rank:
-            pct = lambda f: None if f is None else 100.0 * f  # noqa: E731
-            rows = [[r["effect"], r["z"], r["lm"], r["lm_eff"], r["p_value"], r["sign"],
-                     pct(r["predicted_fraction"]), pct(r["achieved_fraction"]), r["delta_bic"],
-                     "-" if r["accepted"] is None else ("yes" if r["accepted"] else "no"),
-                     ", ".join(f"{k} = {v:.4g}" for k, v in r["step"].items())] for r in rank]
-            blocks.append(("table", table_from_rows(
-                ["effect", "z", "LM", "LM_eff", "p", "sign check", "predicted drop %", "achieved drop %", "dBIC",
-                 "accepted", "Gauss-Newton step"], rows,
-                caption=f"score test of {len(rank)} candidate(s): n = {screen.get('n')}, n_eff = "
+            pct = lambda f: None if f is None else 100.0 * f
+            rows = [
+                [
+                    r["effect"],
+                    r["z"],
+                    r["lm"],
+                    r["lm_eff"],
+                    r["p_value"],
+                    r["sign"],
+                    pct(r["predicted_fraction"]),
+                    pct(r["achieved_fraction"]),
+                    r["delta_bic"],
+                    "-" if r["accepted"] is None else ("yes" if r["accepted"] else "no"),
+                    ", ".join(f"{k} = {v:.4g}" for k, v in r["step"].items()),
+                ]
+                for r in rank
+            ]
+            blocks.append(
+                (
+                    "table",
+                    table_from_rows(
+                        [
+                            "effect",
+                            "z",
+                            "LM",
+                            "LM_eff",
+                            "p",
+                            "sign check",
+                            "predicted drop %",
+                            "achieved drop %",
+                            "dBIC",
+                            "accepted",
+                            "Gauss-Newton step",
+                        ],
+                        rows,
+                        caption=f"score test of {len(rank)} candidate(s): n = {screen.get('n')}, n_eff = "
                         f"{_count(screen.get('n_eff'))}; achieved drop and dBIC from the refits with the model's "
-                        f"parameters free"), "Ranking of missing effects"))
-            where = [[r["effect"], w.get("run"), w.get("target"), w.get("phase"), pct(w.get("share"))]
-                     for r in [x for x in rank if x["admissible"]][:top] for w in r["where"]]
+                        f"parameters free",
+                    ),
+                    "Ranking of missing effects",
+                )
+            )
+            where = [
+                [r["effect"], w.get("run"), w.get("target"), w.get("phase"), pct(w.get("share"))]
+                for r in [x for x in rank if x["admissible"]][:top]
+                for w in r["where"]
+            ]
             if where:
-                blocks.append(("table", table_from_rows(["effect", "run", "channel", "phase", "share of the drop %"],
-                                                        where), "Where the best candidates would help"))
-            expl = [r["explanation"] if r["explanation"].startswith(r["effect"]) else f"{r['effect']}: {r['explanation']}"
-                    for r in rank if r["admissible"] and r["explanation"]][:top]
+                blocks.append(
+                    (
+                        "table",
+                        table_from_rows(["effect", "run", "channel", "phase", "share of the drop %"], where),
+                        "Where the best candidates would help",
+                    )
+                )
+            expl = [
+                r["explanation"] if r["explanation"].startswith(r["effect"]) else f"{r['effect']}: {r['explanation']}"
+                for r in rank
+                if r["admissible"] and r["explanation"]
+            ][:top]
             if expl:
                 blocks.append(("list", expl, "Physical explanations"))
         ties = screen.get("ties") or []
         if ties:
-            blocks.append(("table", table_from_rows(["candidate", "look-alike", "cosine", "measurement that separates them"],
-                                                    [[t.get("a"), t.get("b"), t.get("cosine"), t.get("separation")]
-                                                     for t in ties]), "Ties (look-alike effects)"))
+            blocks.append(
+                (
+                    "table",
+                    table_from_rows(
+                        ["candidate", "look-alike", "cosine", "measurement that separates them"],
+                        [[t.get("a"), t.get("b"), t.get("cosine"), t.get("separation")] for t in ties],
+                    ),
+                    "Ties (look-alike effects)",
+                )
+            )
         if diag.get("tie"):
             blocks.append(("note", "Tie in the verdict: " + " or ".join(map(str, diag["tie"]))))
         refits = diag.get("refits") or []
         if refits:
-            blocks.append(("table", table_from_rows(
-                ["effect", "SSE before", "SSE after", "drop %", "dBIC", "fitted", "accepted", "why not"],
-                [[r.get("name"), r.get("sse_before"), r.get("sse_after"),
-                  None if r.get("drop_fraction") is None else 100.0 * r["drop_fraction"], r.get("delta_bic"),
-                  ", ".join(f"{k} = {v:.4g}" for k, v in (r.get("fitted") or {}).items()),
-                  "yes" if r.get("accepted") else "no", "; ".join(r.get("reasons") or [])] for r in refits]),
-                "Refits of the best candidates"))
+            blocks.append(
+                (
+                    "table",
+                    table_from_rows(
+                        ["effect", "SSE before", "SSE after", "drop %", "dBIC", "fitted", "accepted", "why not"],
+                        [
+                            [
+                                r.get("name"),
+                                r.get("sse_before"),
+                                r.get("sse_after"),
+                                None if r.get("drop_fraction") is None else 100.0 * r["drop_fraction"],
+                                r.get("delta_bic"),
+                                ", ".join(f"{k} = {v:.4g}" for k, v in (r.get("fitted") or {}).items()),
+                                "yes" if r.get("accepted") else "no",
+                                "; ".join(r.get("reasons") or []),
+                            ]
+                            for r in refits
+                        ],
+                    ),
+                    "Refits of the best candidates",
+                )
+            )
         return blocks
 
     def candidate_changes(self, candidate: dict, *, max_panels: int = 4) -> list[tuple]:
@@ -303,7 +407,6 @@ class CampaignAnalysis:
         The candidate is added to the current model at its Gauss-Newton step (clipped to the
         parameter's bounds) and simulated with the current overrides.
         """
-        from ..errors import CorrelateError
         from .content import effect_library, model_runs
 
         if self.model is None:
@@ -332,16 +435,23 @@ class CampaignAnalysis:
             except CorrelateError as exc:
                 raise NotAvailable("candidate changes", exc.message) from None
             runs = [r for r in self.reduced if r.id in {c[0] for c in cells}]
-            cache[eff] = model_runs(self.campaign, runs, model=model, overrides=self.overrides,
-                                    settings=self.settings)[0]
+            cache[eff] = model_runs(self.campaign, runs, model=model, overrides=self.overrides, settings=self.settings)[
+                0
+            ]
         withs = cache[eff]
         now = self.simulated
         meas = {r.id: r for r in self.reduced}
         out = []
         for rid, ch in cells:
             if rid in meas and ch in meas[rid]:
-                out.append((rid, meas[rid][ch], now[rid][ch] if rid in now and ch in now[rid] else None,
-                            withs[rid][ch] if rid in withs and ch in withs[rid] else None))
+                out.append(
+                    (
+                        rid,
+                        meas[rid][ch],
+                        now[rid][ch] if rid in now and ch in now[rid] else None,
+                        withs[rid][ch] if rid in withs and ch in withs[rid] else None,
+                    )
+                )
         return out
 
     # --- the model, calibration and the ladder ------------------------------------------
@@ -351,9 +461,14 @@ class CampaignAnalysis:
 
         lib = effect_library()
         model = self.model
-        return [{**d, "on": bool(model is not None and model.has(name)),
-                 "label": name + (f"  ({d['equation']})" if d.get("equation") else "")}
-                for name, d in lib.items()]
+        return [
+            {
+                **d,
+                "on": bool(model is not None and model.has(name)),
+                "label": name + (f"  ({d['equation']})" if d.get("equation") else ""),
+            }
+            for name, d in lib.items()
+        ]
 
     def model_parameters_table(self):
         """The current model's parameters (``Model.parameters()``) with value, unit and bounds."""
@@ -361,14 +476,27 @@ class CampaignAnalysis:
 
         model = self.model
         if model is None:
-            raise NotAvailable("model parameters", "the campaign names no base model ([model] base): each "
-                                                   "configuration's own baseline is simulated")
-        rows = [[d["name"], d.get("value"), d.get("unit") or "", (d.get("bounds") or (None, None))[0],
-                 (d.get("bounds") or (None, None))[1], d.get("off_value"), d.get("description") or ""]
-                for d in model.parameters()]
-        return table_from_rows(["parameter", "value", "unit", "lower bound", "upper bound", "off value",
-                                "description"], rows,
-                               caption=f"model {model.name}" + ("" if rows else ": no effect parameters"))
+            raise NotAvailable(
+                "model parameters",
+                "the campaign names no base model ([model] base): each configuration's own baseline is simulated",
+            )
+        rows = [
+            [
+                d["name"],
+                d.get("value"),
+                d.get("unit") or "",
+                (d.get("bounds") or (None, None))[0],
+                (d.get("bounds") or (None, None))[1],
+                d.get("off_value"),
+                d.get("description") or "",
+            ]
+            for d in model.parameters()
+        ]
+        return table_from_rows(
+            ["parameter", "value", "unit", "lower bound", "upper bound", "off value", "description"],
+            rows,
+            caption=f"model {model.name}" + ("" if rows else ": no effect parameters"),
+        )
 
     def calibrate(self, progress=None) -> dict:
         """Recalibrate the current model (``calibrate_campaign``); adds a ladder step."""
@@ -408,8 +536,11 @@ class CampaignAnalysis:
 
         path = ladder_file(self.campaign)
         if not path.exists():
-            raise NotAvailable("ladder", f"no ladder of models has been recorded for this campaign yet "
-                                         f"({path.name} next to its store); calibrate the model first")
+            raise NotAvailable(
+                "ladder",
+                f"no ladder of models has been recorded for this campaign yet "
+                f"({path.name} next to its store); calibrate the model first",
+            )
         ladder = Ladder(path, self.campaign.name)
         if not ladder.steps:
             raise NotAvailable("ladder", "the campaign's ladder has no step yet")
@@ -421,9 +552,17 @@ class CampaignAnalysis:
         out = []
         for st in self.stored_ladder().steps:
             val = (st.meta.get("validation") or {}).get("summary") or {}
-            out.append({"index": st.index, "label": st.label, "error": st.summary.get("sse"),
-                        "iso": st.summary.get("mean_iso18571"), "validation": val.get("sse"),
-                        "effects": list(st.effects), "restored_from": st.meta.get("restored_from")})
+            out.append(
+                {
+                    "index": st.index,
+                    "label": st.label,
+                    "error": st.summary.get("sse"),
+                    "iso": st.summary.get("mean_iso18571"),
+                    "validation": val.get("sse"),
+                    "effects": list(st.effects),
+                    "restored_from": st.meta.get("restored_from"),
+                }
+            )
         return out
 
     def current_error(self) -> float | None:
@@ -439,15 +578,32 @@ class CampaignAnalysis:
         from .content import table_from_rows
 
         last = self.stored_ladder().last
-        rows = [[k, p.get("value"), p.get("stderr"), p.get("unit") or "", "yes" if p.get("free") else "no",
-                 p.get("at_bound") or ""] for k, p in last.parameters.items()]
+        rows = [
+            [
+                k,
+                p.get("value"),
+                p.get("stderr"),
+                p.get("unit") or "",
+                "yes" if p.get("free") else "no",
+                p.get("at_bound") or "",
+            ]
+            for k, p in last.parameters.items()
+        ]
         approx = " (approximate)" if last.calibration.get("approximate") else ""
-        return table_from_rows(["parameter", "value", "std. error" + approx, "unit", "fitted", "at bound"], rows,
-                               caption=f"step {last.index}: {last.label}")
+        return table_from_rows(
+            ["parameter", "value", "std. error" + approx, "unit", "fitted", "at bound"],
+            rows,
+            caption=f"step {last.index}: {last.label}",
+        )
 
-def campaign_analysis(campaign: Campaign | None, reduced: Sequence[Run], *,
-                      simulated: Mapping[str, Run] | None = None,
-                      settings: Mapping[str, Any] | None = None) -> CampaignAnalysis:
+
+def campaign_analysis(
+    campaign: Campaign | None,
+    reduced: Sequence[Run],
+    *,
+    simulated: Mapping[str, Run] | None = None,
+    settings: Mapping[str, Any] | None = None,
+) -> CampaignAnalysis:
     return CampaignAnalysis(campaign, reduced, simulated=simulated, settings=settings)
 
 

@@ -42,9 +42,14 @@ class ReportResult:
     size: int
 
     def to_dict(self) -> dict:
-        return {"report": str(self.path), "title": self.title, "bytes": self.size,
-                "sections": [{"key": s.key, "title": s.title, "available": s.available, "reason": s.reason}
-                             for s in self.sections]}
+        return {
+            "report": str(self.path),
+            "title": self.title,
+            "bytes": self.size,
+            "sections": [
+                {"key": s.key, "title": s.title, "available": s.available, "reason": s.reason} for s in self.sections
+            ],
+        }
 
 
 def _environment():
@@ -54,7 +59,8 @@ def _environment():
         loader=jinja2.PackageLoader("correlate.report", "templates"),
         autoescape=True,  # every {{ }} is escaped; only figure divs are marked safe, in sections.py
         undefined=jinja2.StrictUndefined,
-        trim_blocks=True, lstrip_blocks=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
     )
     return env
 
@@ -70,25 +76,43 @@ def render_html(title: str, sections: Sequence[Section], *, generated: str | Non
 
     env = _environment()
     template = env.get_template(TEMPLATE)
-    return template.render(title=title, sections=list(sections), plotly_js=Markup(plotly_js),
-                           generated=generated or _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"))
+    return template.render(
+        title=title,
+        sections=list(sections),
+        plotly_js=Markup(plotly_js),
+        generated=generated or _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    )
 
 
-def collect(campaign: Campaign | None = None, runs: Sequence[Run] | None = None, *,
-            settings: Mapping[str, Any] | None = None, simulated: Mapping[str, Run] | None = None,
-            diagnosis: Mapping[str, Any] | None = None) -> list[Section]:
+def collect(
+    campaign: Campaign | None = None,
+    runs: Sequence[Run] | None = None,
+    *,
+    settings: Mapping[str, Any] | None = None,
+    simulated: Mapping[str, Run] | None = None,
+    diagnosis: Mapping[str, Any] | None = None,
+) -> list[Section]:
     """Gather every section from the workbench's API (see :mod:`correlate.report.sections`)."""
-    ctx = _sections.Context(campaign=campaign, given_runs=None if runs is None else list(runs),
-                            settings=None if settings is None else dict(settings),
-                            simulated=None if simulated is None else dict(simulated),
-                            diagnosis=None if diagnosis is None else dict(diagnosis))
+    ctx = _sections.Context(
+        campaign=campaign,
+        given_runs=None if runs is None else list(runs),
+        settings=None if settings is None else dict(settings),
+        simulated=None if simulated is None else dict(simulated),
+        diagnosis=None if diagnosis is None else dict(diagnosis),
+    )
     return _sections.all_sections(ctx)
 
 
-def build_report(campaign: str | Path | Campaign | None = None, output: str | Path | None = None, *,
-                 runs: Sequence[Run] | None = None, settings: Mapping[str, Any] | None = None,
-                 simulated: Mapping[str, Run] | None = None, title: str | None = None,
-                 diagnosis: Mapping[str, Any] | None = None) -> ReportResult:
+def build_report(
+    campaign: str | Path | Campaign | None = None,
+    output: str | Path | None = None,
+    *,
+    runs: Sequence[Run] | None = None,
+    settings: Mapping[str, Any] | None = None,
+    simulated: Mapping[str, Run] | None = None,
+    title: str | None = None,
+    diagnosis: Mapping[str, Any] | None = None,
+) -> ReportResult:
     """Build the HTML report of a campaign (or of given runs) and write it atomically.
 
     Parameters
@@ -128,8 +152,11 @@ def build_report(campaign: str | Path | Campaign | None = None, output: str | Pa
     if output.suffix.lower() not in (".html", ".htm"):
         raise InputError("the report must be an .html file", source=output, expected="a path ending in .html")
     if not output.parent.is_dir():
-        raise InputError("the folder of the report does not exist", source=output.parent,
-                         expected="an existing folder (create it first)")
+        raise InputError(
+            "the folder of the report does not exist",
+            source=output.parent,
+            expected="an existing folder (create it first)",
+        )
     camp = None
     if campaign is not None:
         camp = campaign if isinstance(campaign, Campaign) else Campaign.load(campaign)
@@ -145,4 +172,4 @@ def build_report(campaign: str | Path | Campaign | None = None, output: str | Pa
     return ReportResult(output, title, sections, len(text.encode("utf-8")))
 
 
-__all__ = ["Block", "Section", "ReportResult", "build_report", "render_html", "collect", "NotAvailable"]
+__all__ = ["Block", "NotAvailable", "ReportResult", "Section", "build_report", "collect", "render_html"]

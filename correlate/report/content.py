@@ -61,8 +61,7 @@ def optional(what: str, module: str, *names: str):
 
 # --- provenance -----------------------------------------------------------------
 #: Distributions whose versions the report records.
-SOFTWARE = ("correlate", "numpy", "scipy", "pandas", "pint", "h5py", "plotly", "streamlit", "jinja2",
-            "lmfit", "numba")
+SOFTWARE = ("correlate", "numpy", "scipy", "pandas", "pint", "h5py", "plotly", "streamlit", "jinja2", "lmfit", "numba")
 
 
 def software_versions() -> dict[str, str]:
@@ -142,32 +141,53 @@ def provenance(campaign: Campaign | None, runs: Sequence[Run], settings: Mapping
                     name = p.relative_to(campaign.root).as_posix()
                     files.append({"run": spec.id, "path": name, "size": p.stat().st_size, "sha256": sha256_of(p)})
         man = campaign.manifest_path
-        files.insert(0, {"run": "(manifest)", "path": man.name, "size": man.stat().st_size,
-                         "sha256": sha256_of(man)})
+        files.insert(0, {"run": "(manifest)", "path": man.name, "size": man.stat().st_size, "sha256": sha256_of(man)})
     else:
         for run in runs:
             hashes = run.meta.get("source_hashes", {}) or {}
             for src in run.meta.get("source_files", []) or []:
-                files.append({"run": run.id, "path": Path(src).name, "size": None,
-                              "sha256": hashes.get(src) or hashes.get(Path(src).name)})
+                files.append(
+                    {
+                        "run": run.id,
+                        "path": Path(src).name,
+                        "size": None,
+                        "sha256": hashes.get(src) or hashes.get(Path(src).name),
+                    }
+                )
     info = None
     if campaign is not None:
         sec = campaign.manifest.campaign
-        info = {"name": sec.name, "description": sec.description, "laboratory": sec.laboratory,
-                "folder": campaign.root.name}
+        info = {
+            "name": sec.name,
+            "description": sec.description,
+            "laboratory": sec.laboratory,
+            "folder": campaign.root.name,
+        }
     run_rows = []
     for run in runs:
         role = None
         if campaign is not None and run.id in campaign.run_ids:
             role = campaign.run_spec(run.id).role
-        run_rows.append({"id": run.id, "configuration": run.configuration, "role": role,
-                         "channels": len(run), "pipeline": run.meta.get("pipeline", [])})
+        run_rows.append(
+            {
+                "id": run.id,
+                "configuration": run.configuration,
+                "role": role,
+                "channels": len(run),
+                "pipeline": run.meta.get("pipeline", []),
+            }
+        )
     if settings is None and campaign is not None:
         settings = campaign.reduction_settings
-    return {"campaign": info, "files": files, "runs": run_rows, "reduction": dict(settings or {}),
-            "tolerances": dict(campaign.manifest.tolerances) if campaign is not None else {},
-            "model": dict(campaign.manifest.model) if campaign is not None else {},
-            "software": software_versions()}
+    return {
+        "campaign": info,
+        "files": files,
+        "runs": run_rows,
+        "reduction": dict(settings or {}),
+        "tolerances": dict(campaign.manifest.tolerances) if campaign is not None else {},
+        "model": dict(campaign.manifest.model) if campaign is not None else {},
+        "software": software_versions(),
+    }
 
 
 # --- data -----------------------------------------------------------------------
@@ -237,7 +257,7 @@ class Section:
     available: bool = True
     reason: str | None = None
 
-    def add(self, kind: str, value: Any, title: str | None = None) -> "Section":
+    def add(self, kind: str, value: Any, title: str | None = None) -> Section:
         self.blocks.append(Block(kind, value, title))
         return self
 
@@ -276,8 +296,13 @@ def fmt(v: Any, digits: int = 4) -> str:
     return format_value(v, digits)
 
 
-def table_from_rows(headers: Sequence[str], rows: Sequence[Sequence[Any]], *, caption: str | None = None,
-                    css: Sequence[Sequence[str]] | None = None) -> Table:
+def table_from_rows(
+    headers: Sequence[str],
+    rows: Sequence[Sequence[Any]],
+    *,
+    caption: str | None = None,
+    css: Sequence[Sequence[str]] | None = None,
+) -> Table:
     """A :class:`Table` from plain rows; numbers formatted to four significant figures."""
     out = []
     for i, row in enumerate(rows):
@@ -370,9 +395,14 @@ def current_model(campaign: Campaign):
     return current_state(campaign.root, store=campaign.store_path)
 
 
-def model_runs(campaign: Campaign | None, runs: Sequence[Run], *, model=None,
-               overrides: Mapping[str, Mapping[str, Any]] | None = None,
-               settings: Mapping[str, Any] | None = None) -> tuple[dict[str, Run], dict[str, str]]:
+def model_runs(
+    campaign: Campaign | None,
+    runs: Sequence[Run],
+    *,
+    model=None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    settings: Mapping[str, Any] | None = None,
+) -> tuple[dict[str, Run], dict[str, str]]:
     """Simulate each run's configuration with ``model`` and its overrides, reduced like the test.
 
     Returns
@@ -400,8 +430,10 @@ def model_runs(campaign: Campaign | None, runs: Sequence[Run], *, model=None,
             ov = dict(campaign.run_spec(run.id).overrides)
         try:
             sim = simulate(config, model, overrides=ov or None, run_id=run.id)
-            out[run.id] = reduce_runs([sim], settings if settings is not None else
-                                      (campaign.reduction_settings if campaign is not None else {}))[0]
+            out[run.id] = reduce_runs(
+                [sim],
+                settings if settings is not None else (campaign.reduction_settings if campaign is not None else {}),
+            )[0]
         except CorrelateError as exc:
             errors[run.id] = exc.message
     return out, errors
@@ -446,14 +478,24 @@ def undo_to(campaign: Campaign, index: int) -> int:
     Ladder = optional("ladder", "correlate.calibrate.ladder", "Ladder")
     lad = Ladder(ladder_file(campaign), campaign=campaign.name)
     if not lad.steps:
-        raise InputError("the ladder has no step to go back to", source=lad.path, field="steps",
-                         expected="calibrate the model first")
+        raise InputError(
+            "the ladder has no step to go back to", source=lad.path, field="steps", expected="calibrate the model first"
+        )
     if not (0 <= int(index) < len(lad.steps)):
-        raise InputError(f"no ladder step {index}", source=lad.path, field="steps",
-                         expected=f"a step between 0 and {len(lad.steps) - 1}")
+        raise InputError(
+            f"no ladder step {index}",
+            source=lad.path,
+            field="steps",
+            expected=f"a step between 0 and {len(lad.steps) - 1}",
+        )
     old = lad.steps[int(index)]
-    step = dataclasses.replace(old, label=f"undo to step {old.index}: {old.label}", effect_added=None,
-                               created="", meta={**old.meta, "restored_from": old.index})
+    step = dataclasses.replace(
+        old,
+        label=f"undo to step {old.index}: {old.label}",
+        effect_added=None,
+        created="",
+        meta={**old.meta, "restored_from": old.index},
+    )
     return lad.append(step).index
 
 
@@ -465,7 +507,19 @@ def effect_library() -> dict[str, dict[str, Any]]:
 
     out = {}
     for name, cls in sim.EFFECTS.items():
-        out[name] = {"name": name, "equation": cls.equation, "source": cls.source,
-                     "parameters": [{"name": f"{name}.{p.name}", "unit": p.unit, "bounds": tuple(p.bounds),
-                                     "off_value": p.off_value, "default": p.default} for p in cls.parameters]}
+        out[name] = {
+            "name": name,
+            "equation": cls.equation,
+            "source": cls.source,
+            "parameters": [
+                {
+                    "name": f"{name}.{p.name}",
+                    "unit": p.unit,
+                    "bounds": tuple(p.bounds),
+                    "off_value": p.off_value,
+                    "default": p.default,
+                }
+                for p in cls.parameters
+            ],
+        }
     return out

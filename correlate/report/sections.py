@@ -10,6 +10,7 @@ marked unavailable with the reason, and the report says so.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 from collections.abc import Callable
@@ -62,8 +63,9 @@ class Context:
         """Model runs and comparisons, from :mod:`correlate.report.analysis`."""
         from .analysis import campaign_analysis
 
-        return campaign_analysis(self.campaign, self.reduced, simulated=self.simulated,
-                                 settings=self.reduction_settings)
+        return campaign_analysis(
+            self.campaign, self.reduced, simulated=self.simulated, settings=self.reduction_settings
+        )
 
     def runs_for_display(self) -> list[Run]:
         """The reduced runs when reduction is available, else the measured ones."""
@@ -80,6 +82,7 @@ def _section(key: str, title: str, *, loop: bool = False):
     loop (a campaign without a [model] table, nothing free to fit ...) into an unavailable
     section with the one-line message, so the rest of the report is still written.
     """
+
     def wrap(fn: Callable[[Context, Any], None]):
         @functools.wraps(fn)
         def inner(ctx: Context):
@@ -141,17 +144,29 @@ def provenance(ctx: Context, sec) -> None:
     prov = content.provenance(ctx.campaign, runs, ctx.reduction_settings)
     if prov["campaign"]:
         sec.add("keyvalue", {k: v for k, v in prov["campaign"].items() if v}, "Campaign")
-    sec.add("table", table_from_rows(["run", "file", "size [bytes]", "sha256"],
-                                     [[f["run"], f["path"], f["size"], f["sha256"]] for f in prov["files"]]),
-            "Files (SHA-256 of the bytes read)")
+    sec.add(
+        "table",
+        table_from_rows(
+            ["run", "file", "size [bytes]", "sha256"],
+            [[f["run"], f["path"], f["size"], f["sha256"]] for f in prov["files"]],
+        ),
+        "Files (SHA-256 of the bytes read)",
+    )
     if prov["runs"]:
-        sec.add("table", table_from_rows(
-            ["run", "configuration", "role", "channels", "reduction steps"],
-            [[r["id"], r["configuration"], r["role"], r["channels"], len(r["pipeline"])] for r in prov["runs"]]),
-            "Runs")
+        sec.add(
+            "table",
+            table_from_rows(
+                ["run", "configuration", "role", "channels", "reduction steps"],
+                [[r["id"], r["configuration"], r["role"], r["channels"], len(r["pipeline"])] for r in prov["runs"]],
+            ),
+            "Runs",
+        )
     red = prov["reduction"]
-    sec.add("keyvalue", {str(k): _plain(v) for k, v in red.items()} if red else {"(none)": "manifest gives no settings"},
-            "Reduction settings")
+    sec.add(
+        "keyvalue",
+        {str(k): _plain(v) for k, v in red.items()} if red else {"(none)": "manifest gives no settings"},
+        "Reduction settings",
+    )
     if prov["tolerances"]:
         sec.add("keyvalue", {k: _plain(v) for k, v in prov["tolerances"].items()}, "Tolerances")
     if prov["model"]:
@@ -163,13 +178,47 @@ def provenance(ctx: Context, sec) -> None:
 def channels(ctx: Context, sec) -> None:
     runs = ctx.runs_for_display()
     for run in runs:
-        rows = [[c["name"], c["quantity"], c["unit"], c["original_unit"], c["sample_rate_hz"], c["samples"],
-                 c["duration_s"], c["min"], c["max"]] for c in content.channel_rows(run)]
-        sec.add("table", table_from_rows(["channel", "quantity", "unit (SI)", "file unit", "rate [Hz]", "samples",
-                                          "duration [s]", "min (SI)", "max (SI)"], rows), f"Run {run.id}")
+        rows = [
+            [
+                c["name"],
+                c["quantity"],
+                c["unit"],
+                c["original_unit"],
+                c["sample_rate_hz"],
+                c["samples"],
+                c["duration_s"],
+                c["min"],
+                c["max"],
+            ]
+            for c in content.channel_rows(run)
+        ]
+        sec.add(
+            "table",
+            table_from_rows(
+                [
+                    "channel",
+                    "quantity",
+                    "unit (SI)",
+                    "file unit",
+                    "rate [Hz]",
+                    "samples",
+                    "duration [s]",
+                    "min (SI)",
+                    "max (SI)",
+                ],
+                rows,
+            ),
+            f"Run {run.id}",
+        )
         for q in dict.fromkeys(c.quantity for c in run):
-            sec.add("figure", figure(plots.channels_figure(
-                [c for c in run if c.quantity == q], title=f"{run.id}: {q}", window=ctx.window)))
+            sec.add(
+                "figure",
+                figure(
+                    plots.channels_figure(
+                        [c for c in run if c.quantity == q], title=f"{run.id}: {q}", window=ctx.window
+                    )
+                ),
+            )
 
 
 @_section("reduction", "Reduction and drop-test features")
@@ -187,11 +236,17 @@ def reduction(ctx: Context, sec) -> None:
 @_section("comparison", "Comparison tables (Tables 1-4 style)")
 def comparison(ctx: Context, sec) -> None:
     an = ctx.analysis
-    sec.add("text", "Test and analysis values of every response (display units), delta = analysis - test, "
-                    "and the tolerance; green within tolerance, red outside (correlate.metrics.compare).")
+    sec.add(
+        "text",
+        "Test and analysis values of every response (display units), delta = analysis - test, "
+        "and the tolerance; green within tolerance, red outside (correlate.metrics.compare).",
+    )
     if ctx.simulated is None:
-        sec.add("note", "Analysis = the " + _current_model_text(ctx) + ", simulated with each run's overrides "
-                        "and the step's fitted configuration values.")
+        sec.add(
+            "note",
+            "Analysis = the " + _current_model_text(ctx) + ", simulated with each run's overrides "
+            "and the step's fitted configuration values.",
+        )
     for run_id, cmp_ in an.comparisons().items():
         frame, css = an.comparison_frame(cmp_)
         sec.add("table", table_from_frame(frame, css=css), f"Run {run_id}: test against model")
@@ -217,9 +272,12 @@ def overlays(ctx: Context, sec) -> None:
 def scores(ctx: Context, sec) -> None:
     an = ctx.analysis
     frame, css = an.scores_frame()
-    sec.add("text", "Whole-window time-history scores (correlate.metrics.score_matrix): ISO/TS 18571 rating "
-                    "with its grade (excellent > 0.94, good > 0.80, fair > 0.58, else poor), CORA, "
-                    "Sprague-Geers, Russell, normalised RMS error and peak error.")
+    sec.add(
+        "text",
+        "Whole-window time-history scores (correlate.metrics.score_matrix): ISO/TS 18571 rating "
+        "with its grade (excellent > 0.94, good > 0.80, fair > 0.58, else poor), CORA, "
+        "Sprague-Geers, Russell, normalised RMS error and peak error.",
+    )
     sec.add("table", table_from_frame(frame, css=css), "Scores per run and channel")
 
 
@@ -248,9 +306,12 @@ def _current_model_text(ctx: Context) -> str:
 def diagnosis(ctx: Context, sec) -> None:
     an = ctx.analysis
     result = ctx.diagnosis if ctx.diagnosis is not None else an.diagnosis()
-    sec.add("text", "Diagnosis of the " + _current_model_text(ctx) + ", recalibrated on the fit runs "
-            "(correlate.calibrate.workflow.diagnose_campaign): score test of every library effect the model "
-            "lacks, refits of the best, verdict.")
+    sec.add(
+        "text",
+        "Diagnosis of the " + _current_model_text(ctx) + ", recalibrated on the fit runs "
+        "(correlate.calibrate.workflow.diagnose_campaign): score test of every library effect the model "
+        "lacks, refits of the best, verdict.",
+    )
     for block in an.diagnosis_blocks(result):
         sec.add(*block)
     top = an.top_candidate(result)
@@ -258,37 +319,66 @@ def diagnosis(ctx: Context, sec) -> None:
     if cand is not None and an.model is not None and not an.model.has(top):
         for rid, meas, now, with_ in an.candidate_changes(cand):
             step = ", ".join(f"{k} = {v:.4g}" for k, v in cand["step"].items())
-            sec.add("figure", figure(plots.candidate_figure(meas, now, with_, candidate_label=f"+ {top} ({step})",
-                                                            title=f"{rid}: {meas.name} with {top}",
-                                                            window=ctx.window)))
+            sec.add(
+                "figure",
+                figure(
+                    plots.candidate_figure(
+                        meas,
+                        now,
+                        with_,
+                        candidate_label=f"+ {top} ({step})",
+                        title=f"{rid}: {meas.name} with {top}",
+                        window=ctx.window,
+                    )
+                ),
+            )
 
 
 @_section("ladder", "Ladder of models", loop=True)
 def ladder(ctx: Context, sec) -> None:
     an = ctx.analysis
     steps = an.ladder_steps()
-    sec.add("text", "Every model tried on the campaign (correlate.calibrate.workflow; ladder.json next to the "
-                    "store), oldest first; error = weighted SSE of the fit runs after the step's calibration, "
-                    "validation = the same for the held-out runs (role validate), predicted.")
+    sec.add(
+        "text",
+        "Every model tried on the campaign (correlate.calibrate.workflow; ladder.json next to the "
+        "store), oldest first; error = weighted SSE of the fit runs after the step's calibration, "
+        "validation = the same for the held-out runs (role validate), predicted.",
+    )
     sec.add("figure", figure(plots.ladder_figure(steps, error_key="error", error_label="weighted SSE", log=True)))
-    sec.add("table", table_from_rows(["step", "model", "effects", "weighted SSE", "mean ISO rating", "validation SSE"],
-                                     [[s["index"], s["label"], "+".join(s["effects"]) or "-", s["error"], s.get("iso"),
-                                       s.get("validation")] for s in steps]),
-            "Steps")
+    sec.add(
+        "table",
+        table_from_rows(
+            ["step", "model", "effects", "weighted SSE", "mean ISO rating", "validation SSE"],
+            [
+                [s["index"], s["label"], "+".join(s["effects"]) or "-", s["error"], s.get("iso"), s.get("validation")]
+                for s in steps
+            ],
+        ),
+        "Steps",
+    )
 
 
 @_section("parameters", "Parameters with uncertainties")
 def parameters(ctx: Context, sec) -> None:
     an = ctx.analysis
     sec.add("table", an.parameters_table(), "Fitted parameters of the current step")
-    try:
+    with contextlib.suppress(NotAvailable):
         sec.add("table", an.model_parameters_table(), "Parameters of the current model (units and bounds)")
-    except NotAvailable:
-        pass
 
 
-SECTIONS = [summary, provenance, channels, reduction, comparison, overlays, scores, failure_map,
-            diagnosis, ladder, parameters]
+SECTIONS = [
+    summary,
+    provenance,
+    channels,
+    reduction,
+    comparison,
+    overlays,
+    scores,
+    failure_map,
+    diagnosis,
+    ladder,
+    parameters,
+]
 
 
 def all_sections(ctx: Context):

@@ -17,5 +17,16 @@ from .simulate import simulate
 #: Rock fields on plane surfaces (``surfaces.<name>.rocks``, docs/simulator.md); the sweep engine checks it.
 SUPPORTS_ROCKS = True
 
-__all__ = ["simulate", "load_config", "list_presets", "describe_presets", "Config", "Model", "Effect", "Parameter",
-           "register_effect", "EFFECTS", "SUPPORTS_ROCKS"]
+__all__ = [
+    "EFFECTS",
+    "SUPPORTS_ROCKS",
+    "Config",
+    "Effect",
+    "Model",
+    "Parameter",
+    "describe_presets",
+    "list_presets",
+    "load_config",
+    "register_effect",
+    "simulate",
+]

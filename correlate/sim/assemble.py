@@ -14,7 +14,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ..errors import ParameterError, SchemaError
+from ..errors import SchemaError
 from . import kernel as kn
 from .config import Config
 from .geometry import lens
@@ -23,44 +23,162 @@ from .structs import KD_SPEC, WS_SPEC, make_kernel_data, make_workspace
 
 KD_FIELDS = (
     # bodies (index 0 is the fixed world frame)
-    "b_mass", "b_inertia", "b_mode", "b_axis",
+    "b_mass",
+    "b_inertia",
+    "b_mode",
+    "b_axis",
     # markers and lobes
-    "mk_body", "mk_local", "lb_body", "lb_local", "lb_R", "lb_chamber",
+    "mk_body",
+    "mk_local",
+    "lb_body",
+    "lb_local",
+    "lb_R",
+    "lb_chamber",
     # surfaces and lobe-surface contact candidates
-    "sf_kind", "sf_body", "sf_point", "sf_normal", "sf_R", "sf_mu", "sf_wrap_h", "sf_wrap_k",
-    "cs_lobe", "cs_surf", "cs_event",
+    "sf_kind",
+    "sf_body",
+    "sf_point",
+    "sf_normal",
+    "sf_R",
+    "sf_mu",
+    "sf_wrap_h",
+    "sf_wrap_k",
+    "cs_lobe",
+    "cs_surf",
+    "cs_event",
     # lobe-lobe pairs of different bags
-    "cl_i", "cl_j",
+    "cl_i",
+    "cl_j",
     # chambers
-    "ch_V0", "ch_wall_area", "ch_pref", "ch_compliance", "ch_sigma", "ch_length",
+    "ch_V0",
+    "ch_wall_area",
+    "ch_pref",
+    "ch_compliance",
+    "ch_sigma",
+    "ch_length",
     # deploying bags
-    "dp_chamber", "dp_base", "dp_front", "dp_axis", "dp_depth", "dp_Vdesign", "dp_Vfold", "dp_damping", "dp_tether",
+    "dp_chamber",
+    "dp_base",
+    "dp_front",
+    "dp_axis",
+    "dp_depth",
+    "dp_Vdesign",
+    "dp_Vfold",
+    "dp_damping",
+    "dp_tether",
     # tendons
-    "td_m1", "td_m2", "td_k", "td_T0", "td_l0", "td_c", "td_meff",
+    "td_m1",
+    "td_m2",
+    "td_k",
+    "td_T0",
+    "td_l0",
+    "td_c",
+    "td_meff",
     # orifices, vents, inflators
-    "or_a", "or_b", "or_cda", "vt_chamber", "vt_cda", "vt_popen", "vt_topen0", "vt_ramp",
-    "if_chamber", "if_off", "if_n", "if_t", "if_mdot", "if_T",
+    "or_a",
+    "or_b",
+    "or_cda",
+    "vt_chamber",
+    "vt_cda",
+    "vt_popen",
+    "vt_topen0",
+    "vt_ramp",
+    "if_chamber",
+    "if_off",
+    "if_n",
+    "if_t",
+    "if_mdot",
+    "if_T",
     # global
-    "gas", "amb", "grav",
+    "gas",
+    "amb",
+    "grav",
     # effects (library order)
-    "eff_active", "eff_poff", "eff_soff",
+    "eff_active",
+    "eff_poff",
+    "eff_soff",
     # rock fields: per surface the downhill direction and its block of rocks (world centres, radii,
     # sorted by the downhill coordinate rk_u), the largest radius and top height; per (lobe, rock
     # surface) a block of rb_M contact slots starting at cs index rb_cs0
-    "sf_dir", "rk_c", "rk_R", "rk_u", "sf_rk_off", "sf_rk_n", "sf_rk_Rmax", "sf_rk_top",
-    "rb_lobe", "rb_surf", "rb_cs0", "rb_M",
+    "sf_dir",
+    "rk_c",
+    "rk_R",
+    "rk_u",
+    "sf_rk_off",
+    "sf_rk_n",
+    "sf_rk_Rmax",
+    "sf_rk_top",
+    "rb_lobe",
+    "rb_surf",
+    "rb_cs0",
+    "rb_M",
 )
 KernelData = namedtuple("KernelData", KD_FIELDS)
 
 WS_FIELDS = (
-    "R", "xb", "vb", "wb", "F", "Tq", "acc",
-    "mk_x", "mk_v", "lb_x", "lb_v", "sf_x", "sf_v", "sf_n", "sf_F",
-    "p", "T", "m", "U", "V", "Vg", "dVg", "C", "rho", "mdot", "edot", "pf", "dp",
-    "cs_h", "cs_hdot", "cs_A", "cs_Adot", "cs_dVdh", "cs_n", "cs_pt", "cs_vt", "cs_Fn",
-    "cl_a2", "cl_d", "cl_ddot", "cl_u", "cl_pt", "cl_dx1", "cl_Fn",
-    "td_l", "td_ldot", "td_u", "td_kf", "td_c", "td_T",
-    "or_cdf", "or_mdot", "vt_cdf", "vt_mdot", "vt_topen", "if_mdot",
-    "dp_s", "dp_sdot", "dp_dVds", "gap", "flag", "rb_n", "cs_rock",
+    "R",
+    "xb",
+    "vb",
+    "wb",
+    "F",
+    "Tq",
+    "acc",
+    "mk_x",
+    "mk_v",
+    "lb_x",
+    "lb_v",
+    "sf_x",
+    "sf_v",
+    "sf_n",
+    "sf_F",
+    "p",
+    "T",
+    "m",
+    "U",
+    "V",
+    "Vg",
+    "dVg",
+    "C",
+    "rho",
+    "mdot",
+    "edot",
+    "pf",
+    "dp",
+    "cs_h",
+    "cs_hdot",
+    "cs_A",
+    "cs_Adot",
+    "cs_dVdh",
+    "cs_n",
+    "cs_pt",
+    "cs_vt",
+    "cs_Fn",
+    "cl_a2",
+    "cl_d",
+    "cl_ddot",
+    "cl_u",
+    "cl_pt",
+    "cl_dx1",
+    "cl_Fn",
+    "td_l",
+    "td_ldot",
+    "td_u",
+    "td_kf",
+    "td_c",
+    "td_T",
+    "or_cdf",
+    "or_mdot",
+    "vt_cdf",
+    "vt_mdot",
+    "vt_topen",
+    "if_mdot",
+    "dp_s",
+    "dp_sdot",
+    "dp_dVds",
+    "gap",
+    "flag",
+    "rb_n",
+    "cs_rock",
 )
 Workspace = namedtuple("Workspace", WS_FIELDS)
 assert tuple(n for n, _ in KD_SPEC) == KD_FIELDS and tuple(n for n, _ in WS_SPEC) == WS_FIELDS
@@ -119,21 +237,69 @@ def _workspace_arrays(K: KernelData) -> Workspace:
     nd = K.dp_chamber.shape[0]
     z = np.zeros
     return Workspace(
-        R=z((nb, 3, 3)), xb=z((nb, 3)), vb=z((nb, 3)), wb=z((nb, 3)), F=z((nb, 3)), Tq=z((nb, 3)),
+        R=z((nb, 3, 3)),
+        xb=z((nb, 3)),
+        vb=z((nb, 3)),
+        wb=z((nb, 3)),
+        F=z((nb, 3)),
+        Tq=z((nb, 3)),
         acc=z((nb, 3)),
-        mk_x=z((nm, 3)), mk_v=z((nm, 3)), lb_x=z((nl, 3)), lb_v=z((nl, 3)),
-        sf_x=z((ns, 3)), sf_v=z((ns, 3)), sf_n=z((ns, 3)), sf_F=z((ns, 3)),
-        p=z(nc), T=z(nc), m=z(nc), U=z(nc), V=z(nc), Vg=z(nc), dVg=z(nc), C=z(nc), rho=z(nc),
-        mdot=z(nc), edot=z(nc), pf=z(nc), dp=z(nc),
-        cs_h=z(ncs), cs_hdot=z(ncs), cs_A=z(ncs), cs_Adot=z(ncs), cs_dVdh=z(ncs), cs_n=z((ncs, 3)),
-        cs_pt=z((ncs, 3)), cs_vt=z((ncs, 3)), cs_Fn=z(ncs),
-        cl_a2=z(ncl), cl_d=z(ncl), cl_ddot=z(ncl), cl_u=z((ncl, 3)), cl_pt=z((ncl, 3)), cl_dx1=z(ncl),
+        mk_x=z((nm, 3)),
+        mk_v=z((nm, 3)),
+        lb_x=z((nl, 3)),
+        lb_v=z((nl, 3)),
+        sf_x=z((ns, 3)),
+        sf_v=z((ns, 3)),
+        sf_n=z((ns, 3)),
+        sf_F=z((ns, 3)),
+        p=z(nc),
+        T=z(nc),
+        m=z(nc),
+        U=z(nc),
+        V=z(nc),
+        Vg=z(nc),
+        dVg=z(nc),
+        C=z(nc),
+        rho=z(nc),
+        mdot=z(nc),
+        edot=z(nc),
+        pf=z(nc),
+        dp=z(nc),
+        cs_h=z(ncs),
+        cs_hdot=z(ncs),
+        cs_A=z(ncs),
+        cs_Adot=z(ncs),
+        cs_dVdh=z(ncs),
+        cs_n=z((ncs, 3)),
+        cs_pt=z((ncs, 3)),
+        cs_vt=z((ncs, 3)),
+        cs_Fn=z(ncs),
+        cl_a2=z(ncl),
+        cl_d=z(ncl),
+        cl_ddot=z(ncl),
+        cl_u=z((ncl, 3)),
+        cl_pt=z((ncl, 3)),
+        cl_dx1=z(ncl),
         cl_Fn=z(ncl),
-        td_l=z(nt), td_ldot=z(nt), td_u=z((nt, 3)), td_kf=np.ones(nt), td_c=z(nt), td_T=z(nt),
-        or_cdf=np.ones(no), or_mdot=z(no), vt_cdf=np.ones(nv), vt_mdot=z(nv),
-        vt_topen=K.vt_topen0.copy(), if_mdot=z(ni),
-        dp_s=z(nd), dp_sdot=z(nd), dp_dVds=z(nd), gap=z(1), flag=np.zeros(1, dtype=np.int64),
-        rb_n=np.zeros(K.rb_lobe.shape[0], dtype=np.int64), cs_rock=np.full(ncs, -1, dtype=np.int64),
+        td_l=z(nt),
+        td_ldot=z(nt),
+        td_u=z((nt, 3)),
+        td_kf=np.ones(nt),
+        td_c=z(nt),
+        td_T=z(nt),
+        or_cdf=np.ones(no),
+        or_mdot=z(no),
+        vt_cdf=np.ones(nv),
+        vt_mdot=z(nv),
+        vt_topen=K.vt_topen0.copy(),
+        if_mdot=z(ni),
+        dp_s=z(nd),
+        dp_sdot=z(nd),
+        dp_dVds=z(nd),
+        gap=z(1),
+        flag=np.zeros(1, dtype=np.int64),
+        rb_n=np.zeros(K.rb_lobe.shape[0], dtype=np.int64),
+        cs_rock=np.full(ncs, -1, dtype=np.int64),
     )
 
 
@@ -221,26 +387,42 @@ def _placement(cfg, s, point, n, rel, rocks, body_index, lb_body, lb_bag, lb_R, 
     return best
 
 
-def assemble(cfg: Config, model: Model, library=None) -> Problem:
+def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901  (to split: issue 10)
     from . import effects as _effects  # noqa: F401
 
-    library = tuple(library) if library is not None else tuple(BUILTIN_ORDER) + tuple(
-        c for c, _ in model.effects if c not in BUILTIN_ORDER)
+    library = (
+        tuple(library)
+        if library is not None
+        else tuple(BUILTIN_ORDER) + tuple(c for c, _ in model.effects if c not in BUILTIN_ORDER)
+    )
     cp, cv, Rg, gam = cfg.gas.properties()
     pamb, Tamb = cfg.ambient.pressure, cfg.ambient.temperature
 
     # ---- bodies -------------------------------------------------------
     body_index = {"world": 0}
-    masses, inertias, modes, axes, pos, vel, quats, omegas = [1.0], [(1.0, 1.0, 1.0)], [1], [(0, 0, 1.0)], \
-        [(0, 0, 0.0)], [(0, 0, 0.0)], [(1.0, 0, 0, 0)], [(0, 0, 0.0)]
+    masses, inertias, modes, axes, pos, vel, quats, omegas = (
+        [1.0],
+        [(1.0, 1.0, 1.0)],
+        [1],
+        [(0, 0, 1.0)],
+        [(0, 0, 0.0)],
+        [(0, 0, 0.0)],
+        [(1.0, 0, 0, 0)],
+        [(0, 0, 0.0)],
+    )
     front_mass = {}
     for bag in cfg.bags:
         if bag.deploy is not None and bag.fabric is not None:
             if bag.wall_area is None:
-                _err(cfg, f"bags.{bag.name}.wall_area", "a deploying bag with a fabric needs its wall area",
-                     "wall_area [m^2]")
-            front_mass[bag.deploy.front] = bag.deploy.front_mass_fraction * bag.fabric.density * \
-                bag.fabric.thickness * bag.wall_area
+                _err(
+                    cfg,
+                    f"bags.{bag.name}.wall_area",
+                    "a deploying bag with a fabric needs its wall area",
+                    "wall_area [m^2]",
+                )
+            front_mass[bag.deploy.front] = (
+                bag.deploy.front_mass_fraction * bag.fabric.density * bag.fabric.thickness * bag.wall_area
+            )
     for b in cfg.bodies:
         body_index[b.name] = len(masses)
         masses.append(front_mass.get(b.name, b.mass))
@@ -285,21 +467,20 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
             lb_ch.append(c)
             lb_bag.append(c)
         # nominal volume and wall area of merged lobes: spheres minus pairwise lenses
-        V_l = sum(4.0 / 3.0 * math.pi * r ** 3 for r in radii)
-        A_l = sum(4.0 * math.pi * r ** 2 for r in radii)
+        V_l = sum(4.0 / 3.0 * math.pi * r**3 for r in radii)
+        A_l = sum(4.0 * math.pi * r**2 for r in radii)
         centres = [np.asarray(lobe.center, dtype=float) for lobe in bag.lobes]
         for i in range(len(centres)):
             for j in range(i + 1, len(centres)):
                 d = float(np.linalg.norm(centres[i] - centres[j]))
-                h1, h2, a2, x1, dx1 = lens(d, radii[i], radii[j])
+                h1, h2, a2, _x1, _dx1 = lens(d, radii[i], radii[j])
                 if a2 > 0:
-                    V_l -= math.pi * h1 ** 2 * (3 * radii[i] - h1) / 3 + math.pi * h2 ** 2 * (3 * radii[j] - h2) / 3
+                    V_l -= math.pi * h1**2 * (3 * radii[i] - h1) / 3 + math.pi * h2**2 * (3 * radii[j] - h2) / 3
                     A_l -= 2 * math.pi * radii[i] * h1 + 2 * math.pi * radii[j] * h2
         if bag.deploy is not None:
             V0 = 0.0
             Vnom = bag.deploy.volume_design
-            wall = bag.wall_area if bag.wall_area is not None else 2.0 * math.pi * (
-                3 * Vnom / (4 * math.pi)) ** (2 / 3)
+            wall = bag.wall_area if bag.wall_area is not None else 2.0 * math.pi * (3 * Vnom / (4 * math.pi)) ** (2 / 3)
             r_eff = math.sqrt(wall / (2 * math.pi))
             length = bag.deploy.depth
             d = bag.deploy
@@ -318,13 +499,20 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
                 # axial stretch of the side wall: E t (circumference) / depth
                 dp["tether"].append(bag.fabric.E * bag.fabric.thickness * 2 * math.pi * r_eff / d.depth)
             else:
-                _err(cfg, f"bags.{bag.name}.deploy.tether_stiffness",
-                     "a deploying bag needs a fabric table or a tether stiffness", "tether_stiffness [N/m]")
+                _err(
+                    cfg,
+                    f"bags.{bag.name}.deploy.tether_stiffness",
+                    "a deploying bag needs a fabric table or a tether stiffness",
+                    "tether_stiffness [N/m]",
+                )
         else:
             V0 = bag.volume if bag.volume is not None else V_l
             Vnom = V0
-            wall = bag.wall_area if bag.wall_area is not None else (A_l if radii else 4 * math.pi * (
-                3 * V0 / (4 * math.pi)) ** (2 / 3))
+            wall = (
+                bag.wall_area
+                if bag.wall_area is not None
+                else (A_l if radii else 4 * math.pi * (3 * V0 / (4 * math.pi)) ** (2 / 3))
+            )
             r_eff = float(np.mean(radii)) if radii else (3 * V0 / (4 * math.pi)) ** (1 / 3)
             if radii and len(centres) > 1:
                 span = max(float(np.linalg.norm(a - b)) for a in centres for b in centres)
@@ -349,8 +537,9 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
     surface_index = {s.name: i for i, s in enumerate(cfg.surfaces)}
     sf_kind, sf_body, sf_point, sf_normal, sf_R, sf_mu, sf_wh, sf_wk = [], [], [], [], [], [], [], []
     sf_dir, rk_c, rk_R, rk_u, sf_rk_off, sf_rk_n, sf_rk_Rmax, sf_rk_top = [], [], [], [], [], [], [], []
-    lobe_world = [np.asarray(pos[b], dtype=float) + Rs[b] @ np.asarray(loc, dtype=float)
-                  for b, loc in zip(lb_body, lb_local)]
+    lobe_world = [
+        np.asarray(pos[b], dtype=float) + Rs[b] @ np.asarray(loc, dtype=float) for b, loc in zip(lb_body, lb_local)
+    ]
     for s in cfg.surfaces:
         sf_kind.append(0 if s.kind == "plane" else 1)
         sf_body.append(body_index[s.body])
@@ -360,8 +549,9 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
         sf_wh.append(s.wrap_depth if s.wrap_depth is not None else np.inf)
         sf_wk.append(s.wrap_stiffness if s.wrap_depth is not None else 0.0)
         if s.kind != "plane":
-            sf_normal.append((0.0, 0.0, 1.0) if s.normal is None else
-                             np.asarray(s.normal, dtype=float) / np.linalg.norm(s.normal))
+            sf_normal.append(
+                (0.0, 0.0, 1.0) if s.normal is None else np.asarray(s.normal, dtype=float) / np.linalg.norm(s.normal)
+            )
             sf_dir.append((1.0, 0.0, 0.0))
             sf_point.append(point)
             sf_rk_off.append(len(rk_R))
@@ -373,18 +563,20 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
         sf_normal.append(n)
         sf_dir.append(dn)
         rocks = [(r.x, r.y, r.radius, r.top) for r in s.rocks]
-        rel = np.array([[x * dn[i] + y * cr[i] + (top - r) * n[i] for i in range(3)]
-                        for x, y, r, top in rocks]).reshape(-1, 3)
+        rel = np.array(
+            [[x * dn[i] + y * cr[i] + (top - r) * n[i] for i in range(3)] for x, y, r, top in rocks]
+        ).reshape(-1, 3)
         if s.clearance is not None:
-            point = point + _placement(cfg, s, point, n, rel, rocks, body_index, lb_body, lb_bag, lb_R,
-                                       lobe_world, bag_index, Rs, pos) * np.array([0.0, 0.0, 1.0])
+            point = point + _placement(
+                cfg, s, point, n, rel, rocks, body_index, lb_body, lb_bag, lb_R, lobe_world, bag_index, Rs, pos
+            ) * np.array([0.0, 0.0, 1.0])
         sf_point.append(point)
         b = body_index[s.body]
         order = np.argsort([x for x, _, _, _ in rocks], kind="stable")
         sf_rk_off.append(len(rk_R))
         sf_rk_n.append(len(rocks))
         for j in order:
-            x, y, r, top = rocks[j]
+            x, _y, r, _top = rocks[j]
             rk_c.append(np.asarray(pos[b], dtype=float) + Rs[b] @ (point + rel[j]))
             rk_R.append(r)
             rk_u.append(x)
@@ -446,8 +638,12 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
             k = t.stiffness
             l0 = t.rest_length if t.rest_length is not None else L - t.preload / k
         if l0 <= 0:
-            _err(cfg, f"tendons.{t.name}.preload", "the preload would need a rest length <= 0",
-                 "a smaller preload or a larger stiffness")
+            _err(
+                cfg,
+                f"tendons.{t.name}.preload",
+                "the preload would need a rest length <= 0",
+                "a smaller preload or a larger stiffness",
+            )
         td["m1"].append(m1)
         td["m2"].append(m2)
         td["k"].append(k)
@@ -499,38 +695,93 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
     P.append(0.0)  # never empty
 
     K = KernelData(
-        b_mass=_f(masses), b_inertia=_f(inertias, (nb, 3)), b_mode=_i(modes), b_axis=_f(axes, (nb, 3)),
-        mk_body=_i(mk_body), mk_local=_f(mk_local, (len(mk_body), 3)),
-        lb_body=_i(lb_body), lb_local=_f(lb_local, (len(lb_body), 3)), lb_R=_f(lb_R), lb_chamber=_i(lb_ch),
-        sf_kind=_i(sf_kind), sf_body=_i(sf_body), sf_point=_f(sf_point, (len(sf_kind), 3)),
-        sf_normal=_f(sf_normal, (len(sf_kind), 3)), sf_R=_f(sf_R), sf_mu=_f(sf_mu), sf_wrap_h=_f(sf_wh), sf_wrap_k=_f(sf_wk),
-        cs_lobe=_i(cs_lobe), cs_surf=_i(cs_surf), cs_event=_i(cs_event),
-        cl_i=_i(cl_i), cl_j=_i(cl_j),
-        ch_V0=_f(ch_V0), ch_wall_area=_f(ch_wall), ch_pref=_f(ch_pref), ch_compliance=_f(ch_comp),
-        ch_sigma=_f(ch_sigma), ch_length=_f(ch_len),
-        dp_chamber=_i(dp["chamber"]), dp_base=_i(dp["base"]), dp_front=_i(dp["front"]),
-        dp_axis=_f(dp["axis"], (len(dp["chamber"]), 3)), dp_depth=_f(dp["depth"]), dp_Vdesign=_f(dp["Vd"]),
-        dp_Vfold=_f(dp["Vf"]), dp_damping=_f(dp["damp"]), dp_tether=_f(dp["tether"]),
-        td_m1=_i(td["m1"]), td_m2=_i(td["m2"]), td_k=_f(td["k"]), td_T0=_f(td["T0"]), td_l0=_f(td["l0"]),
-        td_c=_f(td["c"]), td_meff=_f(td["meff"]),
-        or_a=_i(or_a), or_b=_i(or_b), or_cda=_f(or_cda),
-        vt_chamber=_i(vt_ch), vt_cda=_f(vt_cda), vt_popen=_f(vt_po), vt_topen0=_f(vt_to), vt_ramp=_f(vt_ramp),
-        if_chamber=_i(if_ch), if_off=_i(if_off), if_n=_i(if_n), if_t=_f(if_t), if_mdot=_f(if_md), if_T=_f(if_T),
-        gas=_f([cp, cv, Rg, gam]), amb=_f([pamb, Tamb, pamb / (Rg * Tamb)]), grav=_f(cfg.gravity),
-        eff_active=_i(eff_active), eff_poff=_i(eff_poff), eff_soff=_i(np.zeros(len(library))),
-        sf_dir=_f(sf_dir, (len(sf_kind), 3)), rk_c=_f(rk_c, (len(rk_R), 3)), rk_R=_f(rk_R), rk_u=_f(rk_u),
-        sf_rk_off=_i(sf_rk_off), sf_rk_n=_i(sf_rk_n), sf_rk_Rmax=_f(sf_rk_Rmax), sf_rk_top=_f(sf_rk_top),
-        rb_lobe=_i(rb_lobe), rb_surf=_i(rb_surf), rb_cs0=_i(rb_cs0), rb_M=_i(rb_M),
+        b_mass=_f(masses),
+        b_inertia=_f(inertias, (nb, 3)),
+        b_mode=_i(modes),
+        b_axis=_f(axes, (nb, 3)),
+        mk_body=_i(mk_body),
+        mk_local=_f(mk_local, (len(mk_body), 3)),
+        lb_body=_i(lb_body),
+        lb_local=_f(lb_local, (len(lb_body), 3)),
+        lb_R=_f(lb_R),
+        lb_chamber=_i(lb_ch),
+        sf_kind=_i(sf_kind),
+        sf_body=_i(sf_body),
+        sf_point=_f(sf_point, (len(sf_kind), 3)),
+        sf_normal=_f(sf_normal, (len(sf_kind), 3)),
+        sf_R=_f(sf_R),
+        sf_mu=_f(sf_mu),
+        sf_wrap_h=_f(sf_wh),
+        sf_wrap_k=_f(sf_wk),
+        cs_lobe=_i(cs_lobe),
+        cs_surf=_i(cs_surf),
+        cs_event=_i(cs_event),
+        cl_i=_i(cl_i),
+        cl_j=_i(cl_j),
+        ch_V0=_f(ch_V0),
+        ch_wall_area=_f(ch_wall),
+        ch_pref=_f(ch_pref),
+        ch_compliance=_f(ch_comp),
+        ch_sigma=_f(ch_sigma),
+        ch_length=_f(ch_len),
+        dp_chamber=_i(dp["chamber"]),
+        dp_base=_i(dp["base"]),
+        dp_front=_i(dp["front"]),
+        dp_axis=_f(dp["axis"], (len(dp["chamber"]), 3)),
+        dp_depth=_f(dp["depth"]),
+        dp_Vdesign=_f(dp["Vd"]),
+        dp_Vfold=_f(dp["Vf"]),
+        dp_damping=_f(dp["damp"]),
+        dp_tether=_f(dp["tether"]),
+        td_m1=_i(td["m1"]),
+        td_m2=_i(td["m2"]),
+        td_k=_f(td["k"]),
+        td_T0=_f(td["T0"]),
+        td_l0=_f(td["l0"]),
+        td_c=_f(td["c"]),
+        td_meff=_f(td["meff"]),
+        or_a=_i(or_a),
+        or_b=_i(or_b),
+        or_cda=_f(or_cda),
+        vt_chamber=_i(vt_ch),
+        vt_cda=_f(vt_cda),
+        vt_popen=_f(vt_po),
+        vt_topen0=_f(vt_to),
+        vt_ramp=_f(vt_ramp),
+        if_chamber=_i(if_ch),
+        if_off=_i(if_off),
+        if_n=_i(if_n),
+        if_t=_f(if_t),
+        if_mdot=_f(if_md),
+        if_T=_f(if_T),
+        gas=_f([cp, cv, Rg, gam]),
+        amb=_f([pamb, Tamb, pamb / (Rg * Tamb)]),
+        grav=_f(cfg.gravity),
+        eff_active=_i(eff_active),
+        eff_poff=_i(eff_poff),
+        eff_soff=_i(np.zeros(len(library))),
+        sf_dir=_f(sf_dir, (len(sf_kind), 3)),
+        rk_c=_f(rk_c, (len(rk_R), 3)),
+        rk_R=_f(rk_R),
+        rk_u=_f(rk_u),
+        sf_rk_off=_i(sf_rk_off),
+        sf_rk_n=_i(sf_rk_n),
+        sf_rk_Rmax=_f(sf_rk_Rmax),
+        sf_rk_top=_f(sf_rk_top),
+        rb_lobe=_i(rb_lobe),
+        rb_surf=_i(rb_surf),
+        rb_cs0=_i(rb_cs0),
+        rb_M=_i(rb_M),
     )
 
     # ---- initial state: bodies, then gas from the initial geometric volume ----
     ybody = np.zeros(13 * nb)
     for b in range(nb):
         o = 13 * b
-        ybody[o:o + 3] = pos[b]
-        ybody[o + 3:o + 7] = quats[b]
-        ybody[o + 7:o + 10] = vel[b]
-        ybody[o + 10:o + 13] = omegas[b]
+        ybody[o : o + 3] = pos[b]
+        ybody[o + 3 : o + 7] = quats[b]
+        ybody[o + 7 : o + 10] = vel[b]
+        ybody[o + 10 : o + 13] = omegas[b]
     S, Sr = workspace(K)
     Kr0 = make_kernel_data(*K)
     ytmp = np.concatenate([ybody, np.ones(2 * nc)])
@@ -541,8 +792,12 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
     mref = np.zeros(nc)
     for c, bag in enumerate(cfg.bags):
         if not Vg0[c] > 0:
-            _err(cfg, f"bags.{bag.name}", f"the initial chamber volume is {Vg0[c]:.4g} m^3",
-                 "lobes that do not overlap the surfaces so deeply that no volume is left")
+            _err(
+                cfg,
+                f"bags.{bag.name}",
+                f"the initial chamber volume is {Vg0[c]:.4g} m^3",
+                "lobes that do not overlap the surfaces so deeply that no volume is left",
+            )
         m0 = bag.pressure * Vg0[c] / (Rg * bag.temperature)
         ygas[2 * c] = m0
         ygas[2 * c + 1] = m0 * cv * bag.temperature
@@ -570,17 +825,35 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
     atol = np.empty_like(y0)
     for b in range(nb):
         o = 13 * b
-        atol[o:o + 3] = 1e-6
-        atol[o + 3:o + 7] = 1e-7
-        atol[o + 7:o + 10] = 1e-5
-        atol[o + 10:o + 13] = 1e-5
+        atol[o : o + 3] = 1e-6
+        atol[o + 3 : o + 7] = 1e-7
+        atol[o + 7 : o + 10] = 1e-5
+        atol[o + 10 : o + 13] = 1e-5
     for c in range(nc):
         atol[13 * nb + 2 * c] = 1e-7 * mref[c]
         atol[13 * nb + 2 * c + 1] = 1e-7 * mref[c] * cv * max(ch_T0[c], 300.0)
     if aeff:
         atol[base:] = np.concatenate(aeff)
 
-    obs_off, n_obs = obs_layout(nb, nc, len(cfg.tendons), len(cfg.surfaces), len(cfg.vents),
-                                len(cfg.orifices), len(cfg.inflators))
-    return Problem(cfg, model, library, K, make_kernel_data(*K), y0, atol, _f(P), body_index, bag_index, tendon_index, surface_index,
-                   vent_index, orifice_index, inflator_index, obs_off, n_obs)
+    obs_off, n_obs = obs_layout(
+        nb, nc, len(cfg.tendons), len(cfg.surfaces), len(cfg.vents), len(cfg.orifices), len(cfg.inflators)
+    )
+    return Problem(
+        cfg,
+        model,
+        library,
+        K,
+        make_kernel_data(*K),
+        y0,
+        atol,
+        _f(P),
+        body_index,
+        bag_index,
+        tendon_index,
+        surface_index,
+        vent_index,
+        orifice_index,
+        inflator_index,
+        obs_off,
+        n_obs,
+    )

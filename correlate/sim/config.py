@@ -30,7 +30,7 @@ from ..errors import ParameterError, SchemaError
 
 Vec3 = tuple[float, float, float]
 
-#: Built-in gases: cp, cv [J/kg/K].  Nitrogen as in seed 001 Table II; air from
+#: Built-in gases: cp, cv [J/kg/K].  Nitrogen as in the AFRL report Table II; air from
 #: standard tables (cp 1005, cv 718).
 GASES = {
     "nitrogen": (1038.0, 741.0),
@@ -44,6 +44,7 @@ class _Strict(BaseModel):
 
 class Gas(_Strict):
     """Ideal gas with constant specific heats: a built-in name or cp and cv (or R and gamma)."""
+
     name: str = "nitrogen"
     cp: float | None = Field(None, gt=0)
     cv: float | None = Field(None, gt=0)
@@ -65,8 +66,7 @@ class Gas(_Strict):
         elif self.name.lower() in GASES:
             cp, cv = GASES[self.name.lower()]
         else:
-            raise ValueError(f"unknown gas {self.name!r}: give cp and cv, or R and gamma, "
-                             f"or one of {', '.join(GASES)}")
+            raise ValueError(f"unknown gas {self.name!r}: give cp and cv, or R and gamma, or one of {', '.join(GASES)}")
         if not cp > cv:
             raise ValueError(f"cp ({cp}) must exceed cv ({cv})")
         return cp, cv, cp - cv, cp / cv
@@ -138,6 +138,7 @@ class Fabric(_Strict):
 class Deploy(_Strict):
     """A bag that unfolds along an axis: V = V_fold + A_f s with A_f = (V_design - V_fold) / depth,
     held at the design depth by the fabric (tension-only tether of stiffness E t 2 pi r / depth)."""
+
     base: str = "world"
     front: str
     axis: Vec3
@@ -176,9 +177,10 @@ class Bag(_Strict):
                 raise ValueError("a bag with lobes needs the 'body' they are attached to")
             if self.volume is not None:
                 for i, lobe in enumerate(self.lobes):
-                    if 4.0 / 3.0 * math.pi * lobe.radius ** 3 > self.volume * (1 + 1e-9):
-                        raise ValueError(f"lobe {i} (radius {lobe.radius} m) is larger than the bag "
-                                         f"(volume {self.volume} m^3)")
+                    if 4.0 / 3.0 * math.pi * lobe.radius**3 > self.volume * (1 + 1e-9):
+                        raise ValueError(
+                            f"lobe {i} (radius {lobe.radius} m) is larger than the bag (volume {self.volume} m^3)"
+                        )
         elif self.volume is not None:
             raise ValueError("a deploying bag takes its volume from 'deploy', not 'volume'")
         return self
@@ -254,6 +256,7 @@ class Rock(BaseModel):
     ``point``: x down the slope (``downhill_azimuth_deg`` on a level plane), y
     across it (``normal x downhill``).
     """
+
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     x: float
     y: float
@@ -263,8 +266,10 @@ class Rock(BaseModel):
     @model_validator(mode="after")
     def _check(self):
         if self.height is not None and self.height > 2.0 * self.radius:
-            raise ValueError(f"height {self.height} m exceeds the rock's diameter {2.0 * self.radius} m "
-                             "(a rock cannot float above the ground)")
+            raise ValueError(
+                f"height {self.height} m exceeds the rock's diameter {2.0 * self.radius} m "
+                "(a rock cannot float above the ground)"
+            )
         return self
 
     @property
@@ -343,6 +348,7 @@ class Surface(_Strict):
 
 class Impact(_Strict):
     """Which body hits which bag through which surface (defines events and headline features)."""
+
     body: str  # the moving body whose impact/rebound velocity is reported
     surface: str  # the surface whose contact with the bag is the impact
     bag: str  # the impacted bag (stroke, "impacted bag" pressure)
@@ -369,8 +375,19 @@ class Output(_Strict):
     sample_rate: float = Field(10000.0, gt=0)  # [Hz]
 
 
-ChannelKind = Literal["specific_force", "velocity", "displacement", "pressure", "temperature",
-                      "volume", "gas_mass", "tendon_force", "surface_force", "stroke", "vent_mass_flow"]
+ChannelKind = Literal[
+    "specific_force",
+    "velocity",
+    "displacement",
+    "pressure",
+    "temperature",
+    "volume",
+    "gas_mass",
+    "tendon_force",
+    "surface_force",
+    "stroke",
+    "vent_mass_flow",
+]
 
 
 class OutChannel(_Strict):
@@ -421,12 +438,18 @@ class Config(_Strict):
     _raw: dict | None = PrivateAttr(default=None)  # raw dict before overrides and expansion
 
     @model_validator(mode="after")
-    def _references(self):
+    def _references(self):  # noqa: C901  (to split: issue 10)
         bodies = {"world"}
-        for kind, items in (("bodies", self.bodies), ("bags", self.bags), ("tendons", self.tendons),
-                            ("orifices", self.orifices), ("vents", self.vents),
-                            ("inflators", self.inflators), ("surfaces", self.surfaces),
-                            ("channels", self.channels)):
+        for kind, items in (
+            ("bodies", self.bodies),
+            ("bags", self.bags),
+            ("tendons", self.tendons),
+            ("orifices", self.orifices),
+            ("vents", self.vents),
+            ("inflators", self.inflators),
+            ("surfaces", self.surfaces),
+            ("channels", self.channels),
+        ):
             seen = set()
             for it in items:
                 if it.name in seen:
@@ -481,11 +504,18 @@ class Config(_Strict):
         surfaces = {s.name for s in self.surfaces}
         vents = {v.name for v in self.vents}
         for c in self.channels:
-            need = {"specific_force": ("body", bodies), "velocity": ("body", bodies),
-                    "displacement": ("body", bodies), "pressure": ("bag", bags),
-                    "temperature": ("bag", bags), "volume": ("bag", bags), "gas_mass": ("bag", bags),
-                    "tendon_force": ("tendon", tendons), "surface_force": ("surface", surfaces),
-                    "vent_mass_flow": ("vent", vents)}.get(c.kind)
+            need = {
+                "specific_force": ("body", bodies),
+                "velocity": ("body", bodies),
+                "displacement": ("body", bodies),
+                "pressure": ("bag", bags),
+                "temperature": ("bag", bags),
+                "volume": ("bag", bags),
+                "gas_mass": ("bag", bags),
+                "tendon_force": ("tendon", tendons),
+                "surface_force": ("surface", surfaces),
+                "vent_mass_flow": ("vent", vents),
+            }.get(c.kind)
             if need is not None:
                 key, names = need
                 if getattr(c, key) not in names:
@@ -505,6 +535,7 @@ class Config(_Strict):
 # --------------------------------------------------------------------------
 # loading, overrides
 # --------------------------------------------------------------------------
+
 
 def _preset_dir():
     return resources.files("correlate") / "presets"
@@ -532,17 +563,22 @@ def _read_raw(path_or_name) -> tuple[dict, str]:
     p = Path(text_source)
     if p.suffix.lower() == ".toml" or p.exists():
         if not p.is_file():
-            raise SchemaError("configuration file not found", source=p,
-                              expected="a TOML configuration file or a preset name "
-                                       "(see `correlate presets`)")
+            raise SchemaError(
+                "configuration file not found",
+                source=p,
+                expected="a TOML configuration file or a preset name (see `correlate presets`)",
+            )
         text = p.read_text(encoding="utf-8")
         source = str(p)
     else:
         entry = _preset_dir() / f"{text_source}.toml"
         if not entry.is_file():
             names = ", ".join(list_presets())
-            raise SchemaError(f"no preset or file named {text_source!r}", source=text_source,
-                              expected=f"a configuration file or one of: {names}")
+            raise SchemaError(
+                f"no preset or file named {text_source!r}",
+                source=text_source,
+                expected=f"a configuration file or one of: {names}",
+            )
         text = entry.read_text(encoding="utf-8")
         source = f"preset:{text_source}"
     try:
@@ -556,8 +592,7 @@ def _split_path(path: str) -> list[str]:
     return [p for p in path.split(".") if p != ""]
 
 
-_LIST_KEYS = {"bodies", "bags", "tendons", "orifices", "vents", "inflators", "surfaces", "channels", "lobes",
-              "markers"}
+_LIST_KEYS = {"bodies", "bags", "tendons", "orifices", "vents", "inflators", "surfaces", "channels", "lobes", "markers"}
 
 
 def set_path(raw: dict, path: str, value, *, source: str = "overrides") -> None:
@@ -578,8 +613,12 @@ def set_path(raw: dict, path: str, value, *, source: str = "overrides") -> None:
             if key.lstrip("-").isdigit():
                 idx = int(key)
                 if not -len(node) <= idx < len(node):
-                    raise ParameterError(f"index {idx} out of range", source=source, field=f"parameter 'config.{path}'",
-                                         expected=f"an index below {len(node)}")
+                    raise ParameterError(
+                        f"index {idx} out of range",
+                        source=source,
+                        field=f"parameter 'config.{path}'",
+                        expected=f"an index below {len(node)}",
+                    )
             else:
                 for j, item in enumerate(node):
                     if isinstance(item, dict) and item.get("name") == key:
@@ -587,8 +626,12 @@ def set_path(raw: dict, path: str, value, *, source: str = "overrides") -> None:
                         break
             if idx is None:
                 names = [str(it.get("name")) for it in node if isinstance(it, dict)]
-                raise ParameterError(f"no entry named {key!r}", source=source, field=f"parameter 'config.{path}'",
-                                     expected="one of " + ", ".join(names) if names else "an index")
+                raise ParameterError(
+                    f"no entry named {key!r}",
+                    source=source,
+                    field=f"parameter 'config.{path}'",
+                    expected="one of " + ", ".join(names) if names else "an index",
+                )
             if last:
                 node[idx] = value
             else:
@@ -599,19 +642,28 @@ def set_path(raw: dict, path: str, value, *, source: str = "overrides") -> None:
             else:
                 if key not in node:
                     if parts[i + 1].lstrip("-").isdigit() and key not in _LIST_KEYS:
-                        raise ParameterError(f"the configuration does not give {key!r}, so its component "
-                                             f"{parts[i + 1]} cannot be set alone", source=source,
-                                             field=f"parameter 'config.{path}'",
-                                             expected=f"the whole vector 'config.{'.'.join(parts[:i + 1])}'")
+                        raise ParameterError(
+                            f"the configuration does not give {key!r}, so its component "
+                            f"{parts[i + 1]} cannot be set alone",
+                            source=source,
+                            field=f"parameter 'config.{path}'",
+                            expected=f"the whole vector 'config.{'.'.join(parts[: i + 1])}'",
+                        )
                     if key in _LIST_KEYS:
-                        raise ParameterError(f"the configuration has no {key!r} entries", source=source,
-                                             field=f"parameter 'config.{path}'",
-                                             expected=f"an existing entry of '{key}'")
+                        raise ParameterError(
+                            f"the configuration has no {key!r} entries",
+                            source=source,
+                            field=f"parameter 'config.{path}'",
+                            expected=f"an existing entry of '{key}'",
+                        )
                     node[key] = {}
                 node = node[key]
         else:
-            raise ParameterError(f"cannot set a key below a value ({'.'.join(parts[:i])} is a number)",
-                                 source=source, field=f"parameter 'config.{path}'")
+            raise ParameterError(
+                f"cannot set a key below a value ({'.'.join(parts[:i])} is a number)",
+                source=source,
+                field=f"parameter 'config.{path}'",
+            )
 
 
 def get_path(raw: dict, path: str):
@@ -657,7 +709,7 @@ def validate(raw: dict, source: str) -> Config:
         loc = _loc_text(raw, err["loc"])
         msg = err["msg"]
         if msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
+            msg = msg[len("Value error, ") :]
         expected = None
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
@@ -670,8 +722,7 @@ def validate(raw: dict, source: str) -> Config:
         more = len(exc.errors()) - 1
         if more:
             msg += f" (and {more} more problem{'s' if more > 1 else ''})"
-        raise SchemaError(msg, source=source, field=f"key '{loc}'" if loc else None,
-                          expected=expected) from None
+        raise SchemaError(msg, source=source, field=f"key '{loc}'" if loc else None, expected=expected) from None
 
 
 def load_config(path_or_name, overrides: dict[str, Any] | None = None) -> Config:
@@ -691,8 +742,11 @@ def load_config(path_or_name, overrides: dict[str, Any] | None = None) -> Config
         if not overrides:
             return path_or_name
         if path_or_name._raw is None:
-            raise ParameterError("this configuration object was not made by load_config",
-                                 source=path_or_name.name, expected="a file, preset name or raw dict")
+            raise ParameterError(
+                "this configuration object was not made by load_config",
+                source=path_or_name.name,
+                expected="a file, preset name or raw dict",
+            )
         raw = copy.deepcopy(path_or_name._raw)
         source = path_or_name.source or path_or_name.name
     else:
@@ -700,12 +754,13 @@ def load_config(path_or_name, overrides: dict[str, Any] | None = None) -> Config
     original = copy.deepcopy(raw)
     layout_over, other_over = {}, {}
     for key, value in (overrides or {}).items():
-        k = key[len("config."):] if key.startswith("config.") else key
+        k = key[len("config.") :] if key.startswith("config.") else key
         (layout_over if k.startswith("layout.") else other_over)[k] = value
     for k, v in layout_over.items():
         if raw.get("layout") is None:
-            raise ParameterError("this configuration has no [layout] table", source=source,
-                                 field=f"parameter 'config.{k}'")
+            raise ParameterError(
+                "this configuration has no [layout] table", source=source, field=f"parameter 'config.{k}'"
+            )
         set_path(raw, k, v, source=source)
     raw = expand(raw, source)
     for k, v in other_over.items():

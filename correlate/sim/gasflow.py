@@ -1,11 +1,11 @@
-"""Compressible flow through an orifice or vent (physics.md sec. 2).
+"""Compressible flow through an orifice or vent (docs/physics.md sec. 2).
 
 Upstream state (p_u, T_u, rho_u), downstream pressure p_d,
 ``Q = max(p_d / p_u, Q_crit)`` with ``Q_crit = (2 / (g + 1))^(g / (g - 1))``::
 
     mdot = Cd A sqrt(2 g / (g - 1) p_u rho_u) Q^(1/g) sqrt(1 - Q^((g - 1)/g))
 
-which is the sonic/subsonic pair of seed 000 eqs. 3-4 in one expression.
+which is the sonic/subsonic pair of the JPL paper eqs. 3-4 in one expression.
 Flow runs from the higher to the lower pressure (both directions).
 
 The square root has an infinite slope at equal pressures, which would make the

@@ -1,4 +1,4 @@
-"""Contact geometry of spherical lobes (seed 000, physics.md sec. 1, corrected).
+"""Contact geometry of spherical lobes (the JPL paper, docs/physics.md sec. 1, corrected).
 
 All functions are numba-compiled and also callable from Python.  Lengths [m],
 areas [m^2], volumes [m^3].
@@ -10,7 +10,7 @@ areas [m^2], volumes [m^3].
 - Two spheres of radii R1, R2 at centre distance d < R1 + R2: the
   intersection circle lies at ``x1 = (d^2 + R1^2 - R2^2) / (2 d)`` from centre 1
   with radius ``a^2 = R1^2 - x1^2``; each sphere loses the cap beyond that
-  plane.  For R1 = R2 = R each loses ``(pi/3)(R - d/2)^2 (2R + d/2)`` (seed 000
+  plane.  For R1 = R2 = R each loses ``(pi/3)(R - d/2)^2 (2R + d/2)`` (the JPL paper
   eq. 5) and the contact force is ``pi (4R^2 - d^2)(p_m + p_n) / 8`` (eq. 2 with
   the lost factor 4 restored).
 """
@@ -30,7 +30,7 @@ def cap_volume(h, R):
     if h <= 0.0:
         return 0.0
     if h >= 2.0 * R:
-        return 4.0 / 3.0 * PI * R ** 3
+        return 4.0 / 3.0 * PI * R**3
     return PI * h * h * (3.0 * R - h) / 3.0
 
 
@@ -79,5 +79,5 @@ def lens(d, R1, R2):
 @njit(cache=True)
 def lens_volume(d, R1, R2):
     """Volume [m^3] of the intersection of two spheres (the sum of both caps)."""
-    h1, h2, a2, x1, dx1 = lens(d, R1, R2)
+    h1, h2, _a2, _x1, _dx1 = lens(d, R1, R2)
     return cap_volume(h1, R1) + cap_volume(h2, R2)

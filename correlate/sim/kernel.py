@@ -38,15 +38,15 @@ from .gasflow import orifice_mdot
 from .geometry import PI, cap_area, cap_volume, lens
 
 NB_STATE = 13  # states per rigid body
-NC_STATE = 2   # states per chamber
+NC_STATE = 2  # states per chamber
 
 # status codes returned by the integrator
-ST_TEND = 0       # reached t_end
-ST_REBOUND = 1    # rebound complete
-ST_CHUNK = 2      # step budget of this call used up (resume)
-ST_NAN = -1       # non-finite state or derivative
-ST_HMIN = -2      # step size underflow (stiff or discontinuous)
-ST_VOLUME = -3    # a chamber volume or gas mass collapsed
+ST_TEND = 0  # reached t_end
+ST_REBOUND = 1  # rebound complete
+ST_CHUNK = 2  # step budget of this call used up (resume)
+ST_NAN = -1  # non-finite state or derivative
+ST_HMIN = -2  # step size underflow (stiff or discontinuous)
+ST_VOLUME = -3  # a chamber volume or gas mass collapsed
 ST_CONTACTS = -4  # more rocks touch one lobe than it has contact slots
 
 # indices into the event array ``ev``
@@ -261,7 +261,7 @@ def stage_rocks(K, S, gap):
 
 
 @njit(cache=True)
-def stage_geometry(t, y, K, S):
+def stage_geometry(t, y, K, S):  # noqa: C901  (to split: issue 10)
     """Contact geometry, geometric chamber volumes Vg and their rates dVg/dt."""
     nc = K.ch_V0.shape[0]
     for c in range(nc):
@@ -383,8 +383,11 @@ def stage_geometry(t, y, K, S):
         S.cl_u[k, 0] = u0
         S.cl_u[k, 1] = u1
         S.cl_u[k, 2] = u2
-        dd = ((S.lb_v[i2, 0] - S.lb_v[i1, 0]) * u0 + (S.lb_v[i2, 1] - S.lb_v[i1, 1]) * u1
-              + (S.lb_v[i2, 2] - S.lb_v[i1, 2]) * u2)
+        dd = (
+            (S.lb_v[i2, 0] - S.lb_v[i1, 0]) * u0
+            + (S.lb_v[i2, 1] - S.lb_v[i1, 1]) * u1
+            + (S.lb_v[i2, 2] - S.lb_v[i1, 2]) * u2
+        )
         h1, h2, a2, x1, dx1 = lens(d, R1, R2)
         S.cl_a2[k] = a2
         S.cl_d[k] = d
@@ -506,8 +509,8 @@ def stage_flows(t, y, dy, K, S):
         c = K.if_chamber[i]
         o = K.if_off[i]
         n = K.if_n[i]
-        md = np.interp(t, K.if_t[o:o + n], K.if_mdot[o:o + n])
-        Tin = np.interp(t, K.if_t[o:o + n], K.if_T[o:o + n])
+        md = np.interp(t, K.if_t[o : o + n], K.if_mdot[o : o + n])
+        Tin = np.interp(t, K.if_t[o : o + n], K.if_T[o : o + n])
         if t < K.if_t[o] or t > K.if_t[o + n - 1]:
             md = 0.0
         S.if_mdot[i] = md
@@ -570,8 +573,11 @@ def stage_forces(t, y, K, S):
         u0 = dx / L
         u1 = dy / L
         u2 = dz / L
-        Ld = ((S.mk_v[m2, 0] - S.mk_v[m1, 0]) * u0 + (S.mk_v[m2, 1] - S.mk_v[m1, 1]) * u1
-              + (S.mk_v[m2, 2] - S.mk_v[m1, 2]) * u2)
+        Ld = (
+            (S.mk_v[m2, 0] - S.mk_v[m1, 0]) * u0
+            + (S.mk_v[m2, 1] - S.mk_v[m1, 1]) * u1
+            + (S.mk_v[m2, 2] - S.mk_v[m1, 2]) * u2
+        )
         S.td_l[k] = L
         S.td_ldot[k] = Ld
         S.td_u[k, 0] = u0
@@ -593,7 +599,7 @@ def stage_forces(t, y, K, S):
         c = K.dp_chamber[j]
         bf = K.dp_front[j]
         bb = K.dp_base[j]
-        # gas pushes the front out; mass-weighted damping of the unfolding fabric (seed 001)
+        # gas pushes the front out; mass-weighted damping of the unfolding fabric (the AFRL report)
         F = (S.pf[c] - pa) * S.dp_dVds[j] - K.dp_damping[j] * K.b_mass[bf] * S.dp_sdot[j]
         stretch = S.dp_s[j] - K.dp_depth[j]
         if stretch > 0.0:

@@ -6,7 +6,7 @@ that writes the explicit ``bodies``, ``bags``, ``tendons``, ``orifices`` and
 are part of the parameter namespace (``config.layout.lobe_radius`` ...), so a
 calibration can move a dimension and every derived position follows.
 
-``pathfinder-tetra`` (seed 000 sec. 3): a tetrahedral lander (one rigid body)
+``pathfinder-tetra`` (the JPL paper sec. 3): a tetrahedral lander (one rigid body)
 with one six-lobe airbag (one rigid body each) on each of its four faces.
 
 - Lander frame: centroid at the origin, vertex V0 up (+z), so the face
@@ -15,10 +15,10 @@ with one six-lobe airbag (one rigid body each) on each of its four faces.
 - Each bag: six lobes of radius ``lobe_radius`` on a ring of radius
   ``ring_radius`` in a plane parallel to its face (lobes 0, 2, 4 point at the
   face's vertices), merged into one chamber.  The lobes press on the face
-  plane (a plane surface on the lander, seed 000's "inward pressure resultants
+  plane (a plane surface on the lander, the JPL paper's "inward pressure resultants
   normal to the lander faces") with the initial penetration
   ``face_penetration``.
-- Markers (seed 000: cusp points where the tendons join): a central cusp on
+- Markers (the JPL paper: cusp points where the tendons join): a central cusp on
   the bag's outer side and three cusps toward the face vertices; the lander has
   three hard points per face, half-way from the face centroid to its vertices.
 - Tendons per bag: central cusp to each hard point (bag tendons 1-3) and each
@@ -29,7 +29,7 @@ with one six-lobe airbag (one rigid body each) on each of its four faces.
   overlap at t = 0 (``preload_bag_contact``), so that the assembly starts in
   static equilibrium instead of with a starting transient.
 - Gas volume: the union of the six lobes, or ``bag_volume`` (the lobes are
-  seed 000's contact markers; the chamber volume of eq. 8 is a separate
+  the JPL paper's contact markers; the chamber volume of eq. 8 is a separate
   property of the real bag, whose gores and valleys the spheres do not
   describe).
 - Orifices join ``B0`` and each side bag (no side-to-side flow).
@@ -129,28 +129,45 @@ def _cap_area(h, R):
     return math.pi * h * (2 * R - h) if 0 < h < 2 * R else 0.0
 
 
-def pathfinder_tetra(raw: dict, source: str) -> dict:
+def pathfinder_tetra(raw: dict, source: str) -> dict:  # noqa: C901  (to split: issue 10)
     lay = dict(PATHFINDER_DEFAULTS)
     unknown = set(raw["layout"]) - set(lay) - {"kind"}
     if unknown:
-        raise SchemaError(f"unknown layout key(s) {', '.join(sorted(unknown))}", source=source,
-                          field="key 'layout'", expected="the keys of the pathfinder-tetra layout "
-                                                         "(docs/simulator.md)")
+        raise SchemaError(
+            f"unknown layout key(s) {', '.join(sorted(unknown))}",
+            source=source,
+            field="key 'layout'",
+            expected="the keys of the pathfinder-tetra layout (docs/simulator.md)",
+        )
     lay.update({k: v for k, v in raw["layout"].items() if k != "kind"})
-    for key in ("edge", "lobe_radius", "ring_radius", "lander_mass", "bag_mass", "bag_pressure",
-                "bag_temperature", "tendon_EA", "plate_mass"):
+    for key in (
+        "edge",
+        "lobe_radius",
+        "ring_radius",
+        "lander_mass",
+        "bag_mass",
+        "bag_pressure",
+        "bag_temperature",
+        "tendon_EA",
+        "plate_mass",
+    ):
         try:
             val = float(lay[key])
         except (TypeError, ValueError):
             raise SchemaError(f"{lay[key]!r} is not a number", source=source, field=f"key 'layout.{key}'") from None
         if not val > 0:
-            raise SchemaError(f"impossible value {val!r}", source=source, field=f"key 'layout.{key}'",
-                              expected="a positive number")
+            raise SchemaError(
+                f"impossible value {val!r}", source=source, field=f"key 'layout.{key}'", expected="a positive number"
+            )
     R = float(lay["lobe_radius"])
     s = R - float(lay["face_penetration"])  # standoff of the lobe centres from the face
     if not 0 < s <= R:
-        raise SchemaError(f"face_penetration {lay['face_penetration']} puts the lobes off their face", source=source,
-                          field="key 'layout.face_penetration'", expected=f"0 <= face_penetration < lobe_radius = {R}")
+        raise SchemaError(
+            f"face_penetration {lay['face_penetration']} puts the lobes off their face",
+            source=source,
+            field="key 'layout.face_penetration'",
+            expected=f"0 <= face_penetration < lobe_radius = {R}",
+        )
     if not 0 <= float(lay["tendon_split"]) <= 1:
         raise SchemaError("tendon_split must lie in [0, 1]", source=source, field="key 'layout.tendon_split'")
     edge = float(lay["edge"])
@@ -177,8 +194,16 @@ def pathfinder_tetra(raw: dict, source: str) -> dict:
             hp = cf + 0.5 * (vert - cf)
             lander_markers.append({"name": f"{name}h{j}", "position": hp.tolist()})
             hard.append(hp)
-        surfaces.append({"name": f"face{i}", "kind": "plane", "body": "lander", "point": cf.tolist(),
-                         "normal": n.tolist(), "bags": [name]})
+        surfaces.append(
+            {
+                "name": f"face{i}",
+                "kind": "plane",
+                "body": "lander",
+                "point": cf.tolist(),
+                "normal": n.tolist(),
+                "bags": [name],
+            }
+        )
         rho = float(lay["ring_radius"])
         lobes = []
         for k in range(6):
@@ -195,7 +220,10 @@ def pathfinder_tetra(raw: dict, source: str) -> dict:
         F_face = pg * 6 * _cap_area(R - s, R)
         if lay["preload_bag_contact"]:
             F_face += _bag_contact_normal_force(V, i, s, R, float(lay["ring_radius"]), pg)
-        pos_w = lambda p: Rb @ np.asarray(p) + bag_origin  # bag frame -> lander frame  # noqa: E731
+
+        def pos_w(p, Rb=Rb, bag_origin=bag_origin):  # bag frame -> lander frame
+            return Rb @ np.asarray(p) + bag_origin
+
         tdirs_c, tdirs_s = [], []
         for j in range(3):
             tdirs_c.append(_unit(hard[j] - pos_w(markers[0]["position"])))
@@ -204,8 +232,12 @@ def pathfinder_tetra(raw: dict, source: str) -> dict:
         comp_s = sum(float(-d @ n) for d in tdirs_s)
         split = float(lay["tendon_split"])
         if comp_c <= 0 or comp_s <= 0:
-            raise SchemaError("tendons do not pull the bag toward its face with this geometry", source=source,
-                              field="key 'layout'", expected="cusp_height > 0 and cusps beyond the face plane")
+            raise SchemaError(
+                "tendons do not pull the bag toward its face with this geometry",
+                source=source,
+                field="key 'layout'",
+                expected="cusp_height > 0 and cusps beyond the face plane",
+            )
         T_c = F_face * split / comp_c
         T_s = F_face * (1 - split) / comp_s
         for j in range(3):
@@ -216,28 +248,59 @@ def pathfinder_tetra(raw: dict, source: str) -> dict:
                 else:
                     num = tnum
                     tnum += 1
-                tendons.append({"name": f"{name}_{grp}_h{j}", "number": num, "start": f"{name}.{grp}",
-                                "end": f"lander.{name}h{j}", "EA": float(lay["tendon_EA"]), "preload": max(T, 0.0),
-                                "damping": float(lay["tendon_damping"])})
+                tendons.append(
+                    {
+                        "name": f"{name}_{grp}_h{j}",
+                        "number": num,
+                        "start": f"{name}.{grp}",
+                        "end": f"lander.{name}h{j}",
+                        "EA": float(lay["tendon_EA"]),
+                        "preload": max(T, 0.0),
+                        "damping": float(lay["tendon_damping"]),
+                    }
+                )
         m = float(lay["bag_mass"])
-        inertia = m * (rho ** 2 + 0.4 * R ** 2)
-        bag_body = {"name": name, "mass": m, "inertia": [0.5 * inertia, 0.5 * inertia, inertia],
-                    "position": (origin + Rtot @ bag_origin).tolist(), "attitude": _quat(Rtot @ Rb),
-                    "markers": markers}
+        inertia = m * (rho**2 + 0.4 * R**2)
+        bag_body = {
+            "name": name,
+            "mass": m,
+            "inertia": [0.5 * inertia, 0.5 * inertia, inertia],
+            "position": (origin + Rtot @ bag_origin).tolist(),
+            "attitude": _quat(Rtot @ Rb),
+            "markers": markers,
+        }
         bodies.append(bag_body)
-        bag = {"name": name, "number": int(lay["numbers"][name]), "body": name, "lobes": lobes,
-               "pressure": float(lay["bag_pressure"]), "temperature": float(lay["bag_temperature"])}
+        bag = {
+            "name": name,
+            "number": int(lay["numbers"][name]),
+            "body": name,
+            "lobes": lobes,
+            "pressure": float(lay["bag_pressure"]),
+            "temperature": float(lay["bag_temperature"]),
+        }
         if lay["bag_volume"] is not None:
             bag["volume"] = float(lay["bag_volume"])
         if lay["fabric"] is not None:
             bag["fabric"] = dict(lay["fabric"])
         bags.append(bag)
         if i > 0:
-            orifices.append({"name": f"orifice_B0_{name}", "between": ["B0", name],
-                             "area": float(lay["orifice_area"]), "cd": float(lay["orifice_cd"])})
-    lander = {"name": "lander", "mass": float(lay["lander_mass"]), "inertia": list(lay["lander_inertia"]),
-              "position": origin.tolist(), "attitude": _quat(Rtot), "motion": lay["lander_motion"],
-              "markers": lander_markers}
+            orifices.append(
+                {
+                    "name": f"orifice_B0_{name}",
+                    "between": ["B0", name],
+                    "area": float(lay["orifice_area"]),
+                    "cd": float(lay["orifice_cd"]),
+                }
+            )
+    lander = {
+        "name": "lander",
+        "mass": float(lay["lander_mass"]),
+        "inertia": list(lay["lander_inertia"]),
+        "position": origin.tolist(),
+        "attitude": _quat(Rtot),
+        "motion": lay["lander_motion"],
+        "markers": lander_markers,
+    }
     bodies.insert(0, lander)
 
     # impactor under the lowest lobe (world z)
@@ -251,30 +314,66 @@ def pathfinder_tetra(raw: dict, source: str) -> dict:
     gap = float(lay["gap"])
     speed = float(lay["impact_speed"])
     if lay["impactor"] == "plate":
-        bodies.append({"name": "plate", "mass": float(lay["plate_mass"]), "motion": "axis", "axis": [0.0, 0.0, 1.0],
-                       "position": [float(origin[0]), float(origin[1]), zlow - gap]})
-        surfaces.append({"name": "plate", "kind": "plane", "body": "plate", "normal": [0.0, 0.0, 1.0],
-                         "friction": float(lay["friction"])})
-        impact = {"body": "plate", "surface": "plate", "bag": lay["impact_bag"], "payload": "lander",
-                  "speed": speed, "direction": [0.0, 0.0, 1.0]}
+        bodies.append(
+            {
+                "name": "plate",
+                "mass": float(lay["plate_mass"]),
+                "motion": "axis",
+                "axis": [0.0, 0.0, 1.0],
+                "position": [float(origin[0]), float(origin[1]), zlow - gap],
+            }
+        )
+        surfaces.append(
+            {
+                "name": "plate",
+                "kind": "plane",
+                "body": "plate",
+                "normal": [0.0, 0.0, 1.0],
+                "friction": float(lay["friction"]),
+            }
+        )
+        impact = {
+            "body": "plate",
+            "surface": "plate",
+            "bag": lay["impact_bag"],
+            "payload": "lander",
+            "speed": speed,
+            "direction": [0.0, 0.0, 1.0],
+        }
     elif lay["impactor"] == "ground":
         # the ground by its slope (level here), placed to leave `gap` below the nearest lobe, so that
         # an override of surfaces.ground.incline_deg or .rocks keeps the bags clear of it at the start
-        surfaces.append({"name": "ground", "kind": "plane", "body": "world",
-                         "point": [float(origin[0]), float(origin[1]), zlow - gap],
-                         "incline_deg": 0.0, "clearance": gap, "friction": float(lay["friction"])})
+        surfaces.append(
+            {
+                "name": "ground",
+                "kind": "plane",
+                "body": "world",
+                "point": [float(origin[0]), float(origin[1]), zlow - gap],
+                "incline_deg": 0.0,
+                "clearance": gap,
+                "friction": float(lay["friction"]),
+            }
+        )
         extra = lay["ground"] or {}
         if not isinstance(extra, dict):
-            raise SchemaError("layout.ground must be a table of ground surface keys", source=source,
-                              field="key 'layout.ground'", expected="{incline_deg = 60.0, rocks = [...]}")
+            raise SchemaError(
+                "layout.ground must be a table of ground surface keys",
+                source=source,
+                field="key 'layout.ground'",
+                expected="{incline_deg = 60.0, rocks = [...]}",
+            )
         surfaces[-1].update(extra)
         for b in bodies:
             b["velocity"] = [0.0, 0.0, -speed]
             b.setdefault("angular_velocity", [0.0, 0.0, 0.0])  # so that config.bodies.<b>.angular_velocity.<i> works
         impact = {"body": "lander", "surface": "ground", "bag": lay["impact_bag"], "payload": "world"}
     else:
-        raise SchemaError(f"unknown impactor {lay['impactor']!r}", source=source, field="key 'layout.impactor'",
-                          expected="'plate' or 'ground'")
+        raise SchemaError(
+            f"unknown impactor {lay['impactor']!r}",
+            source=source,
+            field="key 'layout.impactor'",
+            expected="'plate' or 'ground'",
+        )
     out = dict(raw)
     out["bodies"] = bodies + list(raw.get("bodies", []))
     out["bags"] = bags + list(raw.get("bags", []))
@@ -290,15 +389,14 @@ def _lobe_centres(V, i, s, R, ring):
     e1, e2, n = _bag_frame(V, i)
     cf = np.mean([V[j] for j in range(4) if j != i], axis=0)
     o = cf + s * n
-    return [o + ring * (math.cos(math.radians(60 * k)) * e1 + math.sin(math.radians(60 * k)) * e2)
-            for k in range(6)]
+    return [o + ring * (math.cos(math.radians(60 * k)) * e1 + math.sin(math.radians(60 * k)) * e2) for k in range(6)]
 
 
 def _bag_contact_normal_force(V, i, s, R, ring, pg):
     """Outward (along bag ``Bi``'s face normal) resultant of the initial lobe-lobe contact forces on ``Bi`` [N].
 
     Neighbouring bags whose lobes overlap at t = 0 press on each other with
-    ``pi a^2 p_g`` (seed 000 eq. 2, corrected; equal pressures) along the line
+    ``pi a^2 p_g`` (the JPL paper eq. 2, corrected; equal pressures) along the line
     of centres.  By the three-fold and mirror symmetry of a face the in-plane
     parts and the moments cancel, so the tendons need only carry this normal
     component in addition to the face force for the bag to start at rest.
@@ -341,6 +439,10 @@ def expand(raw: dict, source: str) -> dict:
         raise SchemaError("[layout] must be a table", source=source, field="key 'layout'")
     kind = layout.get("kind")
     if kind not in GENERATORS:
-        raise SchemaError(f"unknown layout kind {kind!r}", source=source, field="key 'layout.kind'",
-                          expected="one of " + ", ".join(GENERATORS))
+        raise SchemaError(
+            f"unknown layout kind {kind!r}",
+            source=source,
+            field="key 'layout.kind'",
+            expected="one of " + ", ".join(GENERATORS),
+        )
     return GENERATORS[kind](raw, source)

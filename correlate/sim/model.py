@@ -60,12 +60,20 @@ class Parameter:
         try:
             v = float(value)
         except (TypeError, ValueError):
-            raise ParameterError(f"value {value!r} is not a number", source=where,
-                                 field=f"parameter '{self.name}'", expected=f"a number in {self.unit}") from None
+            raise ParameterError(
+                f"value {value!r} is not a number",
+                source=where,
+                field=f"parameter '{self.name}'",
+                expected=f"a number in {self.unit}",
+            ) from None
         lo, hi = self.bounds
         if not (math.isfinite(v) and lo <= v <= hi):
-            raise ParameterError(f"value {v!r} is outside its bounds", source=where,
-                                 field=f"parameter '{self.name}'", expected=f"{lo} <= value <= {hi} [{self.unit}]")
+            raise ParameterError(
+                f"value {v!r} is outside its bounds",
+                source=where,
+                field=f"parameter '{self.name}'",
+                expected=f"{lo} <= value <= {hi} [{self.unit}]",
+            )
         return v
 
 
@@ -122,9 +130,12 @@ class Effect:
         for p in cls.parameters:
             if p.name == name:
                 return p
-        raise ParameterError(f"effect {cls.name!r} has no parameter {name!r}", source=cls.name,
-                             field=f"parameter '{cls.name}.{name}'",
-                             expected="one of " + ", ".join(p.name for p in cls.parameters))
+        raise ParameterError(
+            f"effect {cls.name!r} has no parameter {name!r}",
+            source=cls.name,
+            field=f"parameter '{cls.name}.{name}'",
+            expected="one of " + ", ".join(p.name for p in cls.parameters),
+        )
 
 
 #: name -> Effect subclass (built-ins register on import of correlate.sim.effects)
@@ -151,8 +162,9 @@ def _resolve(effect) -> type[Effect]:
 
     if isinstance(effect, str):
         if effect not in EFFECTS:
-            raise ParameterError(f"no effect named {effect!r}", source="model",
-                                 expected="one of " + ", ".join(sorted(EFFECTS)))
+            raise ParameterError(
+                f"no effect named {effect!r}", source="model", expected="one of " + ", ".join(sorted(EFFECTS))
+            )
         return EFFECTS[effect]
     if isinstance(effect, type) and issubclass(effect, Effect):
         return effect
@@ -174,13 +186,14 @@ class Model:
 
     # --- construction -------------------------------------------------
     @classmethod
-    def named(cls, name: str) -> "Model":
+    def named(cls, name: str) -> Model:
         """A named model: ``"pathfinder-baseline"``, ``"afrl-baseline"``, ``"core"`` ..."""
         from .effects import NAMED_MODELS
 
         if name not in NAMED_MODELS:
-            raise ParameterError(f"no model named {name!r}", source="model",
-                                 expected="one of " + ", ".join(NAMED_MODELS))
+            raise ParameterError(
+                f"no model named {name!r}", source="model", expected="one of " + ", ".join(NAMED_MODELS)
+            )
         desc, items = NAMED_MODELS[name]
         m = cls(name, (), desc)
         for eff, params in items:
@@ -196,7 +209,7 @@ class Model:
     def has(self, name: str) -> bool:
         return self._index(name) is not None
 
-    def with_effect(self, effect, **params) -> "Model":
+    def with_effect(self, effect, **params) -> Model:
         """A model with ``effect`` added (or replaced), parameters at their defaults unless given."""
         cls = _resolve(effect)
         for key in params:
@@ -210,23 +223,30 @@ class Model:
             items.insert(idx, (cls, values))
         return dataclasses.replace(self, name=self._derived_name(), effects=tuple(items))
 
-    def without_effect(self, name: str) -> "Model":
+    def without_effect(self, name: str) -> Model:
         if self._index(name) is None:
-            raise ParameterError(f"model {self.name!r} has no effect {name!r}", source="model",
-                                 expected="one of " + ", ".join(c.name for c, _ in self.effects))
-        return dataclasses.replace(self, name=self._derived_name(),
-                                   effects=tuple(e for e in self.effects if e[0].name != name))
+            raise ParameterError(
+                f"model {self.name!r} has no effect {name!r}",
+                source="model",
+                expected="one of " + ", ".join(c.name for c, _ in self.effects),
+            )
+        return dataclasses.replace(
+            self, name=self._derived_name(), effects=tuple(e for e in self.effects if e[0].name != name)
+        )
 
-    def with_params(self, **values) -> "Model":
+    def with_params(self, **values) -> Model:
         """Set ``"effect.param"`` values (keyword form: ``with_params(**{"heat_loss.h": 12})``)."""
         items = list(self.effects)
         for key, v in values.items():
             eff, _, pname = key.partition(".")
             idx = self._index(eff)
             if idx is None:
-                raise ParameterError(f"model {self.name!r} has no effect {eff!r}", source="model",
-                                     field=f"parameter '{key}'",
-                                     expected="one of " + ", ".join(c.name for c, _ in self.effects))
+                raise ParameterError(
+                    f"model {self.name!r} has no effect {eff!r}",
+                    source="model",
+                    field=f"parameter '{key}'",
+                    expected="one of " + ", ".join(c.name for c, _ in self.effects),
+                )
             cls, vals = items[idx]
             p = cls.parameter(pname)
             vals = list(vals)
@@ -252,29 +272,45 @@ class Model:
         out = []
         for cls, vals in self.effects:
             for p, v in zip(cls.parameters, vals):
-                out.append({"name": f"{cls.name}.{p.name}", "unit": p.unit, "value": v, "default": p.default,
-                            "bounds": p.bounds, "off_value": p.off_value, "scale": p.scale,
-                            "description": p.description, "source": cls.source})
+                out.append(
+                    {
+                        "name": f"{cls.name}.{p.name}",
+                        "unit": p.unit,
+                        "value": v,
+                        "default": p.default,
+                        "bounds": p.bounds,
+                        "off_value": p.off_value,
+                        "scale": p.scale,
+                        "description": p.description,
+                        "source": cls.source,
+                    }
+                )
         return out
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-able summary (stored in Run.meta)."""
-        return {"name": self.name, "effects": {cls.name: dict(zip((p.name for p in cls.parameters), vals))
-                                               for cls, vals in self.effects}}
+        return {
+            "name": self.name,
+            "effects": {cls.name: dict(zip((p.name for p in cls.parameters), vals)) for cls, vals in self.effects},
+        }
 
     def describe(self, print_it: bool = False) -> str:
         lines = [f"model {self.name!r}" + (f": {self.description}" if self.description else "")]
-        lines.append("core: uniform-pressure chambers (mass and energy states, ideal gas), compressible "
-                     "orifices and vents, inflators, spherical-lobe contact (cap, lens), rigid 6-DOF bodies, "
-                     "tension-only tendons")
+        lines.append(
+            "core: uniform-pressure chambers (mass and energy states, ideal gas), compressible "
+            "orifices and vents, inflators, spherical-lobe contact (cap, lens), rigid 6-DOF bodies, "
+            "tension-only tendons"
+        )
         if not self.effects:
             lines.append("effects: none")
         for cls, vals in self.effects:
             lines.append(f"- {cls.name}: {cls.equation}")
             lines.append(f"    source: {cls.source}")
             for p, v in zip(cls.parameters, vals):
-                lines.append(f"    {p.name} = {v:g} {p.unit}  (bounds {p.bounds[0]:g}..{p.bounds[1]:g}, "
-                             f"off {p.off_value}, {p.scale}) {p.description}")
+                lines.append(
+                    f"    {p.name} = {v:g} {p.unit}  (bounds {p.bounds[0]:g}..{p.bounds[1]:g}, "
+                    f"off {p.off_value}, {p.scale}) {p.description}"
+                )
         text = "\n".join(lines)
         if print_it:
             print(text)

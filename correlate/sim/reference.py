@@ -49,8 +49,17 @@ def python_rhs(prob: Problem):
     K = prob.K
     S, _ = prob.workspace()
     P = prob.P
-    st = {name: _pythonise(getattr(kn, name)) for name in
-          ("stage_kinematics", "stage_geometry", "stage_gas_state", "stage_flows", "stage_forces", "stage_dynamics")}
+    st = {
+        name: _pythonise(getattr(kn, name))
+        for name in (
+            "stage_kinematics",
+            "stage_geometry",
+            "stage_gas_state",
+            "stage_flows",
+            "stage_forces",
+            "stage_dynamics",
+        )
+    }
     hooks = {ph: [] for ph in ("geometry", "gas", "forces")}
     for i, cls in enumerate(prob.library):
         if K.eff_active[i]:
@@ -101,10 +110,11 @@ def solve_reference(prob: Problem, *, t_end: float | None = None, rtol: float = 
     # phase 1: until first contact (if not already in contact)
     t = 0.0
     if gap(0.0, y0) >= 0:
-        ev = lambda t, y: gap(t, y)  # noqa: E731
+        ev = gap
         ev.terminal, ev.direction = True, -1
-        sol = solve_ivp(rhs, (0.0, t_end), y0, method=method, rtol=rtol, atol=prob.atol, events=ev,
-                        max_step=cfg.solver.hmax or 1e-3)
+        sol = solve_ivp(
+            rhs, (0.0, t_end), y0, method=method, rtol=rtol, atol=prob.atol, events=ev, max_step=cfg.solver.hmax or 1e-3
+        )
         out["nfev"] += sol.nfev
         ts.extend(sol.t[1:])
         ys.append(sol.y[:, 1:])
@@ -124,11 +134,13 @@ def solve_reference(prob: Problem, *, t_end: float | None = None, rtol: float = 
 
         def ev2(t, y):
             g = gap(t, y)
-            vrel = (y[13 * eb + 7:13 * eb + 10] - y[13 * ep + 7:13 * ep + 10]) @ ax
+            vrel = (y[13 * eb + 7 : 13 * eb + 10] - y[13 * ep + 7 : 13 * ep + 10]) @ ax
             return g if vrel < 0 else min(g, -1e-12)
+
         ev2.terminal, ev2.direction = True, 1
-        sol = solve_ivp(rhs, (t, t_end), y0, method=method, rtol=rtol, atol=prob.atol, events=ev2,
-                        max_step=cfg.solver.hmax or 1e-3)
+        sol = solve_ivp(
+            rhs, (t, t_end), y0, method=method, rtol=rtol, atol=prob.atol, events=ev2, max_step=cfg.solver.hmax or 1e-3
+        )
         out["nfev"] += sol.nfev
         ts.extend(sol.t[1:])
         ys.append(sol.y[:, 1:])

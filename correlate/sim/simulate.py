@@ -18,15 +18,15 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import G0
 from ..data import Channel, Run, Scalar
 from ..errors import ParameterError, SolverError
 from . import kernel as kn
-from .assemble import Problem, assemble, rotmat
+from .assemble import Problem, assemble
 from .codegen import kernel_for
 from .config import Config, list_presets, load_config  # noqa: F401  (re-exported)
 from .model import Model
 
-G0 = 9.80665
 _WARM: set[int] = set()
 
 _STATUS_TEXT = {
@@ -46,8 +46,12 @@ def split_overrides(overrides: dict[str, Any] | None) -> tuple[dict, dict]:
         elif "." in k:
             eff[k] = v
         else:
-            raise ParameterError(f"parameter name {k!r} has no namespace", source="overrides", field=f"parameter '{k}'",
-                                 expected="'config.<key path>' or '<effect>.<parameter>'")
+            raise ParameterError(
+                f"parameter name {k!r} has no namespace",
+                source="overrides",
+                field=f"parameter '{k}'",
+                expected="'config.<key path>' or '<effect>.<parameter>'",
+            )
     return cfg, eff
 
 
@@ -79,12 +83,17 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
     t_end = float(t_end if t_end is not None else cfg.end.t_end)
     fs = float(sample_rate if sample_rate is not None else cfg.output.sample_rate)
     if not (t_end > 0 and fs > 0 and math.isfinite(t_end) and math.isfinite(fs)):
-        raise ParameterError("t_end and sample_rate must be positive", source=cfg.name,
-                             expected="t_end > 0 [s], sample_rate > 0 [Hz]")
+        raise ParameterError(
+            "t_end and sample_rate must be positive", source=cfg.name, expected="t_end > 0 [s], sample_rate > 0 [Hz]"
+        )
     n_out = int(math.floor(t_end * fs + 1e-9)) + 1
     if n_out > 5_000_000:
-        raise ParameterError(f"{n_out} output samples requested", source=cfg.name,
-                             field="parameter 'sample_rate'", expected="at most 5 million samples per channel")
+        raise ParameterError(
+            f"{n_out} output samples requested",
+            source=cfg.name,
+            field="parameter 'sample_rate'",
+            expected="at most 5 million samples per channel",
+        )
     ts = np.arange(n_out, dtype=np.float64) / fs
     obs = np.zeros((n_out, prob.n_obs))
     _, S = prob.workspace()
@@ -108,9 +117,30 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
     was_fresh = fresh
     chunk = min(20000, cfg.solver.max_steps)
     while True:
-        status, t, h, iout, n = mod.integrate(y, f, t, t_end, h, prob.Kr, S, prob.P, cfg.solver.rtol, prob.atol,
-                                              hmax, chunk, ts, obs, iout, ev, yev, cfg.end.post,
-                                              cfg.end.rebound and cfg.impact is not None, eb, ep, eax)
+        status, t, h, iout, n = mod.integrate(
+            y,
+            f,
+            t,
+            t_end,
+            h,
+            prob.Kr,
+            S,
+            prob.P,
+            cfg.solver.rtol,
+            prob.atol,
+            hmax,
+            chunk,
+            ts,
+            obs,
+            iout,
+            ev,
+            yev,
+            cfg.end.post,
+            cfg.end.rebound and cfg.impact is not None,
+            eb,
+            ep,
+            eax,
+        )
         steps += n
         if fresh:  # the first call compiled the kernel: do not count that against the wall-time cap
             _WARM.add(id(mod))
@@ -120,25 +150,41 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
             break
         wall = time.perf_counter() - t0
         if steps >= cfg.solver.max_steps:
-            raise SolverError(f"no result after {steps} steps (t = {t:.6g} s of {t_end:g} s)",
-                              source=cfg.source or cfg.name, field="solver.max_steps",
-                              expected="a configuration that is not this stiff, or a larger max_steps")
+            raise SolverError(
+                f"no result after {steps} steps (t = {t:.6g} s of {t_end:g} s)",
+                source=cfg.source or cfg.name,
+                field="solver.max_steps",
+                expected="a configuration that is not this stiff, or a larger max_steps",
+            )
         if wall > cfg.solver.max_wall_time:
-            raise SolverError(f"no result after {wall:.1f} s wall time (t = {t:.6g} s of {t_end:g} s)",
-                              source=cfg.source or cfg.name, field="solver.max_wall_time",
-                              expected="a configuration that is not this stiff, or a larger max_wall_time")
+            raise SolverError(
+                f"no result after {wall:.1f} s wall time (t = {t:.6g} s of {t_end:g} s)",
+                source=cfg.source or cfg.name,
+                field="solver.max_wall_time",
+                expected="a configuration that is not this stiff, or a larger max_wall_time",
+            )
     if status < 0:
-        raise SolverError(f"{_STATUS_TEXT.get(status, 'solver failure')} at t = {t:.6g} s",
-                          source=cfg.source or cfg.name, field=f"model {prob.model.name!r}",
-                          expected="physically possible parameters (check masses, volumes, areas, stiffness)")
+        raise SolverError(
+            f"{_STATUS_TEXT.get(status, 'solver failure')} at t = {t:.6g} s",
+            source=cfg.source or cfg.name,
+            field=f"model {prob.model.name!r}",
+            expected="physically possible parameters (check masses, volumes, areas, stiffness)",
+        )
     ts = ts[:iout]
     obs = obs[:iout]
     if not np.all(np.isfinite(obs)):
-        raise SolverError("non-finite output samples", source=cfg.source or cfg.name,
-                          expected="physically possible parameters")
-    stats = {"steps": steps, "rhs_evaluations": int(ev[kn.EV_NFEV]), "rejected": int(ev[kn.EV_NREJ]),
-             "t_final": t, "status": "rebound" if status == kn.ST_REBOUND else "t_end",
-             "wall_time_s": time.perf_counter() - t_start, "compiled_or_loaded_kernel": was_fresh}
+        raise SolverError(
+            "non-finite output samples", source=cfg.source or cfg.name, expected="physically possible parameters"
+        )
+    stats = {
+        "steps": steps,
+        "rhs_evaluations": int(ev[kn.EV_NFEV]),
+        "rejected": int(ev[kn.EV_NREJ]),
+        "t_final": t,
+        "status": "rebound" if status == kn.ST_REBOUND else "t_end",
+        "wall_time_s": time.perf_counter() - t_start,
+        "compiled_or_loaded_kernel": was_fresh,
+    }
     return ts, obs, ev, yev, stats
 
 
@@ -146,10 +192,11 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
 # channels
 # --------------------------------------------------------------------------
 
+
 def _body_cols(prob, obs, name):
     b = prob.body_index[name]
     o = prob.obs_offsets["body"] + 13 * b
-    return obs[:, o:o + 3], obs[:, o + 3:o + 6], obs[:, o + 6:o + 9], obs[:, o + 9:o + 13]
+    return obs[:, o : o + 3], obs[:, o + 3 : o + 6], obs[:, o + 6 : o + 9], obs[:, o + 9 : o + 13]
 
 
 def _to_body_frame(vec, quats):
@@ -201,7 +248,7 @@ def stroke_series(prob, obs, y_contact) -> np.ndarray:
     if y_contact is None or not np.all(np.isfinite(y_contact)):
         return np.zeros(obs.shape[0])
     bi, bp = prob.body_index[imp.body], prob.body_index[payload]
-    sep0 = (y_contact[13 * bp:13 * bp + 3] - y_contact[13 * bi:13 * bi + 3]) @ ax
+    sep0 = (y_contact[13 * bp : 13 * bp + 3] - y_contact[13 * bi : 13 * bi + 3]) @ ax
     s = sep0 - sep
     return s
 
@@ -225,11 +272,15 @@ def build_channels(prob: Problem, ts, obs, ev, yev) -> list[Channel]:
             meta.update(location=spec.body, direction=_dir_name(spec.axis))
         elif kind in ("pressure", "temperature", "volume", "gas_mass"):
             c = prob.bag_index[spec.bag]
-            col = prob.obs_offsets["chamber"] + 4 * c + {"pressure": 0, "temperature": 1, "volume": 2,
-                                                          "gas_mass": 3}[kind]
+            col = (
+                prob.obs_offsets["chamber"]
+                + 4 * c
+                + {"pressure": 0, "temperature": 1, "volume": 2, "gas_mass": 3}[kind]
+            )
             vals = obs[:, col].copy()
-            quantity = {"pressure": "pressure", "temperature": "temperature", "volume": "volume",
-                        "gas_mass": "mass"}[kind]
+            quantity = {"pressure": "pressure", "temperature": "temperature", "volume": "volume", "gas_mass": "mass"}[
+                kind
+            ]
             bag = cfg.bag(spec.bag)
             meta.update(location=spec.bag, bag=bag.number or c + 1)
             if kind == "pressure":
@@ -245,7 +296,7 @@ def build_channels(prob: Problem, ts, obs, ev, yev) -> list[Channel]:
         elif kind == "surface_force":
             s = prob.surface_index[spec.surface]
             o = prob.obs_offsets["surface"] + 3 * s
-            vec = obs[:, o:o + 3]
+            vec = obs[:, o : o + 3]
             vals = _project(vec, spec.axis)
             quantity = "force"
             meta.update(location=spec.surface, direction=_dir_name(spec.axis))
@@ -262,8 +313,7 @@ def build_channels(prob: Problem, ts, obs, ev, yev) -> list[Channel]:
             meta.update(location=cfg.impact.bag, bag=cfg.bag(cfg.impact.bag).number or 1)
         else:  # pragma: no cover - schema forbids
             continue
-        chans.append(Channel(spec.name, quantity, np.asarray(vals, dtype=float), dt=dt, t0=float(ts[0]),
-                             meta=meta))
+        chans.append(Channel(spec.name, quantity, np.asarray(vals, dtype=float), dt=dt, t0=float(ts[0]), meta=meta))
     return chans
 
 
@@ -298,6 +348,7 @@ def default_channels(cfg: Config):
 # headline features (exact, from the simulation state)
 # --------------------------------------------------------------------------
 
+
 def headline(prob: Problem, ts, obs, ev, yev, channels) -> dict[str, Any]:
     cfg = prob.config
     out: dict[str, Any] = {"configuration": cfg.name, "model": prob.model.name}
@@ -311,7 +362,7 @@ def headline(prob: Problem, ts, obs, ev, yev, channels) -> dict[str, Any]:
         bp = prob.body_index[payload]
 
         def rel_v(yv):
-            return (yv[13 * b + 7:13 * b + 10] - yv[13 * bp + 7:13 * bp + 10]) @ ax
+            return (yv[13 * b + 7 : 13 * b + 10] - yv[13 * bp + 7 : 13 * bp + 10]) @ ax
 
         if had:
             out["t_contact_s"] = float(ev[kn.EV_TC])
@@ -347,8 +398,15 @@ def headline(prob: Problem, ts, obs, ev, yev, channels) -> dict[str, Any]:
     return out
 
 
-def simulate(config_or_name, model: Model | str | None = None, *, overrides: dict[str, Any] | None = None,
-             t_end: float | None = None, sample_rate: float | None = None, run_id: str | None = None) -> Run:
+def simulate(
+    config_or_name,
+    model: Model | str | None = None,
+    *,
+    overrides: dict[str, Any] | None = None,
+    t_end: float | None = None,
+    sample_rate: float | None = None,
+    run_id: str | None = None,
+) -> Run:
     """Simulate a configuration with a model.
 
     Parameters
@@ -386,12 +444,22 @@ def simulate(config_or_name, model: Model | str | None = None, *, overrides: dic
     cfg = prob.config
     scalars = []
     if "impact_velocity_m_s" in feats:
-        scalars.append(Scalar("impact_velocity", feats["impact_velocity_m_s"], "velocity", meta={"source": "simulation"}))
+        scalars.append(
+            Scalar("impact_velocity", feats["impact_velocity_m_s"], "velocity", meta={"source": "simulation"})
+        )
     if "rebound_velocity_m_s" in feats:
-        scalars.append(Scalar("rebound_velocity", feats["rebound_velocity_m_s"], "velocity",
-                              meta={"source": "simulation"}))
-    meta = {"kind": "simulated", "configuration": cfg.name, "configuration_source": cfg.source,
-            "model": prob.model.as_dict(), "model_description": prob.model.describe(),
-            "parameters": {k: v for k, v in (overrides or {}).items()}, "solver": stats, "features": feats}
+        scalars.append(
+            Scalar("rebound_velocity", feats["rebound_velocity_m_s"], "velocity", meta={"source": "simulation"})
+        )
+    meta = {
+        "kind": "simulated",
+        "configuration": cfg.name,
+        "configuration_source": cfg.source,
+        "model": prob.model.as_dict(),
+        "model_description": prob.model.describe(),
+        "parameters": {k: v for k, v in (overrides or {}).items()},
+        "solver": stats,
+        "features": feats,
+    }
     rid = run_id or f"sim-{cfg.name}"
     return Run(rid, channels, configuration=cfg.name, scalars=scalars, meta=meta)

@@ -16,19 +16,39 @@ them incrementally so that an interrupted sweep resumes where it stopped.
 
 from .design import Design, build_design, sample_seed
 from .engine import Progress, SweepResult, TextProgress, format_progress, load_sweep, run_sweep
-from .envelope import (exceedance, exceedance_figure, probability_of_exceeding, scatter_matrix_figure,
-                       sensitivity_figure)
+from .envelope import exceedance, exceedance_figure, probability_of_exceeding, scatter_matrix_figure, sensitivity_figure
 from .execute import DaskExecutor, SerialExecutor, run_batch
 from .sensitivity import given_data, morris, sensitivity, sobol
 from .spec import SweepSpec, load_spec, parse_spec
 from .tasks import Ishigami, SimulatorTask, SyntheticDrop, VentedBagDrop
 
 __all__ = [
-    "Design", "build_design", "sample_seed",
-    "Progress", "SweepResult", "TextProgress", "format_progress", "load_sweep", "run_sweep",
-    "exceedance", "exceedance_figure", "probability_of_exceeding", "scatter_matrix_figure", "sensitivity_figure",
-    "DaskExecutor", "SerialExecutor", "run_batch",
-    "given_data", "morris", "sensitivity", "sobol",
-    "SweepSpec", "load_spec", "parse_spec",
-    "Ishigami", "SimulatorTask", "SyntheticDrop", "VentedBagDrop",
+    "DaskExecutor",
+    "Design",
+    "Ishigami",
+    "Progress",
+    "SerialExecutor",
+    "SimulatorTask",
+    "SweepResult",
+    "SweepSpec",
+    "SyntheticDrop",
+    "TextProgress",
+    "VentedBagDrop",
+    "build_design",
+    "exceedance",
+    "exceedance_figure",
+    "format_progress",
+    "given_data",
+    "load_spec",
+    "load_sweep",
+    "morris",
+    "parse_spec",
+    "probability_of_exceeding",
+    "run_batch",
+    "run_sweep",
+    "sample_seed",
+    "scatter_matrix_figure",
+    "sensitivity",
+    "sensitivity_figure",
+    "sobol",
 ]

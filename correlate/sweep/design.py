@@ -94,8 +94,11 @@ class Design:
 
     def problem(self) -> dict:
         """The SALib problem over the unit hypercube of the random inputs."""
-        return {"num_vars": len(self.random_names), "names": list(self.random_names),
-                "bounds": [[0.0, 1.0]] * len(self.random_names)}
+        return {
+            "num_vars": len(self.random_names),
+            "names": list(self.random_names),
+            "bounds": [[0.0, 1.0]] * len(self.random_names),
+        }
 
     def unit_frame(self) -> pd.DataFrame:
         """The unit coordinates as columns ``u:<name>`` with ``sample_id``."""
@@ -148,13 +151,19 @@ def build_design(spec: SweepSpec) -> Design:
     grid_names = [k for k, v in varied.items() if isinstance(v, Grid)]
     random_names = [k for k in varied if k not in grid_names]
     d = len(random_names)
-    n_random = {"sobol": s.samples * ((2 * d + 2) if s.sobol.second_order else (d + 2)),
-                "morris": s.samples * (d + 1)}.get(s.method, s.samples)
+    n_random = {
+        "sobol": s.samples * ((2 * d + 2) if s.sobol.second_order else (d + 2)),
+        "morris": s.samples * (d + 1),
+    }.get(s.method, s.samples)
     n_grid = int(np.prod([len(varied[g].points()) for g in grid_names])) if grid_names else 1
     total = n_random * n_grid
     if total > MAX_SAMPLES:
-        raise ParameterError(f"the design has {total} samples", source=spec.source, field="key sweep.samples",
-                             expected=f"at most {MAX_SAMPLES}")
+        raise ParameterError(
+            f"the design has {total} samples",
+            source=spec.source,
+            field="key sweep.samples",
+            expected=f"at most {MAX_SAMPLES}",
+        )
     u = _unit_points(spec, d, random_names) if d else np.zeros((n_random, 0))
     if s.method == "morris":
         # Morris levels include the quantiles 0 and 1: an unbounded distribution
@@ -176,8 +185,15 @@ def build_design(spec: SweepSpec) -> Design:
         for k, g in enumerate(grid_names):
             idx = np.repeat([c[k] for c in combos], n_random)
             columns[g] = points[k][idx]
-    frame = pd.DataFrame({"sample_id": np.arange(total, dtype=np.int64),
-                          "seed": sample_seeds(s.seed, total), **columns})
-    return Design(frame=frame, unit=np.tile(u, (n_grid, 1)), random_names=random_names,
-                  grid_names=grid_names, units={k: v.unit for k, v in varied.items()},
-                  method=s.method, spec=spec)
+    frame = pd.DataFrame(
+        {"sample_id": np.arange(total, dtype=np.int64), "seed": sample_seeds(s.seed, total), **columns}
+    )
+    return Design(
+        frame=frame,
+        unit=np.tile(u, (n_grid, 1)),
+        random_names=random_names,
+        grid_names=grid_names,
+        units={k: v.unit for k, v in varied.items()},
+        method=s.method,
+        spec=spec,
+    )

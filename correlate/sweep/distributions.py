@@ -17,7 +17,7 @@ choice and the grid are written here.
 from __future__ import annotations
 
 import math
-from typing import Annotated, ClassVar, Literal, Union
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -197,8 +197,9 @@ class Grid(_Dist):
         return pts[idx]
 
 
-Distribution = Annotated[Union[Uniform, Normal, TruncatedNormal, LogNormal, Choice, Grid],
-                         Field(discriminator="distribution")]
+Distribution = Annotated[
+    Uniform | Normal | TruncatedNormal | LogNormal | Choice | Grid, Field(discriminator="distribution")
+]
 
 #: The tags a spec may use, for error messages.
 DISTRIBUTION_NAMES = ("uniform", "normal", "truncated-normal", "lognormal", "choice", "grid")

@@ -73,8 +73,10 @@ def format_progress(p: Progress, width: int = 28) -> str:
     filled = int(round(width * p.fraction))
     bar = "#" * filled + "." * (width - filled)
     failed = f", {p.failed} failed" if p.failed else ""
-    return (f"[{bar}] {p.done}/{p.todo} {100 * p.fraction:5.1f}%  {p.rate:7.1f} runs/s  "
-            f"elapsed {_clock(p.elapsed)}  left {_clock(p.eta)}{failed}")
+    return (
+        f"[{bar}] {p.done}/{p.todo} {100 * p.fraction:5.1f}%  {p.rate:7.1f} runs/s  "
+        f"elapsed {_clock(p.elapsed)}  left {_clock(p.eta)}{failed}"
+    )
 
 
 class TextProgress:
@@ -160,17 +162,33 @@ class SweepResult:
         for col in self.outputs:
             v = pd.to_numeric(ok[col], errors="coerce").dropna() if col in ok else pd.Series([], dtype=float)
             if len(v):
-                stats[col] = {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-                              "min": float(v.min()), "p50": float(v.quantile(0.5)),
-                              "p99": float(v.quantile(0.99)), "max": float(v.max())}
+                stats[col] = {
+                    "mean": float(v.mean()),
+                    "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+                    "min": float(v.min()),
+                    "p50": float(v.quantile(0.5)),
+                    "p99": float(v.quantile(0.99)),
+                    "max": float(v.max()),
+                }
         errors = self.failed["error"].value_counts().head(5) if len(self.failed) else pd.Series([], dtype=int)
-        return {"title": self.spec.title, "path": str(self.path), "method": self.design.method,
-                "samples": len(self.design), "stored": len(self.frame), "ok": int(len(ok)),
-                "failed": int(len(self.failed)), "missing": len(self.design) - len(self.frame),
-                "ran": self.ran, "skipped": self.skipped, "wall_s": self.wall_s,
-                "rate_per_s": self.ran / self.wall_s if self.wall_s > 0 else None,
-                "executor": self.executor, "inputs": self.inputs, "outputs": stats,
-                "errors": [{"error": e, "samples": int(n)} for e, n in errors.items()]}
+        return {
+            "title": self.spec.title,
+            "path": str(self.path),
+            "method": self.design.method,
+            "samples": len(self.design),
+            "stored": len(self.frame),
+            "ok": int(len(ok)),
+            "failed": int(len(self.failed)),
+            "missing": len(self.design) - len(self.frame),
+            "ran": self.ran,
+            "skipped": self.skipped,
+            "wall_s": self.wall_s,
+            "rate_per_s": self.ran / self.wall_s if self.wall_s > 0 else None,
+            "executor": self.executor,
+            "inputs": self.inputs,
+            "outputs": stats,
+            "errors": [{"error": e, "samples": int(n)} for e, n in errors.items()],
+        }
 
     # analysis shortcuts (see correlate.sweep.sensitivity / envelope)
     def sobol(self, output: str, **kw):
@@ -207,8 +225,7 @@ def make_task(spec: SweepSpec):
     s = spec.sweep
     if s.task is not None:
         return load_task(s.task, spec.task, source=spec.source)
-    return SimulatorTask(s.configuration, model=s.model, effects=s.effects, overrides=spec.overrides,
-                         rocks=spec.rocks)
+    return SimulatorTask(s.configuration, model=s.model, effects=s.effects, overrides=spec.overrides, rocks=spec.rocks)
 
 
 def auto_batch_size(n_todo: int, workers: int) -> int:
@@ -227,9 +244,18 @@ def _as_spec(spec) -> SweepSpec:
     return load_spec(spec)
 
 
-def run_sweep(spec, *, out: str | Path | None = None, executor=None, task=None, batch_size: int | None = None,
-              progress: Callable[[Progress], None] | None = None, fresh: bool = False,
-              retry_failed: bool = False, limit: int | None = None) -> SweepResult:
+def run_sweep(
+    spec,
+    *,
+    out: str | Path | None = None,
+    executor=None,
+    task=None,
+    batch_size: int | None = None,
+    progress: Callable[[Progress], None] | None = None,
+    fresh: bool = False,
+    retry_failed: bool = False,
+    limit: int | None = None,
+) -> SweepResult:
     """Run (or resume) a sweep and return its stored results.
 
     Parameters
@@ -298,7 +324,7 @@ def run_sweep(spec, *, out: str | Path | None = None, executor=None, task=None, 
             entered = True
         t0 = time.perf_counter()  # rate and time left count from here, not from the cluster's start
         bs = batch_size or spec.sweep.batch_size or auto_batch_size(len(todo), executor.workers)
-        batches = [[item(i) for i in todo[k:k + bs]] for k in range(0, len(todo), bs)]
+        batches = [[item(i) for i in todo[k : k + bs]] for k in range(0, len(todo), bs)]
         if progress is not None and todo:
             progress(Progress(0, len(todo), len(stored), len(design), 0, 0.0, 0.0, math.nan))
         for _, records in executor.map_batches(task, batches, spec.outputs):
@@ -318,8 +344,7 @@ def run_sweep(spec, *, out: str | Path | None = None, executor=None, task=None, 
         if store.manifest_path.exists():
             store.update_manifest(last_run={"ran": done, "failed": failed, "wall_s": wall})
     result_frame = store.load()
-    return SweepResult(result_frame, design, store.path, ran=done, skipped=len(stored), executor=described,
-                       wall_s=wall)
+    return SweepResult(result_frame, design, store.path, ran=done, skipped=len(stored), executor=described, wall_s=wall)
 
 
 def load_sweep(path: str | Path) -> SweepResult:

@@ -78,8 +78,9 @@ def run_batch(task, items: Sequence[tuple[int, int, dict]], outputs=()) -> list[
                 values = evaluate(result, list(outputs)) if outputs else {}
                 values.update(result.meta.get(EXTRA_KEY, {}))
                 if not values:
-                    raise ParameterError("the task returned a Run but the spec keeps no outputs",
-                                         expected="[[outputs]] tables")
+                    raise ParameterError(
+                        "the task returned a Run but the spec keeps no outputs", expected="[[outputs]] tables"
+                    )
             elif isinstance(result, dict):
                 values = result
             else:
@@ -92,7 +93,7 @@ def run_batch(task, items: Sequence[tuple[int, int, dict]], outputs=()) -> list[
             if clash:
                 raise ValueError(f"output name {clash[0]!r} is an input or reserved column name")
             rec.update(values)
-        except Exception as exc:  # noqa: BLE001 - a failed sample is data, not a crash
+        except Exception as exc:  # noqa: BLE001  a failed sample is recorded, never stops the sweep
             rec["status"] = FAILED
             rec["error"] = f"{type(exc).__name__}: {exc}"
         rec["elapsed_s"] = time.perf_counter() - t0
@@ -164,9 +165,17 @@ class DaskExecutor:
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, *, n_workers: int | None = None, threads_per_worker: int = 1,
-                 processes: bool = True, max_in_flight: int | None = None, timeout: float = 30.0,
-                 dashboard: bool = False):
+    def __init__(
+        self,
+        address: str | None = None,
+        *,
+        n_workers: int | None = None,
+        threads_per_worker: int = 1,
+        processes: bool = True,
+        max_in_flight: int | None = None,
+        timeout: float = 30.0,
+        dashboard: bool = False,
+    ):
         if n_workers is not None and n_workers < 1:
             raise ParameterError(f"{n_workers} workers", field="parameter 'n_workers'", expected="at least 1")
         self.address = address
@@ -193,24 +202,34 @@ class DaskExecutor:
             quiet = {} if self.dashboard else {"distributed.worker.profile.enabled": False}
             with warnings.catch_warnings(), dask.config.set(quiet):
                 warnings.simplefilter("ignore")  # dashboard/port notices
-                self.cluster = LocalCluster(n_workers=n, threads_per_worker=self.threads_per_worker,
-                                            processes=self.processes,
-                                            dashboard_address=":0" if self.dashboard else None,
-                                            silence_logs=logging.CRITICAL)
+                self.cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=self.threads_per_worker,
+                    processes=self.processes,
+                    dashboard_address=":0" if self.dashboard else None,
+                    silence_logs=logging.CRITICAL,
+                )
             self.client = Client(self.cluster, set_as_default=False)
         else:
             try:
                 self.client = Client(self.address, timeout=self.timeout, set_as_default=False)
             except (OSError, TimeoutError) as exc:
-                raise ParameterError(f"cannot reach the Dask scheduler ({exc})", source=self.address,
-                                     field="option --scheduler",
-                                     expected="the address dask-scheduler printed, e.g. tcp://host:8786") from None
+                raise ParameterError(
+                    f"cannot reach the Dask scheduler ({exc})",
+                    source=self.address,
+                    field="option --scheduler",
+                    expected="the address dask-scheduler printed, e.g. tcp://host:8786",
+                ) from None
             try:
                 self.client.wait_for_workers(1, timeout=self.timeout)
             except (TimeoutError, OSError):
                 self.close()
-                raise ParameterError(f"the scheduler has no workers after {self.timeout:g} s", source=self.address,
-                                     field="option --scheduler", expected="dask-worker processes connected") from None
+                raise ParameterError(
+                    f"the scheduler has no workers after {self.timeout:g} s",
+                    source=self.address,
+                    field="option --scheduler",
+                    expected="dask-worker processes connected",
+                ) from None
             self._check_versions()
         return self
 
@@ -219,16 +238,22 @@ class DaskExecutor:
 
         try:
             versions = self.client.run(_worker_version)
-        except Exception as exc:  # noqa: BLE001 - a worker without correlate cannot even unpickle the call
+        except Exception as exc:  # noqa: BLE001  any worker-side failure means correlate is not importable there
             self.close()
-            raise ParameterError(f"the Dask workers cannot import correlate ({exc})", source=self.address,
-                                 expected=f"correlate {correlate.__version__} installed on every worker") from None
+            raise ParameterError(
+                f"the Dask workers cannot import correlate ({exc})",
+                source=self.address,
+                expected=f"correlate {correlate.__version__} installed on every worker",
+            ) from None
         wrong = {w: v for w, v in versions.items() if v != correlate.__version__}
         if wrong:
             w, v = next(iter(wrong.items()))
             self.close()
-            raise ParameterError(f"worker {w} runs correlate {v}, this client {correlate.__version__}",
-                                 source=self.address, expected="the same correlate version on every worker")
+            raise ParameterError(
+                f"worker {w} runs correlate {v}, this client {correlate.__version__}",
+                source=self.address,
+                expected="the same correlate version on every worker",
+            )
 
     def __exit__(self, *exc):
         self.close()
@@ -249,8 +274,12 @@ class DaskExecutor:
         return sum(w.get("nthreads", 1) for w in self.client.scheduler_info(n_workers=-1)["workers"].values())
 
     def describe(self) -> dict:
-        return {"executor": self.name, "scheduler": self.address or "local cluster",
-                "workers": self.workers, "processes": self.processes if self.address is None else None}
+        return {
+            "executor": self.name,
+            "scheduler": self.address or "local cluster",
+            "workers": self.workers,
+            "processes": self.processes if self.address is None else None,
+        }
 
     def map_batches(self, task, batches, outputs=()) -> Iterator[tuple[int, list[dict]]]:
         from distributed import as_completed
@@ -265,9 +294,11 @@ class DaskExecutor:
             import cloudpickle
 
             cloudpickle.dumps(task)
-        except Exception as exc:  # noqa: BLE001 - any pickling failure means the same to the user
-            raise ParameterError(f"the task {task!r} cannot be sent to Dask workers: {exc}",
-                                 expected="a picklable task (a module-level function or class instance)") from None
+        except Exception as exc:  # noqa: BLE001  cloudpickle raises many types
+            raise ParameterError(
+                f"the task {task!r} cannot be sent to Dask workers: {exc}",
+                expected="a picklable task (a module-level function or class instance)",
+            ) from None
         job_f = self.client.scatter(_Job(task, tuple(outputs)), broadcast=True, hash=False)
         limit = self.max_in_flight or max(4 * max(self.workers, 1), 2)
         pending = iter(enumerate(batches))
@@ -279,8 +310,7 @@ class DaskExecutor:
                 i, batch = next(pending)
             except StopIteration:
                 return False
-            fut = self.client.submit(_run_job, job_f, batch, pure=False,
-                                     key=f"sweep-batch-{i}-" + os.urandom(4).hex())
+            fut = self.client.submit(_run_job, job_f, batch, pure=False, key=f"sweep-batch-{i}-" + os.urandom(4).hex())
             live[fut.key] = (i, fut)
             ac.add(fut)
             return True
@@ -293,10 +323,17 @@ class DaskExecutor:
                 i, _ = live.pop(fut.key)
                 try:
                     records = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a lost worker fails its batch, not the sweep
-                    records = [{"sample_id": int(sid), "status": FAILED, "elapsed_s": 0.0, "worker": "",
-                                "error": f"batch lost on the cluster: {type(exc).__name__}: {exc}"}
-                               for sid, _seed, _inp in batches[i]]
+                except Exception as exc:  # noqa: BLE001  a failed batch is recorded per sample
+                    records = [
+                        {
+                            "sample_id": int(sid),
+                            "status": FAILED,
+                            "elapsed_s": 0.0,
+                            "worker": "",
+                            "error": f"batch lost on the cluster: {type(exc).__name__}: {exc}",
+                        }
+                        for sid, _seed, _inp in batches[i]
+                    ]
                 fut.release()
                 submit_next()
                 yield i, records

@@ -38,17 +38,38 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..errors import ReductionError
 
-FEATURES = ("peak_acceleration", "stroke", "peak_pressure", "max_tendon_force", "bounce_count",
-            "final_position", "peak", "min", "final", "scalar")
+FEATURES = (
+    "peak_acceleration",
+    "stroke",
+    "peak_pressure",
+    "max_tendon_force",
+    "bounce_count",
+    "final_position",
+    "peak",
+    "min",
+    "final",
+    "scalar",
+)
 
 _FEATURE_QUANTITY = {
-    "peak_acceleration": "acceleration", "stroke": "displacement", "peak_pressure": "pressure",
-    "max_tendon_force": "force", "bounce_count": "dimensionless", "final_position": "displacement",
+    "peak_acceleration": "acceleration",
+    "stroke": "displacement",
+    "peak_pressure": "pressure",
+    "max_tendon_force": "force",
+    "bounce_count": "dimensionless",
+    "final_position": "displacement",
 }
 
-_PREFIX_QUANTITY = (("accel_", "acceleration"), ("vel_", "velocity"), ("disp_", "displacement"),
-                    ("stroke", "displacement"), ("force_", "force"), ("Tgas", "temperature"),
-                    ("volume", "volume"), ("mdot_", "mass_flow"))
+_PREFIX_QUANTITY = (
+    ("accel_", "acceleration"),
+    ("vel_", "velocity"),
+    ("disp_", "displacement"),
+    ("stroke", "displacement"),
+    ("force_", "force"),
+    ("Tgas", "temperature"),
+    ("volume", "volume"),
+    ("mdot_", "mass_flow"),
+)
 
 
 class Output(BaseModel):
@@ -113,9 +134,12 @@ class Output(BaseModel):
 
 def _channel(run, name: str, output: Output):
     if name not in run:
-        raise ReductionError(f"simulated run has no channel {name!r} for output {output.name!r}",
-                             source=run.id, field=f"output '{output.name}'",
-                             expected="one of " + ", ".join(run.names))
+        raise ReductionError(
+            f"simulated run has no channel {name!r} for output {output.name!r}",
+            source=run.id,
+            field=f"output '{output.name}'",
+            expected="one of " + ", ".join(run.names),
+        )
     v = run[name].values
     if v.size == 0:
         raise ReductionError(f"channel {name!r} is empty", source=run.id, field=f"output '{output.name}'")
@@ -127,9 +151,12 @@ def _numbered(run, prefix: str, output: Output) -> list[str]:
         return list(output.channels)
     names = sorted((n for n in run.names if re.fullmatch(prefix + r"\d+", n)), key=lambda n: int(n[1:]))
     if not names:
-        raise ReductionError(f"simulated run has no {prefix}1, {prefix}2 ... channels for output "
-                             f"{output.name!r}", source=run.id, field=f"output '{output.name}'",
-                             expected="one of " + ", ".join(run.names))
+        raise ReductionError(
+            f"simulated run has no {prefix}1, {prefix}2 ... channels for output {output.name!r}",
+            source=run.id,
+            field=f"output '{output.name}'",
+            expected="one of " + ", ".join(run.names),
+        )
     return names
 
 
@@ -158,9 +185,12 @@ def evaluate(run, outputs: list[Output]) -> dict[str, float]:
             else:
                 axes = [f"accel_{o.body}_{d}" for d in "xyz" if f"accel_{o.body}_{d}" in run]
                 if not axes:
-                    raise ReductionError(f"simulated run has no accel_{o.body}_x/y/z channel for output "
-                                         f"{o.name!r}", source=run.id, field=f"output '{o.name}'",
-                                         expected="one of " + ", ".join(run.names))
+                    raise ReductionError(
+                        f"simulated run has no accel_{o.body}_x/y/z channel for output {o.name!r}",
+                        source=run.id,
+                        field=f"output '{o.name}'",
+                        expected="one of " + ", ".join(run.names),
+                    )
                 mag = np.sqrt(sum(_channel(run, a, o) ** 2 for a in axes))
                 out[o.name] = float(mag.max())
         elif f == "stroke":
@@ -175,19 +205,23 @@ def evaluate(run, outputs: list[Output]) -> dict[str, float]:
             thr = o.threshold if o.threshold is not None else 0.02 * float(np.max(v))
             out[o.name] = float(max(contact_phases(v, thr) - 1, 0)) if thr > 0 else 0.0
         elif f == "final_position":
-            names = list(o.channels) if o.channels else [f"disp_{o.body}_{d}" for d in "xyz"
-                                                          if f"disp_{o.body}_{d}" in run]
+            names = (
+                list(o.channels) if o.channels else [f"disp_{o.body}_{d}" for d in "xyz" if f"disp_{o.body}_{d}" in run]
+            )
             if not names:
-                raise ReductionError(f"simulated run has no disp_{o.body}_x/y/z channel for output {o.name!r}",
-                                     source=run.id, field=f"output '{o.name}'",
-                                     expected="one of " + ", ".join(run.names))
+                raise ReductionError(
+                    f"simulated run has no disp_{o.body}_x/y/z channel for output {o.name!r}",
+                    source=run.id,
+                    field=f"output '{o.name}'",
+                    expected="one of " + ", ".join(run.names),
+                )
             moved = 0.0
             for name in names:
                 v = _channel(run, name, o)
                 suffix = name.rsplit("_", 1)[-1] if not o.channels else name
                 out[f"{o.name}.{suffix}"] = float(v[-1])
                 moved += float(v[-1] - v[0]) ** 2
-            out[f"{o.name}.distance"] = moved ** 0.5
+            out[f"{o.name}.distance"] = moved**0.5
         elif f == "peak":
             out[o.name] = float(np.max(_channel(run, o.channel, o)))
         elif f == "min":
@@ -196,9 +230,12 @@ def evaluate(run, outputs: list[Output]) -> dict[str, float]:
             out[o.name] = float(_channel(run, o.channel, o)[-1])
         elif f == "scalar":
             if o.scalar not in run.scalars:
-                raise ReductionError(f"simulated run has no scalar {o.scalar!r} for output {o.name!r}",
-                                     source=run.id, field=f"output '{o.name}'",
-                                     expected="one of " + (", ".join(run.scalars) or "(no scalars)"))
+                raise ReductionError(
+                    f"simulated run has no scalar {o.scalar!r} for output {o.name!r}",
+                    source=run.id,
+                    field=f"output '{o.name}'",
+                    expected="one of " + (", ".join(run.scalars) or "(no scalars)"),
+                )
             out[o.name] = float(run.scalars[o.scalar].value)
     return out
 

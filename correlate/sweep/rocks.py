@@ -35,7 +35,7 @@ rocks, as the size-frequency models assume).
 from __future__ import annotations
 
 import math
-from typing import Annotated, Union
+from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -43,8 +43,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from ..errors import ParameterError
 from .distributions import LogNormal, Normal, TruncatedNormal, Uniform
 
-_Continuous = Annotated[Union[Uniform, Normal, TruncatedNormal, LogNormal], Field(discriminator="distribution")]
-_Bounded = Annotated[Union[Uniform, TruncatedNormal], Field(discriminator="distribution")]
+_Continuous = Annotated[Uniform | Normal | TruncatedNormal | LogNormal, Field(discriminator="distribution")]
+_Bounded = Annotated[Uniform | TruncatedNormal, Field(discriminator="distribution")]
 
 #: Seed-sequence spawn key of the rock stream of a sample (the simulator gets
 #: the sample seed itself; rocks use an independent child stream of it).
@@ -145,32 +145,42 @@ class RockField(BaseModel):
         if self.model == "density":
             density = float(values.get("rocks.density", self.density))
             if not (math.isfinite(density) and density >= 0):
-                raise ParameterError(f"rock density {density} is not a non-negative number",
-                                     field="parameter 'rocks.density'", expected="rocks per square metre >= 0")
+                raise ParameterError(
+                    f"rock density {density} is not a non-negative number",
+                    field="parameter 'rocks.density'",
+                    expected="rocks per square metre >= 0",
+                )
             mean_count = density * area
             # inverse-CDF sampling of the diameter distribution truncated to [dmin, dmax]
             dist = self.diameter._frozen()
             c_lo, c_hi = dist.cdf(dmin / s), dist.cdf(dmax / s)
             if not c_hi > c_lo:
-                raise ParameterError("the diameter distribution has no probability between min_diameter and "
-                                     "max_diameter", field="key 'rocks.diameter'",
-                                     expected="a distribution overlapping [min_diameter, max_diameter]")
+                raise ParameterError(
+                    "the diameter distribution has no probability between min_diameter and max_diameter",
+                    field="key 'rocks.diameter'",
+                    expected="a distribution overlapping [min_diameter, max_diameter]",
+                )
 
             def draw(n):
                 return dist.ppf(c_lo + (c_hi - c_lo) * rng.random(n)) * s
         else:
             k = float(values.get("rocks.abundance", self.abundance))
             if not 0 < k < 1:
-                raise ParameterError(f"rock abundance {k} is outside (0, 1)",
-                                     field="parameter 'rocks.abundance'", expected="0 < k < 1")
+                raise ParameterError(
+                    f"rock abundance {k} is outside (0, 1)", field="parameter 'rocks.abundance'", expected="0 < k < 1"
+                )
             d, cdf, per_m2 = _golombek_rapp_table(k, dmin, dmax)
             mean_count = per_m2 * area
 
             def draw(n):
                 return np.interp(rng.random(n), cdf, d)
+
         if mean_count > MAX_ROCKS:
-            raise ParameterError(f"the rock field would hold about {mean_count:.0f} rocks",
-                                 field="key 'rocks'", expected=f"at most {MAX_ROCKS} rocks in the area")
+            raise ParameterError(
+                f"the rock field would hold about {mean_count:.0f} rocks",
+                field="key 'rocks'",
+                expected=f"at most {MAX_ROCKS} rocks in the area",
+            )
         n = int(rng.poisson(mean_count))
         diam = draw(n)
         x = (self.center[0] + (rng.random(n) - 0.5) * self.area[0]) * s

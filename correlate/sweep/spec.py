@@ -115,8 +115,16 @@ class SweepSpec(BaseModel):
         if self.task and s.task is None:
             raise ValueError("a [task] table only applies with sweep.task")
         if s.task is not None:
-            given = [k for k, v in (("sweep.model", s.model), ("sweep.effects", s.effects),
-                                    ("[overrides]", self.overrides), ("[rocks]", self.rocks)) if v]
+            given = [
+                k
+                for k, v in (
+                    ("sweep.model", s.model),
+                    ("sweep.effects", s.effects),
+                    ("[overrides]", self.overrides),
+                    ("[rocks]", self.rocks),
+                )
+                if v
+            ]
             if given:
                 raise ValueError(f"{given[0]} only applies to the simulator (sweep.configuration), not to a task")
         names = [o.name for o in self.outputs]
@@ -173,8 +181,21 @@ def _clean_loc(loc: tuple) -> list:
     return parts
 
 
-_MEMBER_LABELS = {"float", "int", "str", "bool", "list[float]", "list[str]", "dict[str,any]",
-                  "Uniform", "Normal", "TruncatedNormal", "LogNormal", "Choice", "Grid"}
+_MEMBER_LABELS = {
+    "float",
+    "int",
+    "str",
+    "bool",
+    "list[float]",
+    "list[str]",
+    "dict[str,any]",
+    "Uniform",
+    "Normal",
+    "TruncatedNormal",
+    "LogNormal",
+    "Choice",
+    "Grid",
+}
 
 
 def _format_loc(loc) -> str:
@@ -208,8 +229,9 @@ def schema_error(exc: ValidationError, source) -> SchemaError:
         expected = "distribution = " + " | ".join(repr(n) for n in DISTRIBUTION_NAMES)
     # other members of the same union failing too are not other problems
     head = _clean_loc(tuple(e.get("loc", ())))[:2]
-    others = len({tuple(_clean_loc(tuple(x.get("loc", ())))) for x in errs
-                  if _clean_loc(tuple(x.get("loc", ())))[:2] != head})
+    others = len(
+        {tuple(_clean_loc(tuple(x.get("loc", ())))) for x in errs if _clean_loc(tuple(x.get("loc", ())))[:2] != head}
+    )
     if others:
         msg += f" (and {others} more problem{'s' if others > 1 else ''})"
     return SchemaError(msg, source=source, field=f"key {loc}" if loc else None, expected=expected)
@@ -253,20 +275,23 @@ def _check_units(spec: SweepSpec, source) -> None:
             try:
                 _parse(dist.unit)
             except CorrelateError as exc:
-                raise SchemaError(exc.problem, source=source, field=f"key inputs.{_key(name)}.unit",
-                                  expected=exc.expected) from None
+                raise SchemaError(
+                    exc.problem, source=source, field=f"key inputs.{_key(name)}.unit", expected=exc.expected
+                ) from None
     if spec.rocks is not None:
         from ..units import check_unit
 
         try:
             check_unit(spec.rocks.unit, "displacement")
         except CorrelateError as exc:
-            raise SchemaError(exc.problem, source=source, field="key rocks.unit",
-                              expected="a unit of length such as m or mm") from None
+            raise SchemaError(
+                exc.problem, source=source, field="key rocks.unit", expected="a unit of length such as m or mm"
+            ) from None
     for name, value in spec.overrides.items():
         if isinstance(value, float) and not math.isfinite(value):
-            raise SchemaError(f"override {name!r} is not a finite number", source=source,
-                              field=f"key overrides.{_key(name)}")
+            raise SchemaError(
+                f"override {name!r} is not a finite number", source=source, field=f"key overrides.{_key(name)}"
+            )
 
 
 def load_spec(path: str | Path) -> SweepSpec:
@@ -292,6 +317,7 @@ def load_spec(path: str | Path) -> SweepSpec:
         # Python 3.11's TOMLDecodeError has the position only in its text
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
         problem = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc)) if m else str(exc)
-        raise SchemaError(f"not valid TOML: {problem}", source=path,
-                          field=f"line {m.group(1)}" if m else None, expected="TOML syntax") from None
+        raise SchemaError(
+            f"not valid TOML: {problem}", source=path, field=f"line {m.group(1)}" if m else None, expected="TOML syntax"
+        ) from None
     return parse_spec(data, source=path)

@@ -61,7 +61,7 @@ def _write_json(data: dict, path: Path) -> None:
 
 
 def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 class ResultStore:
@@ -77,7 +77,7 @@ class ResultStore:
 
     # --- opening ------------------------------------------------------
     @classmethod
-    def open(cls, path, spec, design, *, fresh: bool = False) -> "ResultStore":
+    def open(cls, path, spec, design, *, fresh: bool = False) -> ResultStore:
         """Open the folder for ``spec``: create it, or resume the same sweep.
 
         Raises
@@ -89,24 +89,35 @@ class ResultStore:
         """
         store = cls(path)
         if store.path.exists() and not store.path.is_dir():
-            raise ParameterError("the results path is a file, not a folder", source=store.path,
-                                 expected="a new or existing sweep results folder")
+            raise ParameterError(
+                "the results path is a file, not a folder",
+                source=store.path,
+                expected="a new or existing sweep results folder",
+            )
         if store.manifest_path.exists():
             manifest = store.manifest()
             if fresh:
                 store.clear()
             elif manifest.get("spec_digest") != spec.digest():
-                raise ParameterError("this folder holds the results of a different sweep spec", source=store.path,
-                                     field="manifest.json spec_digest",
-                                     expected="the same spec to resume, --out elsewhere, or --fresh to start over")
+                raise ParameterError(
+                    "this folder holds the results of a different sweep spec",
+                    source=store.path,
+                    field="manifest.json spec_digest",
+                    expected="the same spec to resume, --out elsewhere, or --fresh to start over",
+                )
             else:
                 if manifest.get("n_samples") != len(design):
-                    raise ParameterError(f"stored design has {manifest.get('n_samples')} samples, spec "
-                                         f"gives {len(design)}", source=store.manifest_path)
+                    raise ParameterError(
+                        f"stored design has {manifest.get('n_samples')} samples, spec gives {len(design)}",
+                        source=store.manifest_path,
+                    )
                 return store
         elif store.path.exists() and any(p.name != ".DS_Store" for p in store.path.iterdir()):
-            raise ParameterError("the results folder exists, is not empty and has no manifest.json",
-                                 source=store.path, expected="a new folder or an earlier sweep's results folder")
+            raise ParameterError(
+                "the results folder exists, is not empty and has no manifest.json",
+                source=store.path,
+                expected="a new folder or an earlier sweep's results folder",
+            )
         store._create(spec, design)
         return store
 
@@ -116,22 +127,25 @@ class ResultStore:
         self.parts_dir.mkdir(parents=True, exist_ok=True)
         frame = design.frame.merge(design.unit_frame(), on="sample_id")
         _write_parquet(frame, self.design_path)
-        _write_json({
-            "format": FORMAT,
-            "title": spec.title,
-            "spec_source": spec.source,
-            "spec_digest": spec.digest(),
-            "spec": spec.canonical(),
-            "method": design.method,
-            "seed": spec.sweep.seed,
-            "n_samples": len(design),
-            "inputs": design.names,
-            "random_inputs": design.random_names,
-            "grid_inputs": design.grid_names,
-            "input_units": design.units,
-            "correlate_version": __version__,
-            "created": _now(),
-        }, self.manifest_path)
+        _write_json(
+            {
+                "format": FORMAT,
+                "title": spec.title,
+                "spec_source": spec.source,
+                "spec_digest": spec.digest(),
+                "spec": spec.canonical(),
+                "method": design.method,
+                "seed": spec.sweep.seed,
+                "n_samples": len(design),
+                "inputs": design.names,
+                "random_inputs": design.random_names,
+                "grid_inputs": design.grid_names,
+                "input_units": design.units,
+                "correlate_version": __version__,
+                "created": _now(),
+            },
+            self.manifest_path,
+        )
 
     def clear(self) -> None:
         """Remove this sweep's files (manifest, design, parts) and nothing else."""
@@ -155,8 +169,9 @@ class ResultStore:
         except (OSError, json.JSONDecodeError) as exc:
             raise InputError(f"manifest.json cannot be read: {exc}", source=self.manifest_path) from None
         if data.get("format") != FORMAT:
-            raise InputError(f"unknown results format {data.get('format')!r}", source=self.manifest_path,
-                             expected=FORMAT)
+            raise InputError(
+                f"unknown results format {data.get('format')!r}", source=self.manifest_path, expected=FORMAT
+            )
         return data
 
     def part_files(self) -> list[Path]:
@@ -173,12 +188,18 @@ class ResultStore:
         for p in self.part_files():
             try:
                 frames.append(pq.read_table(p).to_pandas())
-            except Exception as exc:  # noqa: BLE001 - pyarrow raises several types for a damaged file
-                raise InputError(f"result part cannot be read: {exc}", source=p,
-                                 expected="a Parquet file written by correlate sweep") from None
+            except Exception as exc:  # noqa: BLE001  pyarrow raises many types on a damaged part
+                raise InputError(
+                    f"result part cannot be read: {exc}", source=p, expected="a Parquet file written by correlate sweep"
+                ) from None
         if not frames:
-            return pd.DataFrame({"sample_id": pd.Series([], dtype="int64"), "status": pd.Series([], dtype=str),
-                                 "error": pd.Series([], dtype=str)})
+            return pd.DataFrame(
+                {
+                    "sample_id": pd.Series([], dtype="int64"),
+                    "status": pd.Series([], dtype=str),
+                    "error": pd.Series([], dtype=str),
+                }
+            )
         frames = [f for f in frames if len(f)]
         frame = pd.concat(frames, ignore_index=True, sort=False) if frames else pd.DataFrame()
         frame = frame.drop_duplicates("sample_id", keep="last").sort_values("sample_id", kind="stable")

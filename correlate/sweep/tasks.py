@@ -12,7 +12,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -43,8 +43,15 @@ class SimulatorTask:
         More keyword arguments of ``correlate.sim.simulate``.
     """
 
-    def __init__(self, configuration: str, model: str | None = None, effects=(), overrides=None,
-                 rocks=None, options: dict | None = None):
+    def __init__(
+        self,
+        configuration: str,
+        model: str | None = None,
+        effects=(),
+        overrides=None,
+        rocks=None,
+        options: dict | None = None,
+    ):
         self.configuration = configuration
         self.model = model
         self.effects = list(effects or ())
@@ -78,15 +85,19 @@ class SimulatorTask:
         try:
             return importlib.import_module("correlate.sim")
         except ImportError as exc:
-            raise SolverError(f"the simulator is not available ({exc})", source="correlate.sim",
-                              expected="correlate.sim.simulate") from None
+            raise SolverError(
+                f"the simulator is not available ({exc})", source="correlate.sim", expected="correlate.sim.simulate"
+            ) from None
 
     def _model(self, sim):
         if self._model_obj is None and (self.model is not None or self.effects):
             Model = getattr(sim, "Model", None)
             if Model is None or not hasattr(Model, "named"):
-                raise SolverError("the simulator has no Model.named to build the model from",
-                                  source="correlate.sim", field=f"model {self.model!r}")
+                raise SolverError(
+                    "the simulator has no Model.named to build the model from",
+                    source="correlate.sim",
+                    field=f"model {self.model!r}",
+                )
             model = Model.named(self.model) if self.model is not None else Model()
             for eff in self.effects:
                 if isinstance(eff, str):
@@ -95,8 +106,11 @@ class SimulatorTask:
                     params = dict(eff)
                     name = params.pop("name", None)
                     if name is None:
-                        raise SchemaError("an effect table needs a name", field="key sweep.effects",
-                                          expected='{name = "heat_loss", h = 12.0}')
+                        raise SchemaError(
+                            "an effect table needs a name",
+                            field="key sweep.effects",
+                            expected='{name = "heat_loss", h = 12.0}',
+                        )
                 model = model.with_effect(name, **params)
             self._model_obj = model
         return self._model_obj
@@ -114,8 +128,10 @@ class SimulatorTask:
             cfg = importlib.import_module("correlate.sim.config")
         except ImportError:
             return False
-        return any(isinstance(obj, type) and issubclass(obj, BaseModel) and "rocks" in obj.model_fields
-                   for obj in vars(cfg).values())
+        return any(
+            isinstance(obj, type) and issubclass(obj, BaseModel) and "rocks" in obj.model_fields
+            for obj in vars(cfg).values()
+        )
 
     def check(self) -> None:
         """Fail early, in the calling process, when the simulator cannot run
@@ -127,8 +143,11 @@ class SimulatorTask:
         if self.rocks is not None and not self.rocks_supported(sim):
             raise ParameterError(
                 f"the simulator does not support rock fields yet, so the [rocks] table cannot be passed to it "
-                f"(as the override {self.rocks.override!r})", source=str(self.configuration), field="key rocks",
-                expected="a spec without [rocks], or a simulator with rock support")
+                f"(as the override {self.rocks.override!r})",
+                source=str(self.configuration),
+                field="key rocks",
+                expected="a spec without [rocks], or a simulator with rock support",
+            )
 
     def __call__(self, inputs: dict[str, Any], seed: int) -> Run:
         sim = self._sim()
@@ -152,17 +171,23 @@ class SimulatorTask:
         except CorrelateError as exc:
             # only an error about the rock key itself (not e.g. a configuration whose name holds "rocks")
             field = str(getattr(exc, "field", "") or "")
-            if self.rocks is not None and ("rocks" in field or self.rocks.override in field) \
-                    and not getattr(sim, "SUPPORTS_ROCKS", False):
+            if (
+                self.rocks is not None
+                and ("rocks" in field or self.rocks.override in field)
+                and not getattr(sim, "SUPPORTS_ROCKS", False)
+            ):
                 raise ParameterError(
                     "this simulator does not support rock fields: it rejected the override "
-                    f"{self.rocks.override!r} ({exc.problem})", source=str(self.configuration),
+                    f"{self.rocks.override!r} ({exc.problem})",
+                    source=str(self.configuration),
                     field=f"override '{self.rocks.override}'",
-                    expected="a simulator that accepts a rock list, or a spec without [rocks]") from None
+                    expected="a simulator that accepts a rock list, or a spec without [rocks]",
+                ) from None
             raise
         if not isinstance(run, Run):
-            raise SolverError(f"correlate.sim.simulate returned {type(run).__name__}, not a Run",
-                              source="correlate.sim")
+            raise SolverError(
+                f"correlate.sim.simulate returned {type(run).__name__}, not a Run", source="correlate.sim"
+            )
         if extra:
             run.meta[EXTRA_KEY] = {**run.meta.get(EXTRA_KEY, {}), **extra}
         return run
@@ -183,20 +208,29 @@ def load_task(path: str, kwargs: dict | None = None, source=None):
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
-        raise SchemaError(f"cannot import the task module {module_name!r} ({exc})", source=source,
-                          field="key sweep.task", expected="an importable 'package.module:callable'") from None
+        raise SchemaError(
+            f"cannot import the task module {module_name!r} ({exc})",
+            source=source,
+            field="key sweep.task",
+            expected="an importable 'package.module:callable'",
+        ) from None
     obj = module
     for part in attr.split("."):
         if not hasattr(obj, part):
-            raise SchemaError(f"module {module_name!r} has no {attr!r}", source=source, field="key sweep.task",
-                              expected="an importable 'package.module:callable'")
+            raise SchemaError(
+                f"module {module_name!r} has no {attr!r}",
+                source=source,
+                field="key sweep.task",
+                expected="an importable 'package.module:callable'",
+            )
         obj = getattr(obj, part)
     if inspect.isclass(obj):
         try:
             return obj(**(kwargs or {}))
         except TypeError as exc:
-            raise SchemaError(f"the task {path!r} does not take these arguments: {exc}", source=source,
-                              field="key task") from None
+            raise SchemaError(
+                f"the task {path!r} does not take these arguments: {exc}", source=source, field="key task"
+            ) from None
     if kwargs:
         import functools
 
@@ -205,6 +239,7 @@ def load_task(path: str, kwargs: dict | None = None, source=None):
 
 
 # --- synthetic tasks ---------------------------------------------------------
+
 
 class Ishigami:
     """The Ishigami function, a standard test of global sensitivity analysis.
@@ -219,7 +254,7 @@ class Ishigami:
 
     def __call__(self, inputs, seed) -> dict[str, float]:
         x1, x2, x3 = inputs["x1"], inputs["x2"], inputs["x3"]
-        return {"y": math.sin(x1) + self.a * math.sin(x2) ** 2 + self.b * x3 ** 4 * math.sin(x1)}
+        return {"y": math.sin(x1) + self.a * math.sin(x2) ** 2 + self.b * x3**4 * math.sin(x1)}
 
     def indices(self) -> dict[str, dict[str, float]]:
         """Analytic first-order (S1) and total (ST) Sobol indices.
@@ -229,12 +264,14 @@ class Ishigami:
         ``S1 = (V1, V2, 0) / V``, ``ST = (V1 + V13, V2, V13) / V``.
         """
         a, b, pi = self.a, self.b, math.pi
-        v1 = 0.5 * (1 + b * pi ** 4 / 5) ** 2
+        v1 = 0.5 * (1 + b * pi**4 / 5) ** 2
         v2 = a * a / 8
-        v13 = b * b * pi ** 8 * (1 / 18 - 1 / 50)
+        v13 = b * b * pi**8 * (1 / 18 - 1 / 50)
         v = v1 + v2 + v13
-        return {"S1": {"x1": v1 / v, "x2": v2 / v, "x3": 0.0},
-                "ST": {"x1": (v1 + v13) / v, "x2": v2 / v, "x3": v13 / v}}
+        return {
+            "S1": {"x1": v1 / v, "x2": v2 / v, "x3": 0.0},
+            "ST": {"x1": (v1 + v13) / v, "x2": v2 / v, "x3": v13 / v},
+        }
 
 
 class SyntheticDrop:
@@ -245,8 +282,13 @@ class SyntheticDrop:
     (penetration below the first-contact point [m]).
     """
 
-    KEYS = {"impact.velocity": "v_impact", "contact_duration": "contact_duration",
-            "restitution": "restitution", "p_peak": "p_peak", "f_peak": "f_peak"}
+    KEYS: ClassVar[dict[str, str]] = {
+        "impact.velocity": "v_impact",
+        "contact_duration": "contact_duration",
+        "restitution": "restitution",
+        "p_peak": "p_peak",
+        "f_peak": "f_peak",
+    }
 
     def __init__(self, noise_accel: float = 0.0, sample_rate: float = 10_000.0):
         self.noise_accel = float(noise_accel)
@@ -257,15 +299,18 @@ class SyntheticDrop:
 
         unknown = sorted(set(inputs) - set(self.KEYS))
         if unknown:
-            raise ParameterError(f"SyntheticDrop has no input {unknown[0]!r}", field=f"parameter '{unknown[0]}'",
-                                 expected="one of " + ", ".join(self.KEYS))
+            raise ParameterError(
+                f"SyntheticDrop has no input {unknown[0]!r}",
+                field=f"parameter '{unknown[0]}'",
+                expected="one of " + ", ".join(self.KEYS),
+            )
         kw = {self.KEYS[k]: float(v) for k, v in inputs.items()}
-        drop = AnalyticDrop(noise_accel=self.noise_accel, sample_rate=self.sample_rate,
-                            seed=int(seed) % 2**32, **kw)
+        drop = AnalyticDrop(noise_accel=self.noise_accel, sample_rate=self.sample_rate, seed=int(seed) % 2**32, **kw)
         run = drop.run(run_id="synthetic")
         z = run["disp_plate_z"]
-        return run.with_channel(z.with_values(np.maximum(-z.values, 0.0) * (z.time >= 0), name="stroke",
-                                              meta={"location": "bag1"}))
+        return run.with_channel(
+            z.with_values(np.maximum(-z.values, 0.0) * (z.time >= 0), name="stroke", meta={"location": "bag1"})
+        )
 
 
 class VentedBagDrop:
@@ -277,7 +322,7 @@ class VentedBagDrop:
     ``bag.radius`` [m] inflated to gauge pressure ``bag.pressure`` [Pa].  The
     gas is ideal with ratio of specific heats ``gas.gamma``; it leaves through
     a vent of effective area ``vent.cda`` [m^2] with the orifice law of
-    physics.md sec. 2, and the gas left in the bag expands isentropically, so
+    docs/physics.md sec. 2, and the gas left in the bag expands isentropically, so
     ``p = p0 (rho / rho0)^gamma``.  The force is the gauge pressure on the
     contact circle, ``(p - p_amb) pi h (2R - h)``; the run ends when the
     impactor separates or after ``t_end`` [s].
@@ -286,11 +331,24 @@ class VentedBagDrop:
     ``stroke`` [m] and ``P1`` [Pa] (absolute), sampled every ``dt`` [s].
     """
 
-    DEFAULTS = {"impact.velocity": 10.0, "impactor.mass": 4.9, "bag.radius": 0.36,
-                "bag.pressure": 15e3, "vent.cda": 0.7 * 6.284e-4, "gas.gamma": 1.4}
+    DEFAULTS: ClassVar[dict[str, float]] = {
+        "impact.velocity": 10.0,
+        "impactor.mass": 4.9,
+        "bag.radius": 0.36,
+        "bag.pressure": 15e3,
+        "vent.cda": 0.7 * 6.284e-4,
+        "gas.gamma": 1.4,
+    }
 
-    def __init__(self, p_amb: float = 1.0e5, t0: float = 300.0, r_gas: float = 296.8,
-                 t_end: float = 0.3, dt: float = 1e-4, rtol: float = 1e-7):
+    def __init__(
+        self,
+        p_amb: float = 1.0e5,
+        t0: float = 300.0,
+        r_gas: float = 296.8,
+        t_end: float = 0.3,
+        dt: float = 1e-4,
+        rtol: float = 1e-7,
+    ):
         self.p_amb, self.t0, self.r_gas = float(p_amb), float(t0), float(r_gas)
         self.t_end, self.dt, self.rtol = float(t_end), float(dt), float(rtol)
 
@@ -299,16 +357,21 @@ class VentedBagDrop:
 
         unknown = sorted(set(inputs) - set(self.DEFAULTS))
         if unknown:
-            raise ParameterError(f"VentedBagDrop has no input {unknown[0]!r}", field=f"parameter '{unknown[0]}'",
-                                 expected="one of " + ", ".join(self.DEFAULTS))
+            raise ParameterError(
+                f"VentedBagDrop has no input {unknown[0]!r}",
+                field=f"parameter '{unknown[0]}'",
+                expected="one of " + ", ".join(self.DEFAULTS),
+            )
         p = {**self.DEFAULTS, **{k: float(v) for k, v in inputs.items()}}
-        v0, mass, R, g, cda = (p["impact.velocity"], p["impactor.mass"], p["bag.radius"],
-                               p["gas.gamma"], p["vent.cda"])
+        v0, mass, R, g, cda = (p["impact.velocity"], p["impactor.mass"], p["bag.radius"], p["gas.gamma"], p["vent.cda"])
         p0 = self.p_amb + p["bag.pressure"]
         if min(v0, mass, R, p["bag.pressure"], g - 1.0) <= 0 or cda < 0:
-            raise ParameterError("VentedBagDrop needs positive speed, mass, radius, gauge pressure and gamma > 1",
-                                 field="parameters", expected="physical values")
-        v_bag = 4.0 / 3.0 * math.pi * R ** 3
+            raise ParameterError(
+                "VentedBagDrop needs positive speed, mass, radius, gauge pressure and gamma > 1",
+                field="parameters",
+                expected="physical values",
+            )
+        v_bag = 4.0 / 3.0 * math.pi * R**3
         rho0 = p0 / (self.r_gas * self.t0)
         m0 = rho0 * v_bag
         q_crit = (2.0 / (g + 1.0)) ** (g / (g - 1.0))
@@ -335,8 +398,15 @@ class VentedBagDrop:
 
         separated.terminal, separated.direction = True, -1
         t_eval = np.arange(0.0, self.t_end + 0.5 * self.dt, self.dt)
-        sol = solve_ivp(rhs, (0.0, self.t_end), [0.0, v0, m0], t_eval=t_eval, events=separated,
-                        rtol=self.rtol, atol=[1e-9, 1e-7, 1e-9 * m0])
+        sol = solve_ivp(
+            rhs,
+            (0.0, self.t_end),
+            [0.0, v0, m0],
+            t_eval=t_eval,
+            events=separated,
+            rtol=self.rtol,
+            atol=[1e-9, 1e-7, 1e-9 * m0],
+        )
         if not sol.success:
             raise SolverError(f"VentedBagDrop integration failed: {sol.message}")
         h = np.clip(sol.y[0], 0.0, R)
@@ -345,10 +415,21 @@ class VentedBagDrop:
         if not (np.all(np.isfinite(accel)) and np.all(np.isfinite(pres))):
             raise SolverError("VentedBagDrop produced non-finite values")
         common = dict(dt=self.dt, t0=0.0)
-        return Run("vented_bag_drop", [
-            Channel("accel_impactor_x", "acceleration", accel, meta={"location": "impactor", "direction": "x"},
-                    **common),
-            Channel("stroke", "displacement", h, meta={"location": "bag1"}, **common),
-            Channel("P1", "pressure", pres, meta={"location": "bag1", "bag": 1, "pressure_reference": "absolute"},
-                    **common),
-        ], configuration="vented-bag-drop", meta={"kind": "simulated"})
+        return Run(
+            "vented_bag_drop",
+            [
+                Channel(
+                    "accel_impactor_x", "acceleration", accel, meta={"location": "impactor", "direction": "x"}, **common
+                ),
+                Channel("stroke", "displacement", h, meta={"location": "bag1"}, **common),
+                Channel(
+                    "P1",
+                    "pressure",
+                    pres,
+                    meta={"location": "bag1", "bag": 1, "pressure_reference": "absolute"},
+                    **common,
+                ),
+            ],
+            configuration="vented-bag-drop",
+            meta={"kind": "simulated"},
+        )

@@ -12,8 +12,9 @@ APP = ROOT / "app.py"
 
 
 def _fixtures():
-    spec = importlib.util.spec_from_file_location("report_fixtures_for_app",
-                                                  ROOT / "tests" / "report" / "report_fixtures.py")
+    spec = importlib.util.spec_from_file_location(
+        "report_fixtures_for_app", ROOT / "tests" / "report" / "report_fixtures.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod

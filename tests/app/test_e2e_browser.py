@@ -28,11 +28,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test_artifacts"
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 try:
     import playwright.sync_api  # noqa: F401
+
     HAVE_PLAYWRIGHT = True
 except ImportError:
     HAVE_PLAYWRIGHT = False
@@ -53,12 +62,30 @@ def _free_port() -> int:
 def dashboard(env_extra):
     port = _free_port()
     env = {**os.environ, **env_extra, "PYTHONUNBUFFERED": "1"}
-    log = open(ARTIFACTS / "streamlit.log", "w")
+    log = open(ARTIFACTS / "streamlit.log", "w")  # noqa: SIM115  held open for the server's lifetime
     proc = subprocess.Popen(
-        [sys.executable, "-m", "streamlit", "run", str(ROOT / "app.py"), "--server.headless", "true",
-         "--server.port", str(port), "--server.address", "127.0.0.1", "--browser.gatherUsageStats", "false",
-         "--server.fileWatcherType", "none"],
-        cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+        [
+            sys.executable,
+            "-m",
+            "streamlit",
+            "run",
+            str(ROOT / "app.py"),
+            "--server.headless",
+            "true",
+            "--server.port",
+            str(port),
+            "--server.address",
+            "127.0.0.1",
+            "--browser.gatherUsageStats",
+            "false",
+            "--server.fileWatcherType",
+            "none",
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -98,8 +125,11 @@ def _bundled_env(tmp_path):
 
     root = tmp_path / "test_data"
     shutil.copytree(ROOT / "test_data" / "hidden_heat_loss", root / "hidden_heat_loss")
-    return {"CORRELATE_TEST_DATA": str(root), "CORRELATE_CAMPAIGN": str(root / "hidden_heat_loss"),
-            "CORRELATE_WORKSPACE": str(tmp_path / "ws")}, "hidden_heat_loss"
+    return {
+        "CORRELATE_TEST_DATA": str(root),
+        "CORRELATE_CAMPAIGN": str(root / "hidden_heat_loss"),
+        "CORRELATE_WORKSPACE": str(tmp_path / "ws"),
+    }, "hidden_heat_loss"
 
 
 def _wait_idle(page, timeout=60_000):
@@ -107,7 +137,8 @@ def _wait_idle(page, timeout=60_000):
     page.wait_for_function(
         "() => !document.querySelector('[data-testid=\"stStatusWidget\"]')"
         " || !document.querySelector('[data-testid=\"stStatusWidget\"]').innerText.includes('Running')",
-        timeout=timeout)
+        timeout=timeout,
+    )
 
 
 def test_dashboard_loop_in_browser(browser, tmp_path):
@@ -181,8 +212,9 @@ def test_report_opens_offline_in_browser(browser, tmp_path):
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(out.as_uri(), wait_until="load")
     n_divs = page.locator("div.plotly-graph-div").count()
-    page.wait_for_function(f"() => document.querySelectorAll('div.plotly-graph-div .main-svg').length >= {n_divs}",
-                           timeout=30_000)
+    page.wait_for_function(
+        f"() => document.querySelectorAll('div.plotly-graph-div .main-svg').length >= {n_divs}", timeout=30_000
+    )
     assert n_divs >= 1
     assert page.locator("section[data-section]").count() == 11
     page.screenshot(path=str(ARTIFACTS / "report.png"), full_page=False)

@@ -66,16 +66,16 @@ def test_diagnose_add_calibrate_undo(loop_app):
     ranking = frame(at, "LM_eff")
     assert ranking["effect"].tolist() == [s["name"] for s in d["screen"]["scores"]]
     top = d["accepted"]
-    assert top == "heat_loss"   # the campaign's hidden effect (TRUTH.md), found by the score test
+    assert top == "heat_loss"  # the campaign's hidden effect (TRUTH.md), found by the score test
     assert at.selectbox(key="diag_candidate").value == top
-    assert len(at.get("plotly_chart")) >= 1            # what the top candidate would change
+    assert len(at.get("plotly_chart")) >= 1  # what the top candidate would change
     before = current_error(at)
 
     at.button(key="add_top_effect").click().run()
     ok(at)
     assert any("calibrate it on the Model page" in s.value for s in at.success)
     lad = steps(folder)
-    assert [s["label"] for s in lad] == ["baseline", "+ heat_loss"]   # the baseline is recorded first
+    assert [s["label"] for s in lad] == ["baseline", "+ heat_loss"]  # the baseline is recorded first
 
     at.switch_page(state.PAGES["model"]).run()
     ok(at)
@@ -91,7 +91,7 @@ def test_diagnose_add_calibrate_undo(loop_app):
     assert len(lad) == 3
     after = current_error(at)
     assert after == pytest.approx(lad[-1]["summary"]["sse"], rel=1e-5)
-    assert after < before                                   # the error fell
+    assert after < before  # the error fell
 
     # undo to step 0: a new step restoring the baseline model; nothing deleted
     at.selectbox(key="undo_step").set_value(0).run()

@@ -5,8 +5,6 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-import pytest
-
 from correlate.app import state
 from correlate.campaign import Campaign
 from correlate.report import content
@@ -39,8 +37,9 @@ def test_campaign_opens_bundled_by_default(app, bundled):
 
 def test_campaign_features_table_equals_the_api(app, bundled):
     camp = Campaign.load(bundled / "analytic")
-    headers, rows = content.features_rows(content.features(
-        content.reduce_runs(camp.measured_runs(), camp.reduction_settings)))
+    headers, rows = content.features_rows(
+        content.features(content.reduce_runs(camp.measured_runs(), camp.reduction_settings))
+    )
     df = app.dataframe[-1].value
     assert list(df.columns) == headers
     assert df.iloc[:, 0].tolist() == [r[0] for r in rows]
@@ -71,7 +70,7 @@ def test_campaign_reduction_settings_apply(app):
 
 
 def test_campaign_bad_reduction_setting_is_an_error_not_a_traceback(app):
-    app.number_input(key="zero_w0").set_value(5.0)   # window start after its end (0 ms)
+    app.number_input(key="zero_w0").set_value(5.0)  # window start after its end (0 ms)
     app.button(key="FormSubmitter:reduction_form-Apply settings").click().run()
     assert not app.exception
     errors = texts(app, "error")

@@ -12,16 +12,19 @@ from correlate.app import uploads
 from correlate.errors import InputError
 
 
-@pytest.mark.parametrize("name, expected", [
-    ("../../etc/passwd.csv", "passwd.csv"),
-    ("..\\..\\windows\\system32\\x.csv", "x.csv"),
-    ("/abs/path/run.h5", "run.h5"),
-    ("C:\\data\\run 1 (final).csv", "run_1_final_.csv"),
-    ("..", "upload"),
-    (".hidden.csv", "hidden.csv"),
-    ("a\0b.csv", "ab.csv"),
-    ("<script>alert(1)</script>.csv", "script_.csv"),
-])
+@pytest.mark.parametrize(
+    "name, expected",
+    [
+        ("../../etc/passwd.csv", "passwd.csv"),
+        ("..\\..\\windows\\system32\\x.csv", "x.csv"),
+        ("/abs/path/run.h5", "run.h5"),
+        ("C:\\data\\run 1 (final).csv", "run_1_final_.csv"),
+        ("..", "upload"),
+        (".hidden.csv", "hidden.csv"),
+        ("a\0b.csv", "ab.csv"),
+        ("<script>alert(1)</script>.csv", "script_.csv"),
+    ],
+)
 def test_safe_name(name, expected):
     assert uploads.safe_name(name) == expected
 
@@ -68,19 +71,21 @@ def _zip(members):
 
 
 def test_zip_unpacked_inside(tmp_path):
-    data = _zip([("test1/test1.mme", b"Data format edition number  :1.6\r\n"),
-                 ("test1/Channel/test1.001", b"1\r\n")])
+    data = _zip([("test1/test1.mme", b"Data format edition number  :1.6\r\n"), ("test1/Channel/test1.001", b"1\r\n")])
     out = uploads.save_uploads([("test1.zip", data)], tmp_path)
     assert out == [tmp_path / "test1"]
     assert (tmp_path / "test1" / "test1" / "Channel" / "test1.001").read_bytes() == b"1\r\n"
 
 
-@pytest.mark.parametrize("member, message", [
-    ("../evil.txt", "climbs out"),
-    ("a/../../evil.txt", "climbs out"),
-    ("/etc/evil.txt", "absolute"),
-    ("C:/evil.txt", "absolute"),
-])
+@pytest.mark.parametrize(
+    "member, message",
+    [
+        ("../evil.txt", "climbs out"),
+        ("a/../../evil.txt", "climbs out"),
+        ("/etc/evil.txt", "absolute"),
+        ("C:/evil.txt", "absolute"),
+    ],
+)
 def test_zip_slip_refused(tmp_path, member, message):
     ws = tmp_path / "ws"
     with pytest.raises(InputError, match=message):

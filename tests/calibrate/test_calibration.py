@@ -1,13 +1,13 @@
 """Calibration on the toy drop simulator: recovery, identifiability, scalars, bad input."""
 
 import math
+
 import numpy as np
 import pytest
 
 from correlate.calibrate import ChannelTarget, FitParameter, FitProblem, ScalarTarget, calibrate, estimate_noise
 from correlate.calibrate.crossval import cross_validate
-from correlate.calibrate.toy import (TOY_TRUTH, toy_campaign, toy_parameter, toy_predictor, toy_problem,
-                                     toy_simulate)
+from correlate.calibrate.toy import TOY_TRUTH, toy_campaign, toy_parameter, toy_predictor, toy_problem, toy_simulate
 from correlate.data import Channel
 from correlate.errors import ComparisonError, CorrelateWarning, InputError, ParameterError, SolverError
 from correlate.synthetic import AnalyticDrop
@@ -27,7 +27,7 @@ def recovery(clean_campaign):
 
 
 def test_recovers_true_parameters_within_standard_errors(recovery):
-    prob, res = recovery
+    _prob, res = recovery
     assert res.converged
     for p in res.parameters:
         truth = TOY_TRUTH[p.key]
@@ -41,7 +41,7 @@ def test_recovers_true_parameters_within_standard_errors(recovery):
 
 
 def test_result_report_and_dict(recovery):
-    prob, res = recovery
+    _prob, res = recovery
     text = str(res)
     for p in res.parameters:
         assert p.key in text
@@ -70,7 +70,7 @@ def test_simulations_are_counted(clean_campaign):
 
 
 def test_collinear_parameters_are_flagged(clean_campaign):
-    # Cd and A enter the vent flow only as their product (physics.md): perfectly collinear
+    # Cd and A enter the vent flow only as their product (docs/physics.md): perfectly collinear
     measured, settings = clean_campaign
     base = toy_predictor(settings)
 
@@ -80,8 +80,11 @@ def test_collinear_parameters_are_flagged(clean_campaign):
         return base(rid, params)
 
     targets = [ChannelTarget(r, c) for r in measured for c in ("accel_plate_z", "P1")]
-    params = [FitParameter("cd", 0.6, (0.1, 1.0), scale=0.05), FitParameter("area", 0.035, (1e-3, 0.2), scale=3e-3),
-              toy_parameter("bag_volume")]
+    params = [
+        FitParameter("cd", 0.6, (0.1, 1.0), scale=0.05),
+        FitParameter("area", 0.035, (1e-3, 0.2), scale=3e-3),
+        toy_parameter("bag_volume"),
+    ]
     res = calibrate(FitProblem(measured, targets, params, predict_run=predict), max_nfev=30)
     assert res.gamma > 20
     assert set(res.not_identifiable) >= {"cd", "area"}
@@ -99,8 +102,9 @@ def test_insensitive_parameter_is_not_identifiable(clean_campaign):
         return base(rid, params)
 
     prob = toy_problem(measured, settings, free=("vent_cda",))
-    prob = FitProblem(measured, prob.targets, prob.parameters + [FitParameter("unused", 1.0, (0, 2))],
-                      predict_run=predict)
+    prob = FitProblem(
+        measured, prob.targets, prob.parameters + [FitParameter("unused", 1.0, (0, 2))], predict_run=predict
+    )
     res = calibrate(prob)
     assert "unused" in res.not_identifiable and math.isinf(res.gamma)
 
@@ -112,8 +116,12 @@ def test_scalar_targets_only(clean_campaign):
     truth_runs = {rid: toy_simulate({**truth, **s}, run_id=rid) for rid, s in settings.items()}
     targets = []
     for rid, run in truth_runs.items():
-        for key, rel in (("accel_plate_z.peak", 0.02), ("P1.peak", 0.01), ("stroke.peak", 0.02),
-                         ("rebound_velocity", 0.02)):
+        for key, rel in (
+            ("accel_plate_z.peak", 0.02),
+            ("P1.peak", 0.01),
+            ("stroke.peak", 0.02),
+            ("rebound_velocity", 0.02),
+        ):
             from correlate.calibrate import extract_scalar
 
             v = extract_scalar(run, key)
@@ -128,8 +136,12 @@ def test_scalar_targets_only(clean_campaign):
 
 def test_per_run_parameter_only_resimulates_its_run(clean_campaign):
     measured, settings = clean_campaign
-    prob = toy_problem(measured, settings, free=("vent_cda", "bag_volume", "bag_radius"),
-                       extra=[toy_parameter("inflation_pressure", per_run=True)])
+    prob = toy_problem(
+        measured,
+        settings,
+        free=("vent_cda", "bag_volume", "bag_radius"),
+        extra=[toy_parameter("inflation_pressure", per_run=True)],
+    )
     assert len(prob.free_keys) == 3 + len(measured)
     x = prob.values()
     before = prob.n_simulations
@@ -170,6 +182,7 @@ def test_cross_validation_improves_held_out_runs():
 
 # --- bad input --------------------------------------------------------------------
 
+
 def test_value_outside_bounds_is_a_parameter_error():
     with pytest.raises(ParameterError, match="outside its bounds"):
         FitParameter("vent_cda", 0.5, (0.0, 0.1))
@@ -194,8 +207,10 @@ def test_missing_measured_channel_is_a_clear_error(clean_campaign):
 def test_missing_simulated_channel_is_a_clear_error(clean_campaign):
     measured, settings = clean_campaign
     rng = np.random.default_rng(0)
-    m = {rid: r.with_channel(Channel("F1", "force", rng.normal(size=r["P1"].n), dt=r["P1"].dt, t0=r["P1"].t0))
-         for rid, r in measured.items()}
+    m = {
+        rid: r.with_channel(Channel("F1", "force", rng.normal(size=r["P1"].n), dt=r["P1"].dt, t0=r["P1"].t0))
+        for rid, r in measured.items()
+    }
     prob = toy_problem(m, settings, channels=("F1",))
     with pytest.raises(ComparisonError, match="simulation of run .* has no channel 'F1'"):
         calibrate(prob)
@@ -204,8 +219,9 @@ def test_missing_simulated_channel_is_a_clear_error(clean_campaign):
 def test_unknown_run_in_target_is_a_clear_error(clean_campaign):
     measured, settings = clean_campaign
     with pytest.raises(InputError, match="not among the measured runs"):
-        FitProblem(measured, [ChannelTarget("ghost", "P1")], [toy_parameter("vent_cda")],
-                   predict_run=toy_predictor(settings))
+        FitProblem(
+            measured, [ChannelTarget("ghost", "P1")], [toy_parameter("vent_cda")], predict_run=toy_predictor(settings)
+        )
 
 
 def test_fit_that_does_not_converge_warns(clean_campaign):

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from correlate.calibrate import FitParameter, FitProblem, ChannelTarget, calibrate, find_events
+from correlate.calibrate import ChannelTarget, FitParameter, FitProblem, calibrate, find_events
 from correlate.calibrate.failure_map import failure_map
 from correlate.calibrate.ladder import Ladder, LadderStep, ladder_path
 from correlate.calibrate.toy import toy_campaign, toy_problem
@@ -40,8 +40,9 @@ def _offset_problem(offset):
         return run.with_channel(p.with_values(shifted))
 
     targets = [ChannelTarget(run.id, "P1"), ChannelTarget(run.id, "accel_plate_z")]
-    return FitProblem({run.id: run}, targets, [FitParameter("dp", offset, (-1e4, 1e4), scale=10.0)],
-                      predict_run=predict_run)
+    return FitProblem(
+        {run.id: run}, targets, [FitParameter("dp", offset, (-1e4, 1e4), scale=10.0)], predict_run=predict_run
+    )
 
 
 def test_failure_map_finds_phase_and_sign():
@@ -64,7 +65,7 @@ def test_failure_map_of_a_model_without_heat_loss():
     prob = toy_problem(measured, settings)
     res = calibrate(prob)
     fm = failure_map(prob, res.runs_after)
-    # heat loss shows after separation on the pressure (physics.md sec. 3)
+    # heat loss shows after separation on the pressure (docs/physics.md sec. 3)
     assert fm.table.iloc[0]["target"] == "P1"
     assert fm.table.iloc[0]["phase"] in ("after separation", "restitution")
     assert any("after separation" in p for p in fm.features["phrase"])
@@ -78,13 +79,14 @@ def calibrated():
 
 
 def test_ladder_survives_restart_and_failed_steps(tmp_path, calibrated):
-    prob, res = calibrated
+    _prob, res = calibrated
     path = ladder_path(tmp_path / ".correlate" / "store.h5")
     assert path == tmp_path / ".correlate" / "ladder.json"
     lad = Ladder(path, campaign="toy")
     s0 = lad.append(LadderStep.from_calibration(res, label="baseline", effects=[]))
-    s1 = lad.append(LadderStep.from_calibration(res, label="+ heat loss", effects=["heat_loss"],
-                                                effect_added="heat_loss"))
+    s1 = lad.append(
+        LadderStep.from_calibration(res, label="+ heat loss", effects=["heat_loss"], effect_added="heat_loss")
+    )
     assert (s0.index, s1.index) == (0, 1)
     lad.record_failure("+ leak", "SolverError: diverged", effect_added="porosity_leak")
     again = Ladder(path)
@@ -111,7 +113,7 @@ def test_corrupt_ladder_is_reported_and_not_overwritten(tmp_path):
 
 
 def test_ladder_exports_and_figure(tmp_path, calibrated):
-    prob, res = calibrated
+    _prob, res = calibrated
     lad = Ladder(tmp_path / "ladder.json", campaign="toy")
     lad.append(LadderStep.from_calibration(res, label="baseline", effects=[]))
     csv = lad.export_csv(tmp_path / "ladder.csv")

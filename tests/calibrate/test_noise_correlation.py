@@ -28,7 +28,7 @@ def test_cfc600_filtered_noise_matches_the_long_record():
     segs = [cfc_filter(rng.standard_normal(2000), 600, dt=1e-4)[5:185] for _ in range(3)]
     tau, rho1 = noise_correlation_time(segs)
     assert 0.5 * truth < tau < 1.6 * truth, (tau, truth)
-    assert rho1 > 0.8     # strongly correlated from sample to sample, yet tau is only ~5
+    assert rho1 > 0.8  # strongly correlated from sample to sample, yet tau is only ~5
 
 
 def test_stride_thins_the_correlation():

@@ -1,4 +1,4 @@
-"""Calibration on the Pathfinder TEST columns (seed 000 Tables 1-4): fit one table, predict the next.
+"""Calibration on the Pathfinder TEST columns (the JPL paper Tables 1-4): fit one table, predict the next.
 
 The bounds are the figures of docs/pathfinder_calibration.md (current MAE against the test)
 plus a small margin, so that a change that makes the calibration or the prediction worse fails.
@@ -10,11 +10,22 @@ import pytest
 
 pytest.importorskip("correlate.sim")
 
-from correlate.calibrate.tables import (  # noqa: E402
-    FREE, HELD, MODEL_FORM_SIGMA, REL_SIGMA, PRESETS, _feature, default_free, pathfinder_report, render_report,
-    row_items, row_sigma, table_problem)
-from correlate.calibrate.tables import test_conditions as conditions_of  # noqa: E402 (not a test)
-from correlate.errors import InputError  # noqa: E402
+from correlate.calibrate.tables import (
+    FREE,
+    HELD,
+    MODEL_FORM_SIGMA,
+    PRESETS,
+    REL_SIGMA,
+    _feature,
+    default_free,
+    pathfinder_report,
+    render_report,
+    row_items,
+    row_sigma,
+    table_problem,
+)
+from correlate.calibrate.tables import test_conditions as conditions_of
+from correlate.errors import InputError
 
 MARGIN = 1.0  # [% points] on top of the figures reported in docs/pathfinder_calibration.md
 # current figures (docs/pathfinder_calibration.md): fit MAE, predicted MAE [%]
@@ -89,8 +100,10 @@ def test_table3_does_not_identify_the_orifice_but_table4_depends_on_it():
     lo, hi = 0.5, 1.0  # [m^2] the scan's 0.5 m^2 and the preset's upper end
 
     def shifts(table):
-        runs = [simulate(PRESETS[table], model, overrides={**conditions_of(table),
-                                                           "config.layout.orifice_area": a}) for a in (lo, hi)]
+        runs = [
+            simulate(PRESETS[table], model, overrides={**conditions_of(table), "config.layout.orifice_area": a})
+            for a in (lo, hi)
+        ]
         out = {}
         for it in row_items(table):
             if it["test"] is None or not it["counted"]:

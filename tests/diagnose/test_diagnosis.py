@@ -2,7 +2,6 @@
 
 import types
 
-import numpy as np
 import pytest
 
 from correlate.calibrate import calibrate

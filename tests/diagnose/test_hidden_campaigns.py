@@ -28,17 +28,31 @@ DATA = Path(__file__).resolve().parents[2] / "test_data"
 
 #: campaign -> (true library effect, look-alikes the diagnosis may tie it with, parameter, (lo, hi), why)
 HIDDEN = {
-    "hidden_heat_loss": ("heat_loss", set(), "heat_loss.h", (300.0, 2000.0),
-                         "convective h of gas in an impacted bag; the truth C |dT|^(1/3), C = 350, dT 5-25 K, "
-                         "is 600-1030 W/m^2/K"),
-    "hidden_leak": ("porosity_leak", {"pressure_dependent_cd"}, "porosity_leak.area_fraction", (5e-5, 5e-4),
-                    "Darcy truth kappa sqrt(rho dp / 2) = 1.5e-4 at 15 kPa (1e-4 .. 2e-4 over 7-30 kPa)"),
-    "hidden_fabric_elasticity": ("fabric_elasticity", set(), "fabric_elasticity.k", (0.3, 1.0),
-                                 "truth k = 1 at dp = 0 stiffening to 1 / (1 + dp/p_s) = 0.4 at a 30 kPa "
-                                 "pressure rise: a linear fit lies between"),
+    "hidden_heat_loss": (
+        "heat_loss",
+        set(),
+        "heat_loss.h",
+        (300.0, 2000.0),
+        "convective h of gas in an impacted bag; the truth C |dT|^(1/3), C = 350, dT 5-25 K, is 600-1030 W/m^2/K",
+    ),
+    "hidden_leak": (
+        "porosity_leak",
+        {"pressure_dependent_cd"},
+        "porosity_leak.area_fraction",
+        (5e-5, 5e-4),
+        "Darcy truth kappa sqrt(rho dp / 2) = 1.5e-4 at 15 kPa (1e-4 .. 2e-4 over 7-30 kPa)",
+    ),
+    "hidden_fabric_elasticity": (
+        "fabric_elasticity",
+        set(),
+        "fabric_elasticity.k",
+        (0.3, 1.0),
+        "truth k = 1 at dp = 0 stiffening to 1 / (1 + dp/p_s) = 0.4 at a 30 kPa "
+        "pressure rise: a linear fit lies between",
+    ),
 }
 
-#: campaign -> (channel, phase or None for the whole window) where the effect acts (physics.md sec. 3):
+#: campaign -> (channel, phase or None for the whole window) where the effect acts (docs/physics.md sec. 3):
 #: heat loss and leakage show after separation (plateau vs decay), elasticity in the pulse itself
 #: runs: where it is rated (the leak shows most in drop05, the run with the vent taped shut)
 AFFECTED = {
@@ -226,12 +240,12 @@ def test_model_table_errors_name_the_key(tmp_path):
 
     camp = tmp_path / "bad"
     shutil.copytree(DATA / "no_hidden_effect", camp, ignore=shutil.ignore_patterns(".correlate"))
-    text = (camp / "campaign.toml").read_text().replace('window = [0.0, 0.149]', 'window = [0.2, 0.1]')
+    text = (camp / "campaign.toml").read_text().replace("window = [0.0, 0.149]", "window = [0.2, 0.1]")
     (camp / "campaign.toml").write_text(text)
     with pytest.raises(SchemaError) as exc:
         calibrate_campaign(camp)
     assert "model.window" in str(exc.value) and "campaign.toml" in str(exc.value)
-    text = text.replace('window = [0.2, 0.1]', 'windw = [0.0, 0.1]')
+    text = text.replace("window = [0.2, 0.1]", "windw = [0.0, 0.1]")
     (camp / "campaign.toml").write_text(text)
     with pytest.raises(SchemaError) as exc:
         calibrate_campaign(camp)

@@ -13,6 +13,7 @@ from correlate.synthetic import AnalyticDrop
 REPO = Path(__file__).resolve().parents[2]
 TEST_DATA = REPO / "test_data" / "analytic_drop"
 
+
 def _sha256(path: Path) -> str:
     """Digest of a file, or of every file of a folder (sorted by name)."""
     h = hashlib.sha256()
@@ -48,8 +49,9 @@ def drop_run(drop):
 @pytest.fixture(scope="session")
 def generator():
     """The test_data generator module (its RUNS give the exact data of the bundled files)."""
-    spec = importlib.util.spec_from_file_location("generate_analytic_drop",
-                                                  REPO / "test_data" / "generate_analytic_drop.py")
+    spec = importlib.util.spec_from_file_location(
+        "generate_analytic_drop", REPO / "test_data" / "generate_analytic_drop.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+# Unit definitions, independent of pint (NIST SP 811, ISO 80000-3).
+from correlate.constants import G0
 from correlate.errors import CorrelateError, InputError, ParameterError, UnitError
 from correlate.io import read
 from correlate.io.csv import read_csv, write_csv
 
-# Unit definitions, independent of pint (NIST SP 811, ISO 80000-3).
-G0 = 9.80665                 # standard gravity [m/s^2]
-LBF = 0.45359237 * G0        # pound-force [N]
-PSI = LBF / 0.0254 ** 2      # [Pa]
+LBF = 0.45359237 * G0  # pound-force [N]
+PSI = LBF / 0.0254**2  # [Pa]
 
 
 def put(tmp_path, name, text, encoding="utf-8"):
@@ -22,16 +22,19 @@ def put(tmp_path, name, text, encoding="utf-8"):
 
 
 def test_semicolon_decimal_comma_metadata_and_units_row(tmp_path):
-    p = put(tmp_path, "drop.csv",
-            "Test number;drop07\r\n"
-            "Impact velocity;13,5 m/s\r\n"
-            "Operator: A. Tester\r\n"
-            "\r\n"
-            "Time;accel_plate_z;Druck 1;F1\r\n"
-            "ms;g;kPa;lbf\r\n"
-            "0,0;1,0;8,1;100\r\n"
-            "0,1;2,0;8,2;101\r\n"
-            "0,2;-1,5;8,3;102\r\n")
+    p = put(
+        tmp_path,
+        "drop.csv",
+        "Test number;drop07\r\n"
+        "Impact velocity;13,5 m/s\r\n"
+        "Operator: A. Tester\r\n"
+        "\r\n"
+        "Time;accel_plate_z;Druck 1;F1\r\n"
+        "ms;g;kPa;lbf\r\n"
+        "0,0;1,0;8,1;100\r\n"
+        "0,1;2,0;8,2;101\r\n"
+        "0,2;-1,5;8,3;102\r\n",
+    )
     run = read(p)
     assert run.id == "drop07"
     assert run.names == ["accel_plate_z", "Druck 1", "F1"]
@@ -50,8 +53,11 @@ def test_semicolon_decimal_comma_metadata_and_units_row(tmp_path):
 
 
 def test_comma_units_in_names_and_canonical_names(tmp_path):
-    p = put(tmp_path, "a.csv", "Time [s],p1 [psi],ACCEL_Lander_X (m/s^2),Tgas1 [degC]\n"
-                               "0,1,0,20\n0.001,2,1,21\n0.002,3,2,22\n")
+    p = put(
+        tmp_path,
+        "a.csv",
+        "Time [s],p1 [psi],ACCEL_Lander_X (m/s^2),Tgas1 [degC]\n0,1,0,20\n0.001,2,1,21\n0.002,3,2,22\n",
+    )
     run = read(p)
     assert run.names == ["P1", "accel_lander_x", "Tgas1"]
     np.testing.assert_allclose(run["P1"].values, np.array([1, 2, 3]) * PSI, rtol=1e-14)
@@ -70,8 +76,12 @@ def test_tab_delimiter_and_zeit_column(tmp_path):
 
 def test_time_column_option_and_channel_map_and_units_option(tmp_path):
     p = put(tmp_path, "c.csv", "sample clock,ch1,ch2\n0,1,2\n1,2,3\n2,3,4\n")
-    run = read(p, time_column="sample clock", channel_map={"ch1": "P2", "ch2": "stroke"},
-               units={"sample clock": "ms", "ch1": "bar", "ch2": "mm"})
+    run = read(
+        p,
+        time_column="sample clock",
+        channel_map={"ch1": "P2", "ch2": "stroke"},
+        units={"sample clock": "ms", "ch1": "bar", "ch2": "mm"},
+    )
     assert run.names == ["P2", "stroke"]
     np.testing.assert_allclose(run["P2"].values, [1e5, 2e5, 3e5])
     np.testing.assert_allclose(run["stroke"].values, [2e-3, 3e-3, 4e-3])
@@ -114,8 +124,15 @@ def test_time_without_unit_warns_and_is_seconds(tmp_path):
 def test_write_read_round_trip(tmp_path, drop_run):
     units = {"accel_plate_z": "g", "P1": "kPa", "F1": "N", "disp_plate_z": "mm"}
     for delim, dec in ((";", ","), (",", "."), ("\t", ".")):
-        p = write_csv(tmp_path / f"rt{ord(delim)}.csv", drop_run, units=units, time_unit="ms", digits=10,
-                      delimiter=delim, decimal=dec)
+        p = write_csv(
+            tmp_path / f"rt{ord(delim)}.csv",
+            drop_run,
+            units=units,
+            time_unit="ms",
+            digits=10,
+            delimiter=delim,
+            decimal=dec,
+        )
         run = read(p)
         assert run.id == drop_run.id and run.names == drop_run.names
         for ch in drop_run:
@@ -155,10 +172,13 @@ def test_unknown_time_column_option(tmp_path):
     check(ei.value, p, "line 1")
 
 
-@pytest.mark.parametrize("rows, line, word", [
-    ("0,1\n0.1,2\n0.05,3\n", 5, "backwards"),
-    ("0,1\n0.1,2\n0.1,3\n", 5, "duplicate"),
-])
+@pytest.mark.parametrize(
+    "rows, line, word",
+    [
+        ("0,1\n0.1,2\n0.05,3\n", 5, "backwards"),
+        ("0,1\n0.1,2\n0.1,3\n", 5, "duplicate"),
+    ],
+)
 def test_non_monotonic_and_duplicate_time(tmp_path, rows, line, word):
     p = put(tmp_path, "nm.csv", "time,P1\ns,kPa\n" + rows)
     with pytest.raises(InputError, match=word) as ei:
@@ -167,8 +187,9 @@ def test_non_monotonic_and_duplicate_time(tmp_path, rows, line, word):
     assert "increasing" in ei.value.expected
 
 
-@pytest.mark.parametrize("cell, word", [("NaN", "NaN"), ("", "empty field"), ("abc", "text 'abc'"),
-                                        ("1.2.3", "text '1.2.3'")])
+@pytest.mark.parametrize(
+    "cell, word", [("NaN", "NaN"), ("", "empty field"), ("abc", "text 'abc'"), ("1.2.3", "text '1.2.3'")]
+)
 def test_nan_empty_or_text_in_numeric_column(tmp_path, cell, word):
     p = put(tmp_path, "nan.csv", f"# header\ntime,P1,F1\ns,kPa,N\n0,1,1\n0.1,{cell},2\n0.2,3,3\n")
     with pytest.raises(InputError, match=word) as ei:

@@ -8,21 +8,25 @@ import h5py
 import numpy as np
 import pytest
 
+from correlate.constants import G0
 from correlate.data import Channel, Run, Scalar
 from correlate.errors import CorrelateError, InputError, ParameterError
 from correlate.io import hdf5, read
 
-G0 = 9.80665  # standard gravity [m/s^2]
-
 
 def explicit_run():
     t = np.array([0.0, 1e-3, 3e-3, 7e-3])
-    return Run("irregular/1", [
-        Channel("P2", "pressure", [1.0, 2.0, 3.0, 4.0], time_explicit=t, meta={"bag": 2}),
-        Channel("F3", "force", [5.0, 6.0, 7.0, 8.0], time_explicit=t.copy()),
-        Channel("Tgas1", "temperature", [300.0, 301.0], time_explicit=[0.0, 0.5]),
-    ], configuration=None, scalars=[Scalar("stroke_tape", 0.12, "displacement", 0.005, {"by": "tape"})],
-        meta={"kind": "simulated", "pipeline": [{"step": "cfc", "class": 180}], "array": np.arange(3)})
+    return Run(
+        "irregular/1",
+        [
+            Channel("P2", "pressure", [1.0, 2.0, 3.0, 4.0], time_explicit=t, meta={"bag": 2}),
+            Channel("F3", "force", [5.0, 6.0, 7.0, 8.0], time_explicit=t.copy()),
+            Channel("Tgas1", "temperature", [300.0, 301.0], time_explicit=[0.0, 0.5]),
+        ],
+        configuration=None,
+        scalars=[Scalar("stroke_tape", 0.12, "displacement", 0.005, {"by": "tape"})],
+        meta={"kind": "simulated", "pipeline": [{"step": "cfc", "class": 180}], "array": np.arange(3)},
+    )
 
 
 def test_round_trip_uniform_and_explicit(tmp_path, drop_run):

@@ -8,29 +8,38 @@ import zipfile
 import numpy as np
 import pytest
 
+from correlate.constants import G0
 from correlate.data import Channel, Run
 from correlate.errors import InputError, UnitError
 from correlate.io import mme, read
 
-G0 = 9.80665                             # standard gravity [m/s^2]
-PSI = 0.45359237 * G0 / 0.0254 ** 2      # [Pa], from the pound and the inch
+PSI = 0.45359237 * G0 / 0.0254**2  # [Pa], from the pound and the inch
 
 
 def line(key, value):
     return f"{key:<28}:{value}"
 
 
-def write_lab_test(folder, *, encoding="latin-1", upper=False, channel_keys=None, mme_keys=None, samples=None,
-                   extra_channel=None):
+def write_lab_test(
+    folder, *, encoding="latin-1", upper=False, channel_keys=None, mme_keys=None, samples=None, extra_channel=None
+):
     """A hand-written MME folder as a lab delivers it (lab names, not canonical names)."""
     folder.mkdir()
     ch_dir = folder / ("CHANNEL" if upper else "Channel")
     ch_dir.mkdir()
     stem = "LAB123"
-    mme_lines = mme_keys if mme_keys is not None else [
-        line("Data format edition number", "1.6"), line("Laboratory name", "Prüflabor"),
-        line("Test number", "LAB123"), line("Impact velocity", "48.6 km/h"),
-        line("Comments", "Time zero: first contact"), line("Comments", "second comment line")]
+    mme_lines = (
+        mme_keys
+        if mme_keys is not None
+        else [
+            line("Data format edition number", "1.6"),
+            line("Laboratory name", "Prüflabor"),
+            line("Test number", "LAB123"),
+            line("Impact velocity", "48.6 km/h"),
+            line("Comments", "Time zero: first contact"),
+            line("Comments", "second comment line"),
+        ]
+    )
     (folder / (f"{stem}.MME" if upper else f"{stem}.mme")).write_bytes("\r\n".join(mme_lines).encode(encoding))
     values = samples if samples is not None else ["1.0", "2.0", "-3.5E+00", "4"]
     chans = [
@@ -42,13 +51,20 @@ def write_lab_test(folder, *, encoding="latin-1", upper=False, channel_keys=None
     if extra_channel:
         chans.append(extra_channel)
     chn = [line("Instrumentation standard", "ISO/TS 13499"), line("Number of channels", len(chans))]
-    for i, (code, desc, unit, filt, vals) in enumerate(chans, start=1):
+    for i, (code, desc, unit, _filt, vals) in enumerate(chans, start=1):
         chn.append(line(f"Name of channel {i:03d}", f"{code} / {desc}"))
-        keys = [line("Data format edition number", "1.6"), line("Channel code", code),
-                line("Name of the channel", desc), line("Laboratory channel code", "NOVALUE"),
-                line("Unit", unit), line("Channel frequency class", "NOVALUE"),
-                line("Reference channel", "implicit"), line("Sampling interval", "0.0001"),
-                line("Time of first sample", "-0.0001"), line("Number of samples", len(vals))]
+        keys = [
+            line("Data format edition number", "1.6"),
+            line("Channel code", code),
+            line("Name of the channel", desc),
+            line("Laboratory channel code", "NOVALUE"),
+            line("Unit", unit),
+            line("Channel frequency class", "NOVALUE"),
+            line("Reference channel", "implicit"),
+            line("Sampling interval", "0.0001"),
+            line("Time of first sample", "-0.0001"),
+            line("Number of samples", len(vals)),
+        ]
         if channel_keys and i == 1:
             keys = channel_keys(keys)
         name = f"{stem}.{i:03d}"
@@ -92,8 +108,10 @@ def test_channel_map_by_code_and_by_lab_name(tmp_path):
 def test_explicit_time_channel(tmp_path):
     def explicit(keys):
         keys = [k for k in keys if not k.startswith(("Sampling interval", "Time of first"))]
-        return [line("Reference channel", "explicit") if k.startswith("Reference channel") else k for k in keys] \
-            + [line("Reference channel name", "T0TIME000000TI00")]
+        return [line("Reference channel", "explicit") if k.startswith("Reference channel") else k for k in keys] + [
+            line("Reference channel name", "T0TIME000000TI00")
+        ]
+
     extra = ("T0TIME000000TI00", "Time", "ms", "0", ["0", "0.1", "0.3", "0.4"])
     run = read(write_lab_test(tmp_path / "T", channel_keys=explicit, extra_channel=extra))
     acc = run["accel_impactor_z"]
@@ -104,7 +122,12 @@ def test_explicit_time_channel(tmp_path):
 
 def test_decode_code_table():
     d = mme.decode_code("H0IMPA000000ACZC")
-    assert (d["quantity"], d["direction"], d["cfc"], d["default_name"]) == ("acceleration", "z", 180, "accel_impactor_z")
+    assert (d["quantity"], d["direction"], d["cfc"], d["default_name"]) == (
+        "acceleration",
+        "z",
+        180,
+        "accel_impactor_z",
+    )
     assert mme.decode_code("S0SLED000000VEXB")["default_name"] == "vel_sled_x"
     assert mme.decode_code("S0SLED000000VEXB")["cfc"] == 600
     assert mme.decode_code("T3AIRB000000PR0D")["default_name"] == "P3"
@@ -117,9 +140,14 @@ def test_decode_code_table():
 
 
 def test_encode_decode_inverse():
-    for name, q, meta in [("accel_plate_z", "acceleration", {"cfc": 180}), ("P2", "pressure", {}),
-                          ("F5", "force", {"cfc": 60}), ("Tgas1", "temperature", {}),
-                          ("vel_sled_x", "velocity", {"cfc": 1000}), ("force_wall", "force", {})]:
+    for name, q, meta in [
+        ("accel_plate_z", "acceleration", {"cfc": 180}),
+        ("P2", "pressure", {}),
+        ("F5", "force", {"cfc": 60}),
+        ("Tgas1", "temperature", {}),
+        ("vel_sled_x", "velocity", {"cfc": 1000}),
+        ("force_wall", "force", {}),
+    ]:
         ch = Channel(name, q, [1.0, 2.0], dt=1e-3, meta=meta)
         code = mme.encode_code(ch)
         dec = mme.decode_code(code)
@@ -145,9 +173,13 @@ def test_writer_round_trip(tmp_path, drop_run, suffix):
 
 def test_writer_explicit_time_and_cfc(tmp_path):
     t = np.array([0.0, 1e-4, 2.5e-4, 4e-4])
-    run = Run("x1", [Channel("accel_sphere_x", "acceleration", [1.0, 2.0, 3.0, 4.0], time_explicit=t,
-                             meta={"cfc": 180}),
-                     Channel("P1", "pressure", [1e5, 1e5, 1e5, 1e5], time_explicit=t)])
+    run = Run(
+        "x1",
+        [
+            Channel("accel_sphere_x", "acceleration", [1.0, 2.0, 3.0, 4.0], time_explicit=t, meta={"cfc": 180}),
+            Channel("P1", "pressure", [1e5, 1e5, 1e5, 1e5], time_explicit=t),
+        ],
+    )
     back = read(mme.write_mme(tmp_path / "x1", run))
     np.testing.assert_array_equal(back["accel_sphere_x"].time, t)
     assert back["accel_sphere_x"].meta["cfc"] == 180
@@ -180,8 +212,9 @@ def test_mme_file_path_and_zip_with_other_folders(tmp_path, drop_run):
 
 # --- bad input ----------------------------------------------------------------------------
 def test_header_missing_test_number(tmp_path):
-    folder = write_lab_test(tmp_path / "T", mme_keys=[line("Data format edition number", "1.6"),
-                                                        line("Laboratory name", "x")])
+    folder = write_lab_test(
+        tmp_path / "T", mme_keys=[line("Data format edition number", "1.6"), line("Laboratory name", "x")]
+    )
     with pytest.raises(InputError, match="'Test number' is missing") as ei:
         read(folder)
     assert ei.value.source.endswith("LAB123.mme") and ei.value.field == "key 'Test number'"
@@ -189,16 +222,19 @@ def test_header_missing_test_number(tmp_path):
 
 
 def test_channel_missing_sampling_interval(tmp_path):
-    folder = write_lab_test(tmp_path / "T", channel_keys=lambda keys: [k for k in keys
-                                                                       if not k.startswith("Sampling")])
+    folder = write_lab_test(tmp_path / "T", channel_keys=lambda keys: [k for k in keys if not k.startswith("Sampling")])
     with pytest.raises(InputError, match="'Sampling interval' is missing") as ei:
         read(folder)
     assert ei.value.source.endswith("LAB123.001")
 
 
 def test_novalue_sampling_interval(tmp_path):
-    folder = write_lab_test(tmp_path / "T", channel_keys=lambda keys: [
-        line("Sampling interval", "NOVALUE") if k.startswith("Sampling") else k for k in keys])
+    folder = write_lab_test(
+        tmp_path / "T",
+        channel_keys=lambda keys: [
+            line("Sampling interval", "NOVALUE") if k.startswith("Sampling") else k for k in keys
+        ],
+    )
     with pytest.raises(InputError, match="NOVALUE"):
         read(folder)
 
@@ -212,16 +248,22 @@ def test_bad_sample_names_line(tmp_path):
 
 
 def test_sample_count_mismatch(tmp_path):
-    folder = write_lab_test(tmp_path / "T", channel_keys=lambda keys: [
-        line("Number of samples", "5") if k.startswith("Number of samples") else k for k in keys])
+    folder = write_lab_test(
+        tmp_path / "T",
+        channel_keys=lambda keys: [
+            line("Number of samples", "5") if k.startswith("Number of samples") else k for k in keys
+        ],
+    )
     with pytest.raises(InputError, match="'Number of samples' is 5 but the file holds 4") as ei:
         read(folder)
     assert ei.value.field == "line 10, key 'Number of samples'"
 
 
 def test_unknown_unit_in_channel(tmp_path):
-    folder = write_lab_test(tmp_path / "T", channel_keys=lambda keys: [
-        line("Unit", "furlong/fortnight^3") if k.startswith("Unit") else k for k in keys])
+    folder = write_lab_test(
+        tmp_path / "T",
+        channel_keys=lambda keys: [line("Unit", "furlong/fortnight^3") if k.startswith("Unit") else k for k in keys],
+    )
     with pytest.raises(UnitError) as ei:
         read(folder)
     assert ei.value.source.endswith("LAB123.001") and "Unit" in ei.value.field

@@ -12,11 +12,11 @@ from correlate.io import FORMATS, detect_format, hdf5, mme, read
 from correlate.io.csv import write_csv
 
 FILES = {  # bundled file -> (format, relative quantisation of its numbers)
-    "drop01.csv": ("csv", 5.1e-8),      # 8 significant digits
+    "drop01.csv": ("csv", 5.1e-8),  # 8 significant digits
     "drop02.csv": ("csv", 5.1e-8),
-    "drop01.h5": ("hdf5", 0.0),         # float64, exact
+    "drop01.h5": ("hdf5", 0.0),  # float64, exact
     "drop02.h5": ("hdf5", 0.0),
-    "drop01_mme": ("mme", 5.1e-9),      # 9 significant digits
+    "drop01_mme": ("mme", 5.1e-9),  # 9 significant digits
     "drop02_mme": ("mme", 5.1e-9),
 }
 
@@ -70,7 +70,7 @@ def exact_runs(generator):
 @pytest.mark.parametrize("name", list(FILES))
 def test_bundled_files_match_the_analytic_test(test_data, generator, name):
     """Each bundled file reads back the exact analytic run within the quantisation of its format."""
-    fmt, rtol = FILES[name]
+    _fmt, rtol = FILES[name]
     run_id = name.split(".")[0].split("_")[0]
     exact = exact_runs(generator)[run_id]
     run = read(test_data / name)
@@ -114,15 +114,26 @@ def test_reading_never_modifies_input(tmp_path, drop_run, digest):
     from asammdf import MDF, Signal
     from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-    files = [write_csv(tmp_path / "a.csv", drop_run, units={"P1": "kPa"}),
-             hdf5.write_runs(tmp_path / "a.h5", drop_run),
-             mme.write_mme(tmp_path / "a_mme", drop_run),
-             mme.write_mme(tmp_path / "a.zip", drop_run),
-             mme.write_mme(tmp_path / "a.tar.gz", drop_run)]
+    files = [
+        write_csv(tmp_path / "a.csv", drop_run, units={"P1": "kPa"}),
+        hdf5.write_runs(tmp_path / "a.h5", drop_run),
+        mme.write_mme(tmp_path / "a_mme", drop_run),
+        mme.write_mme(tmp_path / "a.zip", drop_run),
+        mme.write_mme(tmp_path / "a.tar.gz", drop_run),
+    ]
     with TdmsWriter(tmp_path / "a.tdms") as w:
-        w.write_segment([RootObject({}), GroupObject("g"),
-                         ChannelObject("g", "P1", drop_run["P1"].values,
-                                       properties={"unit_string": "Pa", "wf_increment": drop_run["P1"].dt})])
+        w.write_segment(
+            [
+                RootObject({}),
+                GroupObject("g"),
+                ChannelObject(
+                    "g",
+                    "P1",
+                    drop_run["P1"].values,
+                    properties={"unit_string": "Pa", "wf_increment": drop_run["P1"].dt},
+                ),
+            ]
+        )
     m = MDF()
     m.append([Signal(drop_run["P1"].values, drop_run["P1"].time, name="P1", unit="Pa")])
     m.save(tmp_path / "a.mf4", overwrite=True)

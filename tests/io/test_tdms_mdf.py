@@ -7,27 +7,32 @@ import pytest
 from asammdf import MDF, Signal
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
+from correlate.constants import G0
 from correlate.errors import InputError, UnitError
 from correlate.io import detect_format, read
 
-G0 = 9.80665                             # standard gravity [m/s^2]
-PSI = 0.45359237 * G0 / 0.0254 ** 2      # [Pa]
+PSI = 0.45359237 * G0 / 0.0254**2  # [Pa]
 
 
 def tdms_file(path, *, root=None, channels, group="Measurement"):
     with TdmsWriter(path) as w:
-        w.write_segment([RootObject(root or {}), GroupObject(group)]
-                        + [ChannelObject(group, name, np.asarray(data), properties=props)
-                           for name, data, props in channels])
+        w.write_segment(
+            [RootObject(root or {}), GroupObject(group)]
+            + [ChannelObject(group, name, np.asarray(data), properties=props) for name, data, props in channels]
+        )
     return path
 
 
 def test_tdms_waveform_timing_and_units(tmp_path):
     n = 100
-    p = tdms_file(tmp_path / "wf.tdms", root={"Test number": "tdms01", "Impact velocity": "12.0 m/s"}, channels=[
-        ("Druck 1", np.linspace(1, 2, n), {"unit_string": "psi", "wf_increment": 1e-4, "wf_start_offset": -0.002}),
-        ("accel_plate_z", np.ones(n), {"unit_string": "g", "wf_increment": 1e-4, "wf_start_offset": -0.002}),
-    ])
+    p = tdms_file(
+        tmp_path / "wf.tdms",
+        root={"Test number": "tdms01", "Impact velocity": "12.0 m/s"},
+        channels=[
+            ("Druck 1", np.linspace(1, 2, n), {"unit_string": "psi", "wf_increment": 1e-4, "wf_start_offset": -0.002}),
+            ("accel_plate_z", np.ones(n), {"unit_string": "g", "wf_increment": 1e-4, "wf_start_offset": -0.002}),
+        ],
+    )
     assert detect_format(p) == "tdms"
     run = read(p, channel_map={"Druck 1": "P1"})
     assert run.id == "tdms01" and run.names == ["P1", "accel_plate_z"]
@@ -40,10 +45,13 @@ def test_tdms_waveform_timing_and_units(tmp_path):
 
 def test_tdms_time_channel_in_ms(tmp_path):
     t_ms = np.array([0.0, 0.1, 0.2, 0.35])
-    p = tdms_file(tmp_path / "tc.tdms", channels=[
-        ("Time", t_ms, {"unit_string": "ms"}),
-        ("F1 [kN]", np.array([1.0, 2.0, 3.0, 4.0]), {}),
-    ])
+    p = tdms_file(
+        tmp_path / "tc.tdms",
+        channels=[
+            ("Time", t_ms, {"unit_string": "ms"}),
+            ("F1 [kN]", np.array([1.0, 2.0, 3.0, 4.0]), {}),
+        ],
+    )
     run = read(p)
     assert run.names == ["F1"]
     np.testing.assert_allclose(run["F1"].time, t_ms * 1e-3, rtol=1e-15)
@@ -62,8 +70,9 @@ def test_tdms_no_time_base_and_unknown_unit(tmp_path):
 
 
 def test_tdms_truncated(tmp_path):
-    p = tdms_file(tmp_path / "big.tdms", channels=[("P1", np.arange(5000.0),
-                                                    {"unit_string": "kPa", "wf_increment": 1e-4})])
+    p = tdms_file(
+        tmp_path / "big.tdms", channels=[("P1", np.arange(5000.0), {"unit_string": "kPa", "wf_increment": 1e-4})]
+    )
     data = p.read_bytes()
     cut = tmp_path / "cut.tdms"
     cut.write_bytes(data[: len(data) // 2])
@@ -84,11 +93,16 @@ def mdf_file(path, signals):
 def test_mdf_units_uniform_and_irregular(tmp_path):
     t = np.arange(200) * 1e-4 - 0.005
     irregular = np.array([0.0, 0.1, 0.25, 0.3])
-    p = mdf_file(tmp_path / "m.mf4", [
-        [Signal(np.linspace(0, 1, 200), t, name="P2", unit="bar"),
-         Signal(np.full(200, 2.0), t, name="Beschleunigung", unit="g")],
-        [Signal(np.array([1.0, 2.0, 3.0, 4.0]), irregular, name="stroke", unit="mm")],
-    ])
+    p = mdf_file(
+        tmp_path / "m.mf4",
+        [
+            [
+                Signal(np.linspace(0, 1, 200), t, name="P2", unit="bar"),
+                Signal(np.full(200, 2.0), t, name="Beschleunigung", unit="g"),
+            ],
+            [Signal(np.array([1.0, 2.0, 3.0, 4.0]), irregular, name="stroke", unit="mm")],
+        ],
+    )
     assert detect_format(p) == "mdf"
     run = read(p)
     assert run.names == ["P2", "Beschleunigung", "stroke"]
@@ -106,8 +120,7 @@ def test_mdf_missing_unit_and_truncated(tmp_path):
         read(p)
     assert ei.value.field == "channel 'P1' (group 0)" and "units=" in ei.value.expected
     assert read(p, units={"P1": "kPa"})["P1"].values[0] == 1000.0
-    big = mdf_file(tmp_path / "big.mf4", [[Signal(np.arange(5000.0), np.arange(5000) * 1e-4, name="P1",
-                                                  unit="kPa")]])
+    big = mdf_file(tmp_path / "big.mf4", [[Signal(np.arange(5000.0), np.arange(5000) * 1e-4, name="P1", unit="kPa")]])
     data = big.read_bytes()
     cut = tmp_path / "cut.mf4"
     cut.write_bytes(data[: len(data) // 2])
@@ -119,9 +132,15 @@ def test_mdf_missing_unit_and_truncated(tmp_path):
 def test_tdms_same_name_in_two_groups(tmp_path):
     p = tmp_path / "two.tdms"
     with TdmsWriter(p) as w:
-        w.write_segment([RootObject({}), GroupObject("A"), GroupObject("B"),
-                         ChannelObject("A", "P1", np.ones(3), properties={"unit_string": "kPa", "wf_increment": 0.1}),
-                         ChannelObject("B", "P1", np.ones(3), properties={"unit_string": "kPa", "wf_increment": 0.1})])
+        w.write_segment(
+            [
+                RootObject({}),
+                GroupObject("A"),
+                GroupObject("B"),
+                ChannelObject("A", "P1", np.ones(3), properties={"unit_string": "kPa", "wf_increment": 0.1}),
+                ChannelObject("B", "P1", np.ones(3), properties={"unit_string": "kPa", "wf_increment": 0.1}),
+            ]
+        )
     with pytest.raises(InputError, match="both named 'P1'") as ei:
         read(p)
     assert "channel_map" in ei.value.expected

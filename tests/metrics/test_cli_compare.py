@@ -31,10 +31,18 @@ def campaign(tmp_path):
         r = AnalyticDrop(**{**TEST_PARAMS, "v_impact": v}).run(f"drop{i:02d}")
         write_csv(folder / f"{r.id}.csv", r)
         runs.append(r)
-    manifest = {"campaign": {"name": "metrics test"}, "tolerances": {"stroke": 0.05},
-                "run": [{"id": r.id, "files": [f"{r.id}.csv"],
-                         "scalars": {"impact_velocity": {"value": r.scalars["impact_velocity"].value,
-                                                         "unit": "m/s"}}} for r in runs]}
+    manifest = {
+        "campaign": {"name": "metrics test"},
+        "tolerances": {"stroke": 0.05},
+        "run": [
+            {
+                "id": r.id,
+                "files": [f"{r.id}.csv"],
+                "scalars": {"impact_velocity": {"value": r.scalars["impact_velocity"].value, "unit": "m/s"}},
+            }
+            for r in runs
+        ],
+    }
     (folder / "campaign.toml").write_text(tomli_w.dumps(manifest))
     return folder
 
@@ -81,9 +89,9 @@ def test_compare_uses_the_current_model_of_the_ladder(tmp_path, capsys):
         rows = {row["key"]: row for row in r["rows"]}
         v_model = rows["impact_velocity"]["analysis"]
         key = f"config.impact.speed[{rid}]"
-        if key in fitted:      # fit run: the fitted velocity
+        if key in fitted:  # fit run: the fitted velocity
             assert v_model == pytest.approx(fitted[key]["value"], rel=1e-3)
-        else:                  # held-out run: its own override
+        else:  # held-out run: its own override
             assert v_model == pytest.approx(spec[rid].overrides["config.impact.speed"], rel=1e-3)
         b = {row["key"]: row for row in before[rid]["rows"]}["impact_velocity"]["analysis"]
         assert b == pytest.approx(spec[rid].overrides["config.impact.speed"], rel=1e-3)
@@ -93,16 +101,18 @@ def test_tables_with_stand_in_simulation(campaign, capsys, monkeypatch):
     import correlate.commands.compare as cmd
 
     def current_model_runs(camp, measured):
-        return {rid: AnalyticDrop(**{**MODEL_PARAMS, "v_impact": v}).run(f"sim_{rid}")
-                for rid, v in zip(camp.run_ids, (13.5, 11.0))}
+        return {
+            rid: AnalyticDrop(**{**MODEL_PARAMS, "v_impact": v}).run(f"sim_{rid}")
+            for rid, v in zip(camp.run_ids, (13.5, 11.0))
+        }
 
     monkeypatch.setattr(cmd, "current_model_runs", current_model_runs)
     assert main(["compare", str(campaign), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert [r["measured"] for r in out["runs"]] == ["drop01", "drop02"]
     rows = {r["key"]: r for r in out["runs"][0]["rows"]}
-    assert rows["stroke"]["tolerance"] == "5 %"            # from the manifest
-    assert rows["rebound_velocity"]["flag"] == "OUT"       # 0.6 vs 0.5 restitution
+    assert rows["stroke"]["tolerance"] == "5 %"  # from the manifest
+    assert rows["rebound_velocity"]["flag"] == "OUT"  # 0.6 vs 0.5 restitution
     assert main(["compare", str(campaign)]) == 0
     text = capsys.readouterr().out
     assert "velocity rebound" in text and "ISO/TS 18571 rating" in text

@@ -58,12 +58,15 @@ def test_model_channel_other_name(tmp_path, capsys):
     assert list(out["channels"][0]["scores"]) == list(metric_keys("iso"))
 
 
-@pytest.mark.parametrize("extra,message", [
-    (["--channel", "P9"], "no channel 'P9'"),
-    (["--window", "0.5", "0.6"], "reaches outside"),
-    (["--metrics", "nope"], "unknown metric group"),
-    (["--model-channel", "P1"], "needs --channel"),
-])
+@pytest.mark.parametrize(
+    "extra,message",
+    [
+        (["--channel", "P9"], "no channel 'P9'"),
+        (["--window", "0.5", "0.6"], "reaches outside"),
+        (["--metrics", "nope"], "unknown metric group"),
+        (["--model-channel", "P1"], "needs --channel"),
+    ],
+)
 def test_errors_are_one_line(files, capsys, extra, message):
     pa, pb, _, _ = files
     assert main(["score", str(pa), str(pb)] + extra) == 2

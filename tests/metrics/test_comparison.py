@@ -6,21 +6,31 @@ import csv
 import io
 import math
 
-import numpy as np
 import pytest
 
+from correlate.constants import G0
 from correlate.errors import CorrelateWarning, ParameterError
 from correlate.metrics import compare
 from correlate.metrics.comparison import parse_tolerance
 from correlate.metrics.uncertainty import channel_noise, combine_input, is_significant, validation_uncertainty
 from correlate.reduce.features import drop_features
-from correlate.synthetic import G0, AnalyticDrop
+from correlate.synthetic import AnalyticDrop
 
 from .conftest import MODEL_PARAMS, TEST_PARAMS
 
-ORDER = ["velocity impact", "velocity rebound", "peak acceleration", "stroke", "pressure P1 initial",
-         "pressure P1 peak", "tendon force F1 initial", "tendon force F1 peak", "restitution",
-         "contact duration", "time of peak acceleration"]
+ORDER = [
+    "velocity impact",
+    "velocity rebound",
+    "peak acceleration",
+    "stroke",
+    "pressure P1 initial",
+    "pressure P1 peak",
+    "tendon force F1 initial",
+    "tendon force F1 peak",
+    "restitution",
+    "contact duration",
+    "time of peak acceleration",
+]
 
 
 @pytest.fixture
@@ -74,12 +84,12 @@ def test_tolerance_resolution(test_drop, model_drop):
     tol = {"P1.peak": "3 %", "F1": 0.2, "initial": 0.01, "default": 0.5}
     c = compare(test_drop.run(), model_drop.run(), tol, scores=False)
     r = {x.key: x for x in c.rows}
-    assert r["P1.peak"].tolerance.source == "P1.peak" and r["P1.peak"].flag == "OUT"   # 3.6 % > 3 %
-    assert r["F1.peak"].tolerance.source == "F1" and r["F1.peak"].flag == "ok"         # 15 % < 20 %
-    assert r["P1.initial"].tolerance.source == "initial"                                # name beats quantity
-    assert r["F1.initial"].tolerance.source == "F1"                                     # channel beats name
+    assert r["P1.peak"].tolerance.source == "P1.peak" and r["P1.peak"].flag == "OUT"  # 3.6 % > 3 %
+    assert r["F1.peak"].tolerance.source == "F1" and r["F1.peak"].flag == "ok"  # 15 % < 20 %
+    assert r["P1.initial"].tolerance.source == "initial"  # name beats quantity
+    assert r["F1.initial"].tolerance.source == "F1"  # channel beats name
     assert r["stroke"].tolerance.source == "default" and r["stroke"].flag == "ok"
-    assert r["rebound_velocity"].flag == "ok"                                           # 20 % < 50 %
+    assert r["rebound_velocity"].flag == "ok"  # 20 % < 50 %
     c = compare(test_drop.run(), model_drop.run(), {"pressure": "0.05 kPa"}, scores=False)
     r = c.row("P1.initial")
     assert r.tolerance.source == "pressure" and r.tolerance.limit(8100) == pytest.approx(50.0)  # absolute, Pa
@@ -134,7 +144,7 @@ def test_html_escapes_strings_from_files(test_drop, model_drop):
 
 def test_time_history_scores_are_attached(comparison):
     assert set(comparison.scores) == {"accel_plate_z", "disp_plate_z", "P1", "F1"}
-    assert list(comparison.scores)[0] == "accel_plate_z"
+    assert next(iter(comparison.scores)) == "accel_plate_z"
     assert "whole" in comparison.scores["P1"] and "compression" in comparison.scores["P1"]
     frame = comparison.scores_frame()
     assert not frame.isna().any().any()
@@ -188,10 +198,15 @@ def test_input_and_numerical_uncertainty(test_drop, model_drop):
     assert combine_input([(2.0, 0.1), (1.0, 0.2)]) == pytest.approx(math.sqrt(0.08))
     assert validation_uncertainty(3.0, 4.0, None) == pytest.approx(5.0)
     assert validation_uncertainty(None, None, None) is None
-    c = compare(test_drop.run(), model_drop.run(), scores=False,
-                input_uncertainty={"stroke": [(0.05, 0.2)]}, numerical_uncertainty={"stroke": 0.003})
+    c = compare(
+        test_drop.run(),
+        model_drop.run(),
+        scores=False,
+        input_uncertainty={"stroke": [(0.05, 0.2)]},
+        numerical_uncertainty={"stroke": 0.003},
+    )
     r = c.row("stroke")
-    assert r.u_val == pytest.approx(math.sqrt(0.01 ** 2 + 0.003 ** 2 + r.u_data ** 2))
+    assert r.u_val == pytest.approx(math.sqrt(0.01**2 + 0.003**2 + r.u_data**2))
     assert r.significant is False  # 0.012 m difference inside 2 x 0.0104 m
     with pytest.raises(ParameterError):
         compare(test_drop.run(), model_drop.run(), scores=False, numerical_uncertainty={"stroke": -1})

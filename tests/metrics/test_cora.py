@@ -12,7 +12,7 @@ from correlate.metrics.iso18571 import corridor
 
 def _pulse(n=201, centre=100.0, width=8.0):
     k = np.arange(n, dtype=float)
-    return np.exp(-((k - centre) / width) ** 2)
+    return np.exp(-(((k - centre) / width) ** 2))
 
 
 def test_identity():
@@ -56,7 +56,7 @@ def test_progression_exponent():
     x, y = np.sin(2 * np.pi * k / 100), np.cos(2 * np.pi * k / 100)
     r = cora(x, y, CORAParameters(overlap_min=1.0))
     assert r.xcorr == pytest.approx(0.0, abs=1e-12)
-    assert r.progression == pytest.approx(0.5 ** 10)
+    assert r.progression == pytest.approx(0.5**10)
 
 
 def test_size_part_symmetric():

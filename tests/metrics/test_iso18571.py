@@ -25,8 +25,16 @@ def reference(t, test, model):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # it warns on constant windows (corrcoef 0/0)
         r = orm.ISO18571(np.c_[t, test], np.c_[t, model])
-        return np.array([r.corridor_rating(-1), r.phase_rating(-1), r.magnitude_rating(-1),
-                         r.slope_rating(-1), r.overall_rating(-1)], dtype=float)
+        return np.array(
+            [
+                r.corridor_rating(-1),
+                r.phase_rating(-1),
+                r.magnitude_rating(-1),
+                r.slope_rating(-1),
+                r.overall_rating(-1),
+            ],
+            dtype=float,
+        )
 
 
 def ours(t, test, model):
@@ -50,7 +58,7 @@ def test_corridor_hand_case():
 
 def _bump(n=60, centre=20.0, width=4.0):
     k = np.arange(n, dtype=float)
-    return np.exp(-((k - centre) / width) ** 2)
+    return np.exp(-(((k - centre) / width) ** 2))
 
 
 def test_phase_hand_case_model_late():
@@ -100,7 +108,7 @@ def test_slope_smoothing_hand_case():
     y = np.arange(n, dtype=float) ** 2
     d = iso.smoothed_derivative(y)
     assert d[:5].tolist() == pytest.approx([1, 7 / 3, 21 / 5, 43 / 7, 73 / 9])
-    assert d[5:n - 5].tolist() == pytest.approx((2 * np.arange(5, n - 5)).tolist())
+    assert d[5 : n - 5].tolist() == pytest.approx((2 * np.arange(5, n - 5)).tolist())
     end = 2 * n - 3
     assert d[-1] == pytest.approx(end)
     assert d[-2] == pytest.approx((2 * (n - 2) + 2 * (n - 3) + end) / 3)
@@ -155,12 +163,13 @@ def test_scale_invariance():
     """Every part is relative (to max|T|, sum|T|, sum|T'|, and Pearson): scaling
     both curves by the same factor, or flipping both signs, keeps all scores."""
     a = AnalyticDrop(**TEST_PARAMS).run()["accel_plate_z"].values
-    b = AnalyticDrop(**MODEL_PARAMS).run()["accel_plate_z"].values[:a.size]
+    b = AnalyticDrop(**MODEL_PARAMS).run()["accel_plate_z"].values[: a.size]
     base = iso.iso18571(a, b)
     for s in (1e-3, 7.0, -2.0):
         r = iso.iso18571(s * a, s * b)
         assert [r.corridor, r.phase, r.magnitude, r.slope, r.rating] == pytest.approx(
-            [base.corridor, base.phase, base.magnitude, base.slope, base.rating], abs=1e-12)
+            [base.corridor, base.phase, base.magnitude, base.slope, base.rating], abs=1e-12
+        )
     # dt cancels in the slope ratio
     assert iso.iso18571(a, b, dt=1e-4).rating == pytest.approx(base.rating, abs=1e-12)
 
@@ -171,8 +180,14 @@ def test_scores_stay_in_unit_interval_and_grades():
         a, b = rng.standard_normal(200), rng.standard_normal(200)
         r = iso.iso18571(a, b)
         assert all(0.0 <= v <= 1.0 for v in (r.corridor, r.phase, r.magnitude, r.slope, r.rating))
-    assert [iso.grade(x) for x in (0.95, 0.94, 0.81, 0.80, 0.59, 0.58)] == \
-        ["excellent", "good", "good", "fair", "fair", "poor"]
+    assert [iso.grade(x) for x in (0.95, 0.94, 0.81, 0.80, 0.59, 0.58)] == [
+        "excellent",
+        "good",
+        "good",
+        "fair",
+        "fair",
+        "poor",
+    ]
 
 
 def test_bad_parameters():
@@ -200,9 +215,14 @@ def test_dtw_matches_dtwalign_path_and_tie_order():
     from dtwalign.window import SakoechibaWindow
     from scipy.spatial.distance import cdist
 
-    pattern = UserStepPattern([dict(indices=[(-1, 0), (0, 0)], weights=[1]),
-                               dict(indices=[(0, -1), (0, 0)], weights=[1]),
-                               dict(indices=[(-1, -1), (0, 0)], weights=[1])], normalize_guide="none")
+    pattern = UserStepPattern(
+        [
+            dict(indices=[(-1, 0), (0, 0)], weights=[1]),
+            dict(indices=[(0, -1), (0, 0)], weights=[1]),
+            dict(indices=[(-1, -1), (0, 0)], weights=[1]),
+        ],
+        normalize_guide="none",
+    )
     rng = np.random.default_rng(7)
     for trial in range(16):
         n = int(rng.integers(2, 30))
@@ -211,8 +231,9 @@ def test_dtw_matches_dtwalign_path_and_tie_order():
             x, y = rng.integers(0, 3, n).astype(float), rng.integers(0, 3, n).astype(float)
         else:
             x, y = rng.standard_normal(n), rng.standard_normal(n)
-        res = dtwalign.dtw_low(cdist(x[:, None], y[:, None], "sqeuclidean"),
-                               window=SakoechibaWindow(n, n, size=w), pattern=pattern)
+        res = dtwalign.dtw_low(
+            cdist(x[:, None], y[:, None], "sqeuclidean"), window=SakoechibaWindow(n, n, size=w), pattern=pattern
+        )
         p = res.path
         assert np.array_equal(dtw_path(x, y, half_width=w), p)
         sd, sy, length = dtw_l1(x, y, half_width=w)
@@ -254,12 +275,16 @@ def _pairs():
     yield "early, smaller sine", t, s, 0.85 * np.sin(2 * np.pi * 8 * (t + 0.006))
     yield "damped vs faster", t, np.exp(-8 * t) * s, 1.1 * np.exp(-10 * t) * np.sin(2 * np.pi * 9 * t)
     yield "noise", t, rng.standard_normal(t.size), rng.standard_normal(t.size)
-    yield "pulse plus noise", t, np.exp(-((t - 0.07) / 0.01) ** 2), \
-        np.exp(-((t - 0.075) / 0.012) ** 2) + 0.02 * rng.standard_normal(t.size)
+    yield (
+        "pulse plus noise",
+        t,
+        np.exp(-(((t - 0.07) / 0.01) ** 2)),
+        np.exp(-(((t - 0.075) / 0.012) ** 2)) + 0.02 * rng.standard_normal(t.size),
+    )
     a = AnalyticDrop(**TEST_PARAMS, noise_accel=4.0, noise_pressure=15.0, noise_force=2.0, seed=1).run()
     b = AnalyticDrop(**MODEL_PARAMS).run()
     for ch in ("accel_plate_z", "P1", "F1", "disp_plate_z"):
-        yield f"drop {ch}", a[ch].time, a[ch].values, b[ch].values[:a[ch].n]
+        yield f"drop {ch}", a[ch].time, a[ch].values, b[ch].values[: a[ch].n]
 
 
 @pytest.mark.parametrize("name,t,test,model", list(_pairs()), ids=[p[0] for p in _pairs()])
@@ -295,8 +320,8 @@ def test_speed_is_compiled():
     """10,000 samples well under a second after warm-up (the benchmark measures
     the 50 ms target; this only guards against losing the compiled kernels)."""
     t = np.arange(10_000) * 1e-4
-    a = np.exp(-((t - 0.4) / 0.1) ** 2) * np.sin(2 * np.pi * 5 * t)
-    b = 1.1 * np.exp(-((t - 0.42) / 0.11) ** 2) * np.sin(2 * np.pi * 5 * (t - 0.01))
+    a = np.exp(-(((t - 0.4) / 0.1) ** 2)) * np.sin(2 * np.pi * 5 * t)
+    b = 1.1 * np.exp(-(((t - 0.42) / 0.11) ** 2)) * np.sin(2 * np.pi * 5 * (t - 0.01))
     iso.iso18571(a, b)
     t0 = time.perf_counter()
     iso.iso18571(a, b)

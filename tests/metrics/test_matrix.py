@@ -34,13 +34,13 @@ def test_shape_index_and_values():
     # noise-free test accelerometer is exactly 0 after separation while the longer
     # model pulse is not: Sprague-Geers is infinite there, that row is left out
     skipped = [(d["run"], d["channel"], d["phase"]) for d in df.attrs["skipped"]]
-    assert skipped == [("drop01", "accel_plate_z", "after_separation"),
-                       ("drop02", "accel_plate_z", "after_separation")]
+    assert skipped == [("drop01", "accel_plate_z", "after_separation"), ("drop02", "accel_plate_z", "after_separation")]
     assert ("drop01", "accel_plate_z", "compression") in df.index
     # the "whole" rows are score_channels of the pair
     m, s = pairs[1]
     assert df.loc[("drop02", "F1", "whole"), "iso_rating"] == pytest.approx(
-        score_channels(m["F1"], s["F1"])["iso_rating"])
+        score_channels(m["F1"], s["F1"])["iso_rating"]
+    )
     assert set(df.attrs["phases"]) == {"drop01", "drop02"}
 
 

@@ -37,18 +37,18 @@ def test_boundaries_of_the_analytic_pulse(test_drop):
 def test_fallbacks_for_max_compression(test_drop):
     run = test_drop.run()
     no_disp = run.select(["accel_plate_z", "P1", "F1"])
-    ph = detect_phases(no_disp)   # integration from the light-gate impact velocity
+    ph = detect_phases(no_disp)  # integration from the light-gate impact velocity
     assert "integrated" in ph.method["max_compression"]
     assert ph.max_compression == pytest.approx(test_drop.time_of_max_stroke, abs=3 * DT)
     bare = no_disp.replace(scalars=[])
-    ph = detect_phases(bare)      # peak of the pulse, T_c / 2
+    ph = detect_phases(bare)  # peak of the pulse, T_c / 2
     assert ph.max_compression == pytest.approx(test_drop.contact_duration / 2, abs=DT)
 
 
 def test_bias_does_not_move_the_contact():
     d = AnalyticDrop(**TEST_PARAMS, bias_accel=30.0, noise_accel=1.0, seed=2)
     ph = detect_phases(d.run())
-    assert ph.contact == pytest.approx(0.0, abs=3 * DT)   # true contact of the pulse
+    assert ph.contact == pytest.approx(0.0, abs=3 * DT)  # true contact of the pulse
 
 
 def test_no_pulse_and_no_channel():
@@ -76,7 +76,7 @@ def test_phase_corridors_add_up_to_the_whole(test_drop, model_drop):
     # 520 N (the threshold lag adds a few contact samples: 2 %)
     assert out["pre_impact"]["bias"] == pytest.approx(20 / 520, rel=0.02)
     assert out["compression"]["nrmse"] > 2 * out["pre_impact"]["nrmse"]
-    c = corridor_points(a["F1"].values, b["F1"].values[:a["F1"].n])
+    c = corridor_points(a["F1"].values, b["F1"].values[: a["F1"].n])
     assert whole["iso_corridor"] == pytest.approx(c.mean())
 
 

@@ -37,16 +37,26 @@ def test_identity_perfect_scores():
     s = score_channels(ch, ch)
     for k in ("iso_rating", "cora_rating", "iso_corridor", "cora_corridor"):
         assert s[k] == 1.0
-    for k in ("sg_comprehensive", "geers_comprehensive", "russell_comprehensive", "nrmse", "bias",
-              "peak_time_shift", "peak_error", "iso_shift", "cora_shift"):
+    for k in (
+        "sg_comprehensive",
+        "geers_comprehensive",
+        "russell_comprehensive",
+        "nrmse",
+        "bias",
+        "peak_time_shift",
+        "peak_error",
+        "iso_shift",
+        "cora_shift",
+    ):
         assert s[k] == pytest.approx(0.0, abs=1e-7)
 
 
 def test_metric_selection(pair):
     s = score_channels(*pair, metrics=["iso", "peak"])
     assert list(s.values) == list(GROUPS["iso"] + GROUPS["peak"])
-    assert list(score_channels(*pair, metrics="sprague_geers,nrmse").values) == \
-        list(GROUPS["sprague_geers"] + GROUPS["nrmse"])
+    assert list(score_channels(*pair, metrics="sprague_geers,nrmse").values) == list(
+        GROUPS["sprague_geers"] + GROUPS["nrmse"]
+    )
     with pytest.raises(ParameterError, match="unknown metric group 'iso2'"):
         score_channels(*pair, metrics=["iso2"])
 
@@ -54,8 +64,8 @@ def test_metric_selection(pair):
 def test_shift_in_seconds_and_sign():
     """The model late by 2.5 ms: iso_shift = +2.5 ms, peak_time_shift = +2.5 ms."""
     t = np.arange(2000) * 1e-4
-    a = np.exp(-((t - 0.08) / 0.01) ** 2)
-    b = np.exp(-((t - 0.0825) / 0.01) ** 2)
+    a = np.exp(-(((t - 0.08) / 0.01) ** 2))
+    b = np.exp(-(((t - 0.0825) / 0.01) ** 2))
     s = score_pair(t, a, b)
     assert s["iso_shift"] == pytest.approx(2.5e-3)
     assert s["cora_shift"] == pytest.approx(2.5e-3)
@@ -82,7 +92,7 @@ def test_different_lengths_use_the_overlap(pair):
     assert b.n > a.n
     s = score_channels(a, b)
     assert s.n == a.n and s.resampled == (False, False)
-    assert s["iso_rating"] == pytest.approx(iso18571(a.values, b.values[:a.n], a.dt).rating)
+    assert s["iso_rating"] == pytest.approx(iso18571(a.values, b.values[: a.n], a.dt).rating)
 
 
 def test_different_time_bases_are_interpolated(pair):

@@ -5,22 +5,23 @@ import math
 import numpy as np
 import pytest
 
+from correlate.constants import G0
 from correlate.data import Channel, Run, Scalar
 from correlate.errors import ParameterError, ReductionError
 from correlate.reduce import Feature, FeatureSet, channel_features, drop_features, reduce_run
-from correlate.synthetic import G0, AnalyticDrop
+from correlate.synthetic import AnalyticDrop
 
 
 def onset_bias(drop):
     """Bound on how far the tangent onset of the half sine is off [s] (test_timezero.onset_bound)."""
     level = 0.2
-    return -drop.contact_duration / math.pi * (math.asin(level) - level / math.sqrt(1 - level ** 2))
+    return -drop.contact_duration / math.pi * (math.asin(level) - level / math.sqrt(1 - level**2))
 
 
 def trapezoid_velocity_error(drop):
     """Exact composite-trapezoid error of the half sine: dt^2 / 12 [f'(T_c) - f'(0)] = dt^2 A pi / (6 T_c)."""
     dt = 1 / drop.sample_rate
-    return dt ** 2 * drop.amplitude * math.pi / (6 * drop.contact_duration)
+    return dt**2 * drop.amplitude * math.pi / (6 * drop.contact_duration)
 
 
 def test_noise_free_features_are_exact():
@@ -33,8 +34,9 @@ def test_noise_free_features_are_exact():
     dv_tol = trapezoid_velocity_error(drop) + 2 * G0 * db + 1e-9
     assert fs.value("impact_velocity") == exact["impact_velocity"]
     assert fs.value("rebound_velocity") == pytest.approx(exact["rebound_velocity"], abs=dv_tol)
-    assert fs.value("velocity_change") == pytest.approx(exact["impact_velocity"] + exact["rebound_velocity"],
-                                                       abs=dv_tol)
+    assert fs.value("velocity_change") == pytest.approx(
+        exact["impact_velocity"] + exact["rebound_velocity"], abs=dv_tol
+    )
     assert fs.value("restitution") == pytest.approx(exact["restitution"], abs=dv_tol / drop.v_impact)
     # stroke from the displacement channel, measured from the detected contact point
     assert fs.value("stroke") == pytest.approx(exact["stroke"], abs=drop.v_impact * db + 1e-9)
@@ -153,7 +155,7 @@ def test_impact_velocity_sources():
     assert drop_features(plain, impact_velocity=-12.0).value("impact_velocity") == 12.0
     # drop height: sqrt(2 g h)
     no_disp = plain.select(["accel_plate_z", "P1", "F1"])
-    h = drop.v_impact ** 2 / (2 * G0)
+    h = drop.v_impact**2 / (2 * G0)
     fs_h = drop_features(no_disp.with_scalar(Scalar("drop_height", h, "displacement")))
     assert fs_h.value("impact_velocity") == pytest.approx(drop.v_impact, rel=1e-12)
     assert "double integration" in fs_h["stroke"].meta["method"]
@@ -161,8 +163,7 @@ def test_impact_velocity_sources():
     long = AnalyticDrop(pre_trigger=1.5).run().select(["accel_plate_z"]).replace(scalars=[])
     long.meta["release_time"] = -drop.v_impact / G0
     fs_r = drop_features(long)
-    assert fs_r.value("impact_velocity") == pytest.approx(drop.v_impact + G0 * fs_r.value("contact_time"),
-                                                          abs=1e-6)
+    assert fs_r.value("impact_velocity") == pytest.approx(drop.v_impact + G0 * fs_r.value("contact_time"), abs=1e-6)
     # nothing to go on
     with pytest.raises(ReductionError, match="impact velocity is unknown") as err:
         drop_features(no_disp)
@@ -174,8 +175,12 @@ def test_channel_features_windows():
     x = np.r_[np.full(200, 5.0), np.full(100, 9.0), np.full(200, 6.0)]
     ch = Channel("P3", "pressure", x, dt=1e-4, t0=t0)
     fs = channel_features(ch, t_impact=0.0, t_separation=0.01)
-    assert fs.as_dict() == {"P3.initial": 5.0, "P3.peak": 9.0, "P3.peak_time": pytest.approx(0.0),
-                            "P3.steady_state": 6.0}
+    assert fs.as_dict() == {
+        "P3.initial": 5.0,
+        "P3.peak": 9.0,
+        "P3.peak_time": pytest.approx(0.0),
+        "P3.steady_state": 6.0,
+    }
     low = channel_features(ch, t_impact=0.0, peak="min")
     assert low.value("P3.peak") == 6.0
     late = channel_features(ch, t_impact=0.0, steady_window=(0.02, 0.03))
@@ -208,12 +213,14 @@ def test_horizontal_impact_without_gravity():
     amp = (v_i + v_r) * math.pi / (2 * tc)
     t = np.arange(-0.01, 0.05, dt)
     f = -amp * np.where((t >= 0) & (t <= tc), np.sin(math.pi * np.clip(t, 0, tc) / tc), 0.0)
-    run = Run("wall", [Channel("accel_sphere_x", "acceleration", f, dt=dt, t0=float(t[0]),
-                               meta={"direction": "x"})],
-              scalars=[Scalar("impact_velocity", v_i, "velocity")])
+    run = Run(
+        "wall",
+        [Channel("accel_sphere_x", "acceleration", f, dt=dt, t0=float(t[0]), meta={"direction": "x"})],
+        scalars=[Scalar("impact_velocity", v_i, "velocity")],
+    )
     fs = drop_features(run)
     assert fs.meta["vertical"] is False and fs.meta["detection"]["direction_of_travel"] == 1
-    tol = dt ** 2 * amp * math.pi / (6 * tc)  # trapezoid error, no gravity term
+    tol = dt**2 * amp * math.pi / (6 * tc)  # trapezoid error, no gravity term
     assert fs.value("rebound_velocity") == pytest.approx(v_r, abs=tol + 1e-9)
     assert fs.value("restitution") == pytest.approx(v_r / v_i, abs=(tol + 1e-9) / v_i)
     assert fs.value("peak_acceleration") == pytest.approx(-amp, rel=1e-3)

@@ -24,8 +24,12 @@ from correlate.reduce.filters import STANDARD_FACTORS
 # stored copy of the standard's figure; the corner values are the standard's
 # as widely reproduced, and the corridor shape above is how this test reads
 # the figure's segments a..g.
-CORRIDOR = {60: (60.0, 100.0, -30.0), 180: (180.0, 300.0, -30.0),
-            600: (600.0, 1000.0, -40.0), 1000: (1000.0, 1650.0, -40.0)}
+CORRIDOR = {
+    60: (60.0, 100.0, -30.0),
+    180: (180.0, 300.0, -30.0),
+    600: (600.0, 1000.0, -40.0),
+    1000: (1000.0, 1650.0, -40.0),
+}
 F_L = 0.1
 
 
@@ -88,7 +92,7 @@ def test_class_points(cfc, rate_factor, standard):
     # closed form of the bilinear Butterworth: |H|^2 = 1 / (1 + (tan(pi f T) / tan(pi fd T))^4),
     # and -3 dB forward-backward means |H|^2 = 10^-0.15
     k = STANDARD_FACTORS[standard]
-    exact = math.atan((10 ** 0.15 - 1) ** 0.25 * math.tan(math.pi * k * cfc * dt)) / (math.pi * dt)
+    exact = math.atan((10**0.15 - 1) ** 0.25 * math.tan(math.pi * k * cfc * dt)) / (math.pi * dt)
     assert f3 == pytest.approx(exact, rel=1e-6)
     # table: 100/300/1000/1650 Hz, "about 5/3 CFC"; at the 10 x CFC minimum the
     # frequency warping moves it up by 5-6.5 %
@@ -208,15 +212,21 @@ def test_block_equals_rows():
     y = cfc_filter(x, 180, dt=1e-4)
     for i in range(4):
         np.testing.assert_allclose(y[i], cfc_filter(x[i], 180, dt=1e-4), rtol=0, atol=1e-13)
-    np.testing.assert_allclose(y[1], signal.sosfiltfilt(cfc_sos(180, 1e-4), x[1], padtype="odd", padlen=100),
-                               atol=1e-13)
+    np.testing.assert_allclose(
+        y[1], signal.sosfiltfilt(cfc_sos(180, 1e-4), x[1], padtype="odd", padlen=100), atol=1e-13
+    )
 
 
 def test_filter_run_by_quantity():
     t_n = 1000
-    run = Run("r", [Channel("accel_plate_z", "acceleration", np.zeros(t_n), dt=1e-4),
-                    Channel("P1", "pressure", np.ones(t_n), dt=1e-4),
-                    Channel("disp_plate_z", "displacement", np.zeros(t_n), dt=1e-4)])
+    run = Run(
+        "r",
+        [
+            Channel("accel_plate_z", "acceleration", np.zeros(t_n), dt=1e-4),
+            Channel("P1", "pressure", np.ones(t_n), dt=1e-4),
+            Channel("disp_plate_z", "displacement", np.zeros(t_n), dt=1e-4),
+        ],
+    )
     out = filter_run(run, {"acceleration": 180, "pressure": 600}, channels={"P1": 1000})
     assert out["accel_plate_z"].meta["cfc"] == 180
     assert out["P1"].meta["cfc"] == 1000
@@ -234,8 +244,7 @@ def test_explicit_but_uniform_time_is_accepted():
 # --- bad input ----------------------------------------------------------------------------
 def test_non_uniform_time_is_refused():
     t = np.cumsum(np.r_[0.0, np.full(499, 1e-4), np.full(500, 2e-4)])
-    ch = Channel("accel_plate_z", "acceleration", np.zeros(t.size), time_explicit=t,
-                 meta={"source_file": "drop01.csv"})
+    ch = Channel("accel_plate_z", "acceleration", np.zeros(t.size), time_explicit=t, meta={"source_file": "drop01.csv"})
     with pytest.raises(ReductionError, match="non-uniform") as err:
         cfc_filter(ch, 180)
     assert "resample" in str(err.value) and "drop01.csv" in str(err.value)
@@ -243,8 +252,9 @@ def test_non_uniform_time_is_refused():
 
 def test_rate_below_minimum_warns():
     """8 x CFC: below the 10 x CFC minimum, yet the design frequency 2.0775 CFC < fs/2."""
-    ch = Channel("accel_plate_z", "acceleration", np.zeros(1000), dt=1 / (8 * 180.0),
-                 meta={"source_file": "drop01.csv"})
+    ch = Channel(
+        "accel_plate_z", "acceleration", np.zeros(1000), dt=1 / (8 * 180.0), meta={"source_file": "drop01.csv"}
+    )
     with pytest.warns(CorrelateWarning, match=r"accel_plate_z.*1440 Hz.*1800 Hz"):
         cfc_filter(ch, 180)
 
@@ -258,8 +268,7 @@ def test_rate_at_minimum_is_silent():
 
 def test_rate_too_low_is_refused():
     """4 x CFC: the design frequency 2.0775 CFC passes Nyquist (2 CFC)."""
-    ch = Channel("accel_plate_z", "acceleration", np.zeros(1000), dt=1 / 720.0,
-                 meta={"source_file": "drop01.csv"})
+    ch = Channel("accel_plate_z", "acceleration", np.zeros(1000), dt=1 / 720.0, meta={"source_file": "drop01.csv"})
     with pytest.raises(ReductionError) as err:
         cfc_filter(ch, 180)
     msg = str(err.value)
@@ -279,14 +288,17 @@ def test_nan_is_refused():
         cfc_filter(block, 600, dt=1e-4)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"cfc": -60, "dt": 1e-4}, "positive"),
-    ({"cfc": "abc", "dt": 1e-4}, "positive"),
-    ({"cfc": 60}, "dt"),
-    ({"cfc": 60, "dt": 0.0}, "positive"),
-    ({"cfc": 60, "dt": 1e-4, "standard": "DIN"}, "standard"),
-    ({"cfc": 60, "dt": 1e-4, "padding": "mirror"}, "padding"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"cfc": -60, "dt": 1e-4}, "positive"),
+        ({"cfc": "abc", "dt": 1e-4}, "positive"),
+        ({"cfc": 60}, "dt"),
+        ({"cfc": 60, "dt": 0.0}, "positive"),
+        ({"cfc": 60, "dt": 1e-4, "standard": "DIN"}, "standard"),
+        ({"cfc": 60, "dt": 1e-4, "padding": "mirror"}, "padding"),
+    ],
+)
 def test_bad_parameters(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         cfc_filter(np.zeros(100), **kwargs)

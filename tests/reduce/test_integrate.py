@@ -3,11 +3,17 @@
 import numpy as np
 import pytest
 
+from correlate.constants import G0
 from correlate.data import Channel
 from correlate.errors import ParameterError, ReductionError
-from correlate.reduce import (acceleration_to_velocity, cumulative_integral, integrate_motion, remove_linear_drift,
-                              velocity_to_displacement)
-from correlate.synthetic import G0, AnalyticDrop
+from correlate.reduce import (
+    acceleration_to_velocity,
+    cumulative_integral,
+    integrate_motion,
+    remove_linear_drift,
+    velocity_to_displacement,
+)
+from correlate.synthetic import AnalyticDrop
 
 
 def trapezoid_error_bound(drop, order):
@@ -15,7 +21,7 @@ def trapezoid_error_bound(drop, order):
     (f'' <= A (pi / T_c)^2), integrated once more for displacement."""
     dt = 1 / drop.sample_rate
     tc = drop.contact_duration
-    e = tc * dt ** 2 / 12 * drop.amplitude * (np.pi / tc) ** 2
+    e = tc * dt**2 / 12 * drop.amplitude * (np.pi / tc) ** 2
     return e if order == 1 else e * tc
 
 
@@ -26,10 +32,12 @@ def test_velocity_and_position_of_the_half_sine():
     assert vel.name == "vel_plate_z" and vel.quantity == "velocity"
     assert disp.name == "disp_plate_z" and disp.quantity == "displacement"
     inside = (vel.time >= 0) & (vel.time <= drop.contact_duration)
-    np.testing.assert_allclose(vel.values[inside], drop.velocity(vel.time[inside]),
-                               atol=trapezoid_error_bound(drop, 1) + 1e-12)
-    np.testing.assert_allclose(disp.values[inside], drop.position(disp.time[inside]),
-                               atol=trapezoid_error_bound(drop, 2) + 1e-12)
+    np.testing.assert_allclose(
+        vel.values[inside], drop.velocity(vel.time[inside]), atol=trapezoid_error_bound(drop, 1) + 1e-12
+    )
+    np.testing.assert_allclose(
+        disp.values[inside], drop.position(disp.time[inside]), atol=trapezoid_error_bound(drop, 2) + 1e-12
+    )
     # velocity change over contact: 2 A T_c / pi - g T_c, i.e. rebound + impact
     v_sep = np.interp(drop.contact_duration, vel.time, vel.values)
     assert v_sep == pytest.approx(drop.rebound_velocity, abs=trapezoid_error_bound(drop, 1))
@@ -70,8 +78,9 @@ def test_linear_drift_from_a_bias_is_removed_by_a_known_end_velocity():
     np.testing.assert_allclose(drifted.values - clean.values, 0.5 * drifted.time, atol=1e-12)
     fixed = acceleration_to_velocity(ch, v0=-drop.v_impact, known=(tc, drop.rebound_velocity))
     inside = (fixed.time >= 0) & (fixed.time <= tc)
-    np.testing.assert_allclose(fixed.values[inside], drop.velocity(fixed.time[inside]),
-                               atol=2 * trapezoid_error_bound(drop, 1))
+    np.testing.assert_allclose(
+        fixed.values[inside], drop.velocity(fixed.time[inside]), atol=2 * trapezoid_error_bound(drop, 1)
+    )
     assert np.interp(tc, fixed.time, fixed.values) == pytest.approx(drop.rebound_velocity, abs=1e-12)
     assert fixed.meta["history"][-1]["step"] == "remove_linear_drift"
 

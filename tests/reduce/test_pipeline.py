@@ -5,8 +5,7 @@ import pytest
 
 from correlate.data import Run
 from correlate.errors import ParameterError, ReductionError, SchemaError
-from correlate.reduce import (DEFAULT_CFC, Pipeline, ReductionSettings, Step, drop_features, features_table,
-                              reduce_run)
+from correlate.reduce import DEFAULT_CFC, Pipeline, ReductionSettings, Step, drop_features, features_table, reduce_run
 from correlate.reduce.zeroing import set_time_zero
 from correlate.synthetic import AnalyticDrop
 
@@ -36,8 +35,14 @@ def test_reduce_run_records_every_step():
 
 
 def test_settings_from_a_manifest_table():
-    s = ReductionSettings.from_dict({"cfc": {"acceleration": 60, "displacement": "none"},
-                                     "zero_window": [-0.005, 0.0], "time_zero": "given", "time_zero_time": 0.0})
+    s = ReductionSettings.from_dict(
+        {
+            "cfc": {"acceleration": 60, "displacement": "none"},
+            "zero_window": [-0.005, 0.0],
+            "time_zero": "given",
+            "time_zero_time": 0.0,
+        }
+    )
     assert s.cfc == {**DEFAULT_CFC, "acceleration": 60, "displacement": None}
     assert s.zero_window == (-0.005, 0.0)
     again = ReductionSettings.from_dict(s.to_dict())
@@ -49,17 +54,20 @@ def test_settings_from_a_manifest_table():
     assert out.meta["time_zero"]["method"] == "given"
 
 
-@pytest.mark.parametrize("table, key", [
-    ({"cfc_class": 180}, "cfc_class"),
-    ({"cfc": {"acceleration": -5}}, "cfc.acceleration"),
-    ({"cfc": {"accel": 180}}, "cfc.accel"),
-    ({"cfc": {"acceleration": "fast"}}, "cfc.acceleration"),
-    ({"time_zero": "guess"}, "time_zero"),
-    ({"time_zero": "given"}, "time_zero_time"),
-    ({"zero_window": [0.0, -0.01]}, "zero_window"),
-    ({"time_zero_fraction": 2.0}, "time_zero_fraction"),
-    ({"resample_dt": -1e-4}, "resample_dt"),
-])
+@pytest.mark.parametrize(
+    "table, key",
+    [
+        ({"cfc_class": 180}, "cfc_class"),
+        ({"cfc": {"acceleration": -5}}, "cfc.acceleration"),
+        ({"cfc": {"accel": 180}}, "cfc.accel"),
+        ({"cfc": {"acceleration": "fast"}}, "cfc.acceleration"),
+        ({"time_zero": "guess"}, "time_zero"),
+        ({"time_zero": "given"}, "time_zero_time"),
+        ({"zero_window": [0.0, -0.01]}, "zero_window"),
+        ({"time_zero_fraction": 2.0}, "time_zero_fraction"),
+        ({"resample_dt": -1e-4}, "resample_dt"),
+    ],
+)
 def test_bad_settings(table, key):
     with pytest.raises(SchemaError) as err:
         ReductionSettings.from_dict(table, source="campaign.toml")

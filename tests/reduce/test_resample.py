@@ -5,8 +5,7 @@ import pytest
 
 from correlate.data import Channel, Run
 from correlate.errors import ParameterError, ReductionError
-from correlate.reduce import (align_channels, cfc_filter, common_time_base, resample, resample_run,
-                              uniform_interval)
+from correlate.reduce import align_channels, cfc_filter, common_time_base, resample, resample_run, uniform_interval
 
 
 def sine_channel(fs, f0, duration=0.2, t0=-0.05, name="P1"):
@@ -41,10 +40,10 @@ def test_downsampling_removes_what_would_alias(new_dt):
     t = np.arange(4001) / fs
     ch = Channel("a", "acceleration", np.sin(2 * np.pi * 3500 * t), dt=1 / fs)
     out = resample(ch, new_dt)
-    mid = out.values[out.n // 4: 3 * out.n // 4]
+    mid = out.values[out.n // 4 : 3 * out.n // 4]
     assert np.std(mid) < 0.05  # more than 23 dB down (the tone's rms is 0.707)
     naive = np.interp(out.time, ch.time, ch.values)
-    assert np.std(naive[out.n // 4: 3 * out.n // 4]) > 0.3  # plain interpolation aliases
+    assert np.std(naive[out.n // 4 : 3 * out.n // 4]) > 0.3  # plain interpolation aliases
 
 
 def test_common_time_base_is_the_overlap_anchored_at_zero():

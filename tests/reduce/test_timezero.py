@@ -20,7 +20,7 @@ def onset_bound(tc, fraction=0.05):
     between 0 and the zero of that tangent: tc / pi (asin L - L / sqrt(1 - L^2)),
     L = 4 x fraction (35 us for tc = 40 ms)."""
     level = 4 * fraction
-    return -tc / math.pi * (math.asin(level) - level / math.sqrt(1 - level ** 2))
+    return -tc / math.pi * (math.asin(level) - level / math.sqrt(1 - level**2))
 
 
 def test_noise_free_pulse():

@@ -74,8 +74,13 @@ def test_zero_run_only_accelerations_and_skip():
 
 def test_set_time_zero_shifts_all_channels():
     t = np.cumsum(np.r_[0.0, np.full(99, 1e-4)]) + 0.5
-    run = Run("r", [Channel("a", "acceleration", np.zeros(100), dt=1e-4, t0=0.5),
-                    Channel("b", "force", np.zeros(100), time_explicit=t)])
+    run = Run(
+        "r",
+        [
+            Channel("a", "acceleration", np.zeros(100), dt=1e-4, t0=0.5),
+            Channel("b", "force", np.zeros(100), time_explicit=t),
+        ],
+    )
     out = set_time_zero(run, 0.501, how={"method": "given"})
     assert out["a"].time[10] == pytest.approx(0.0)
     assert out["b"].time[10] == pytest.approx(0.0)

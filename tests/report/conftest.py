@@ -10,9 +10,10 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the helpers next to this file, in any run order
 
+from report_fixtures import HOSTILE, write_campaign
+
 from correlate.data import Channel
 from correlate.synthetic import AnalyticDrop
-from report_fixtures import HOSTILE, write_campaign
 
 
 @pytest.fixture
@@ -25,6 +26,12 @@ def hostile_run():
     """An analytic run whose run id, a channel name and a metadata string are HTML."""
     run = AnalyticDrop().run(HOSTILE)
     base = run["P1"]
-    ch = Channel(HOSTILE, "pressure", np.linspace(8e3, 9e3, base.n), dt=base.dt, t0=base.t0,
-                 meta={"source_file": HOSTILE + ".csv"})
+    ch = Channel(
+        HOSTILE,
+        "pressure",
+        np.linspace(8e3, 9e3, base.n),
+        dt=base.dt,
+        t0=base.t0,
+        meta={"source_file": HOSTILE + ".csv"},
+    )
     return run.with_channel(ch).replace(meta={**run.meta, "source_files": [HOSTILE + ".csv"]})

@@ -23,11 +23,15 @@ def write_campaign(folder, *, description="Two analytic half-sine drops", reduct
     manifest = {
         "campaign": {"name": "analytic test", "description": description},
         "reduction": reduction if reduction is not None else {},
-        "run": [{"id": r.id, "configuration": "analytic-half-sine", "files": [f"{r.id}.csv"],
-                 "scalars": {"impact_velocity": {"value": r.scalars["impact_velocity"].value, "unit": "m/s"}}}
-                for r in runs],
+        "run": [
+            {
+                "id": r.id,
+                "configuration": "analytic-half-sine",
+                "files": [f"{r.id}.csv"],
+                "scalars": {"impact_velocity": {"value": r.scalars["impact_velocity"].value, "unit": "m/s"}},
+            }
+            for r in runs
+        ],
     }
     (folder / "campaign.toml").write_text(tomli_w.dumps(manifest))
     return folder
-
-

@@ -9,15 +9,14 @@ import re
 
 import numpy as np
 import pytest
+from report_fixtures import HOSTILE, write_campaign
+from report_html import array, figures, scan
 
 from correlate.campaign import Campaign
 from correlate.cli import main
-from correlate.errors import CorrelateError, InputError
+from correlate.errors import InputError
 from correlate.report import build_report
 from correlate.report import sections as report_sections
-
-from report_fixtures import HOSTILE, write_campaign
-from report_html import array, figures, scan
 
 URL = re.compile(r"(?:https?:)?//[A-Za-z0-9.-]+\.[A-Za-z]{2,}", re.I)
 
@@ -131,8 +130,10 @@ def _table(doc, section, title):
     for t in doc.tables:
         if t["section"] == section and t["title"] == title:
             return t
-    raise AssertionError(f"no table {title!r} in section {section!r}: "
-                         + ", ".join(str(t["title"]) for t in doc.tables if t["section"] == section))
+    raise AssertionError(
+        f"no table {title!r} in section {section!r}: "
+        + ", ".join(str(t["title"]) for t in doc.tables if t["section"] == section)
+    )
 
 
 def test_channel_numbers_equal_the_api(tmp_path, hostile_run):
@@ -149,8 +150,12 @@ def test_channel_numbers_equal_the_api(tmp_path, hostile_run):
     assert [r[0]["text"] for r in table["rows"]] == list(expected)
     for row in table["rows"]:
         want = expected[row[0]["text"]]
-        for key, header in (("min", "min (SI)"), ("max", "max (SI)"), ("samples", "samples"),
-                            ("duration_s", "duration [s]")):
+        for key, header in (
+            ("min", "min (SI)"),
+            ("max", "max (SI)"),
+            ("samples", "samples"),
+            ("duration_s", "duration [s]"),
+        ):
             assert float(row[col[header]]["value"]) == pytest.approx(want[key], rel=0, abs=0)
     assert shown.available
 
@@ -210,6 +215,7 @@ def test_failure_while_writing_leaves_existing_report(tmp_path, hostile_run, mon
     def half(*a, **k):  # the render succeeds, then encoding the text fails half-way through the write
         text = real(*a, **k)
         return text[: len(text) // 2] + "\udcff"  # a lone surrogate: utf-8 encoding raises
+
     monkeypatch.setattr(builder, "render_html", half)
     with pytest.raises(UnicodeEncodeError):
         build_report(runs=[hostile_run], output=out)
@@ -327,8 +333,18 @@ def test_ladder_and_parameters_equal_the_stored_ladder(tmp_path, campaign_dir):
         params = {"bag.k": {"value": 1.25, "stderr": 0.05, "unit": "-", "free": True}}
         if h is not None:
             params["heat_loss.h"] = {"value": h, "stderr": 1.5, "unit": "W/m^2/K", "free": True}
-        lad.append(LadderStep(index=-1, label=label, effect_added=None, effects=[], parameters=params,
-                              calibration={"approximate": False}, scores=[], summary={"sse": sse}))
+        lad.append(
+            LadderStep(
+                index=-1,
+                label=label,
+                effect_added=None,
+                effects=[],
+                parameters=params,
+                calibration={"approximate": False},
+                scores=[],
+                summary={"sse": sse},
+            )
+        )
     out = tmp_path / "r.html"
     build_report(campaign_dir, out)
     doc = scan(out.read_text())

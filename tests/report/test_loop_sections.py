@@ -8,11 +8,10 @@ import shutil
 from pathlib import Path
 
 import pytest
+from report_html import scan
 
 from correlate import api
 from correlate.report import build_report
-
-from report_html import scan
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -34,8 +33,10 @@ def _table(doc, section, title):
     for t in doc.tables:
         if t["section"] == section and t["title"] == title:
             return t
-    raise AssertionError(f"no table {title!r} in {section!r}: "
-                         + ", ".join(str(t["title"]) for t in doc.tables if t["section"] == section))
+    raise AssertionError(
+        f"no table {title!r} in {section!r}: "
+        + ", ".join(str(t["title"]) for t in doc.tables if t["section"] == section)
+    )
 
 
 def _cols(table):
@@ -52,8 +53,9 @@ def test_ladder_section_equals_show_ladder(looped):
     assert doc.sections["ladder"]["available"] == "yes"
     table = _table(doc, "ladder", "Steps")
     col = _cols(table)
-    assert [r[col["model"]]["text"] for r in table["rows"]] == [s["label"] for s in steps] == \
-        ["baseline", "+ heat_loss"]
+    assert (
+        [r[col["model"]]["text"] for r in table["rows"]] == [s["label"] for s in steps] == ["baseline", "+ heat_loss"]
+    )
     for row, s in zip(table["rows"], steps):
         assert _num(row[col["weighted SSE"]]) == s["summary"]["sse"]
         assert _num(row[col["mean ISO rating"]]) == s["summary"]["mean_iso18571"]
@@ -97,8 +99,9 @@ def test_diagnosis_section_equals_diagnose_campaign(looped):
             assert (got is None) if want is None else got == pytest.approx(want, rel=1e-9), (s["name"], key)
         assert _num(row[col["predicted drop %"]]) == pytest.approx(100 * s["predicted_fraction"], rel=1e-9)
         if s["name"] in refits:
-            assert _num(row[col["achieved drop %"]]) == pytest.approx(100 * refits[s["name"]]["drop_fraction"],
-                                                                      rel=1e-9)
+            assert _num(row[col["achieved drop %"]]) == pytest.approx(
+                100 * refits[s["name"]]["drop_fraction"], rel=1e-9
+            )
         assert row[col["sign check"]]["text"] == ("ok" if s["admissible"] else row[col["sign check"]]["text"])
     ties = d["screen"].get("ties") or []
     if ties:

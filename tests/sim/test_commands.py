@@ -32,10 +32,15 @@ def test_simulate_writes_store_and_prints_features(tmp_path, capsys):
     assert rc == 0 and "velocity impact / rebound" in text and "F1" in text and "P4" in text
 
 
-@pytest.mark.parametrize("argv", [["simulate", "no-such-preset"],
-                                  ["simulate", "afrl-sphere", "--set", "config.vents.nope.area=1", "--no-store"],
-                                  ["simulate", "afrl-sphere", "--set", "heat_loss.h=1", "--no-store"],
-                                  ["simulate", "afrl-sphere", "--set", "oops", "--no-store"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "no-such-preset"],
+        ["simulate", "afrl-sphere", "--set", "config.vents.nope.area=1", "--no-store"],
+        ["simulate", "afrl-sphere", "--set", "heat_loss.h=1", "--no-store"],
+        ["simulate", "afrl-sphere", "--set", "oops", "--no-store"],
+    ],
+)
 def test_bad_input_is_one_line_error(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -41,11 +41,14 @@ def test_tendon_and_inflator_checks():
     def add_tendon(c):
         c["bodies"][0]["markers"] = [{"name": "m", "position": [0, 0, 0]}]
         c["tendons"] = [{"name": "t", "start": "plate.m", "end": "plate.x", "EA": 1e5, "preload": 10.0}]
+
     _bad(add_tendon, "no marker 'plate.x'")
 
     def add_inflator(c):
-        c["inflators"] = [{"name": "i", "bag": "bag", "time": [0.0, 0.01, 0.005], "mass_flow": [0, 1, 0],
-                           "temperature": 600.0}]
+        c["inflators"] = [
+            {"name": "i", "bag": "bag", "time": [0.0, 0.01, 0.005], "mass_flow": [0, 1, 0], "temperature": 600.0}
+        ]
+
     _bad(add_inflator, "strictly increasing")
 
 
@@ -87,8 +90,15 @@ def test_diverging_solve_is_a_solver_error():
 
 def test_errors_are_correlate_errors_for_every_preset_loading():
     names = list_presets()
-    assert {"pathfinder-t1-flat", "pathfinder-t2-oblique", "pathfinder-t3-bottom", "pathfinder-t4-side",
-            "afrl-inflation", "afrl-wall", "afrl-sphere"} <= set(names)
+    assert {
+        "pathfinder-t1-flat",
+        "pathfinder-t2-oblique",
+        "pathfinder-t3-bottom",
+        "pathfinder-t4-side",
+        "afrl-inflation",
+        "afrl-wall",
+        "afrl-sphere",
+    } <= set(names)
     for n in names:
         cfg = load_config(n)
         assert cfg.name == n

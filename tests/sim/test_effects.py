@@ -12,8 +12,17 @@ from correlate.sim import EFFECTS, Model, simulate
 from .conftest import rich_config
 from .user_effect_example import AeroDrag  # noqa: F401  (registers aero_drag)
 
-BUILTINS = ["heat_loss", "porosity_leak", "fabric_elasticity", "fabric_mass", "skin_compliance",
-            "structural_damping", "gas_inertia", "pressure_dependent_cd", "ground_friction"]
+BUILTINS = [
+    "heat_loss",
+    "porosity_leak",
+    "fabric_elasticity",
+    "fabric_mass",
+    "skin_compliance",
+    "structural_damping",
+    "gas_inertia",
+    "pressure_dependent_cd",
+    "ground_friction",
+]
 
 
 def _rich():
@@ -62,8 +71,10 @@ def test_effect_at_default_changes_the_result(name, base_run):
 def test_output_is_smooth_in_an_effect_parameter():
     cfg = _rich()
     # impulse of the pressure over the first 60 ms (fixed samples: no event-time quantisation)
-    reb = [float(np.sum(simulate(cfg, Model.named("core").with_effect("heat_loss", h=h))["P1"].values[:600]))
-           for h in (100.0, 110.0, 120.0)]
+    reb = [
+        float(np.sum(simulate(cfg, Model.named("core").with_effect("heat_loss", h=h))["P1"].values[:600]))
+        for h in (100.0, 110.0, 120.0)
+    ]
     d1, d2 = reb[1] - reb[0], reb[2] - reb[1]
     assert d1 != 0 and abs(d2 - d1) < 0.05 * abs(d1)  # finite differences behave (no jumps)
 
@@ -111,6 +122,7 @@ def test_user_effect_runs_like_a_builtin():
     on = simulate(cfg, Model.named("core").with_effect("aero_drag", cda=0.5))
     f = on.meta["features"]
     assert f["rebound_velocity_m_s"] < f["impact_velocity_m_s"] * 0.999
+
     # same speed as built-in effects once compiled
     def best(model):
         ts = []
@@ -119,6 +131,7 @@ def test_user_effect_runs_like_a_builtin():
             simulate(cfg, model)
             ts.append(time.perf_counter() - t0)
         return min(ts)
+
     t_user = best(Model.named("core").with_effect("aero_drag", cda=0.5))
     t_builtin = best(Model.named("core").with_effect("heat_loss", h=20.0))
     assert t_user < 3.0 * t_builtin + 0.005

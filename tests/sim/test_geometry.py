@@ -29,8 +29,8 @@ def test_cap_limits():
 @pytest.mark.parametrize("d", [0.3, 1.0, 1.7])
 def test_equal_lobes_seed_formulas(d):
     R = 0.9
-    h1, h2, a2, x1, dx1 = lens(d, R, R)
-    # seed 000 eq. 5: each lobe loses (pi/3)(R - d/2)^2 (2R + d/2)
+    h1, _h2, a2, _x1, dx1 = lens(d, R, R)
+    # the JPL paper eq. 5: each lobe loses (pi/3)(R - d/2)^2 (2R + d/2)
     assert cap_volume(h1, R) == pytest.approx(math.pi / 3 * (R - d / 2) ** 2 * (2 * R + d / 2), rel=1e-12)
     # corrected eq. 2: F = pi (4R^2 - d^2)(p_m + p_n)/8 = pi a^2 (p_m + p_n) / 2
     pm, pn = 3000.0, 5000.0
@@ -44,10 +44,11 @@ def test_lens_against_monte_carlo_free_integral(d, R1, R2):
         r1 = R1 * R1 - z * z
         r2 = R2 * R2 - (d - z) ** 2
         return math.pi * max(0.0, min(r1, r2)) if r1 > 0 and r2 > 0 else 0.0
+
     v, _ = quad(section, -R1, R1, points=[(d * d + R1 * R1 - R2 * R2) / (2 * d)], limit=200)
     assert lens_volume(d, R1, R2) == pytest.approx(v, rel=1e-5)
     # d(lens)/dd = -pi a^2
-    h1, h2, a2, x1, dx1 = lens(d, R1, R2)
+    _h1, _h2, a2, _x1, _dx1 = lens(d, R1, R2)
     e = 1e-6
     dv = (lens_volume(d + e, R1, R2) - lens_volume(d - e, R1, R2)) / (2 * e)
     assert dv == pytest.approx(-math.pi * a2, rel=1e-6)

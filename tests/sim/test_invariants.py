@@ -18,13 +18,21 @@ CV_AIR, CP_AIR = 718.0, 1005.0
 
 def two_chambers(area):
     return {
-        "name": "two-chambers", "ambient": {"pressure": 1.0e5}, "gas": {"name": "air"},
-        "bags": [{"name": "a", "volume": 0.1, "pressure": 2.0e5, "temperature": 350.0},
-                 {"name": "b", "volume": 0.2, "pressure": 1.0e5, "temperature": 290.0}],
+        "name": "two-chambers",
+        "ambient": {"pressure": 1.0e5},
+        "gas": {"name": "air"},
+        "bags": [
+            {"name": "a", "volume": 0.1, "pressure": 2.0e5, "temperature": 350.0},
+            {"name": "b", "volume": 0.2, "pressure": 1.0e5, "temperature": 290.0},
+        ],
         "orifices": [{"name": "o", "between": ["a", "b"], "area": area, "cd": 0.6}],
-        "end": {"t_end": 0.5, "rebound": False}, "output": {"sample_rate": 2000.0},
-        "channels": [{"name": n + str(i + 1), "kind": k, "bag": b} for i, b in enumerate("ab")
-                     for n, k in (("P", "pressure"), ("mass", "gas_mass"), ("Tgas", "temperature"))],
+        "end": {"t_end": 0.5, "rebound": False},
+        "output": {"sample_rate": 2000.0},
+        "channels": [
+            {"name": n + str(i + 1), "kind": k, "bag": b}
+            for i, b in enumerate("ab")
+            for n, k in (("P", "pressure"), ("mass", "gas_mass"), ("Tgas", "temperature"))
+        ],
     }
 
 
@@ -59,7 +67,7 @@ def test_adiabatic_stroke_and_peak_force_match_energy_integral():
     cfg = drop_config()
     run = simulate(cfg, "core")
     R, p0, pa, m, v, g = 0.5, 1.2e5, 1.0e5, 20.0, 8.0, CP_AIR / CV_AIR
-    V0 = 4 / 3 * math.pi * R ** 3
+    V0 = 4 / 3 * math.pi * R**3
 
     def p(h):
         return p0 * (V0 / (V0 - cap_volume(h, R))) ** g
@@ -85,12 +93,18 @@ def test_energy_balance_closes_with_vent_and_heat_loss():
     m, T, V = run["mass1"].values, run["Tgas1"].values, run["volume1"].values
     vel = run["vel_plate_z"].values
     pa, Ta = 1.0e5, 293.15
-    vented = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(t) * ((CP_AIR * T * run["mdot_v"].values)[1:]
-                                                                    + (CP_AIR * T * run["mdot_v"].values)[:-1]))])
+    vented = np.concatenate(
+        [
+            [0.0],
+            np.cumsum(
+                0.5 * np.diff(t) * ((CP_AIR * T * run["mdot_v"].values)[1:] + (CP_AIR * T * run["mdot_v"].values)[:-1])
+            ),
+        ]
+    )
     q = 200.0 * A_wall * (T - Ta)
     heat = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(t) * (q[1:] + q[:-1]))])
-    E = 0.5 * 20.0 * vel ** 2 + CV_AIR * m * T + pa * V + vented + heat
-    ke0 = 0.5 * 20.0 * 8.0 ** 2
+    E = 0.5 * 20.0 * vel**2 + CV_AIR * m * T + pa * V + vented + heat
+    ke0 = 0.5 * 20.0 * 8.0**2
     assert np.max(np.abs(E - E[0])) / ke0 < 2e-3
     # the losses are real: the rebound is slower
     assert run.meta["features"]["rebound_velocity_m_s"] < 0.999 * 8.0
@@ -99,17 +113,36 @@ def test_energy_balance_closes_with_vent_and_heat_loss():
 
 def hanging(damping=None):
     cfg = {
-        "name": "hanging", "ambient": {"pressure": 1e5}, "gravity": [0, 0, -9.80665],
-        "bodies": [{"name": "m", "mass": 5.0, "motion": "axis", "axis": [0, 0, 1], "position": [0, 0, -1.0],
-                    "velocity": [0, 0, 3.0], "markers": [{"name": "top", "position": [0, 0, 0]}]},
-                   {"name": "anchor", "mass": 1.0, "motion": "fixed", "position": [0, 0, 0],
-                    "markers": [{"name": "p", "position": [0, 0, 0]}]}],
+        "name": "hanging",
+        "ambient": {"pressure": 1e5},
+        "gravity": [0, 0, -9.80665],
+        "bodies": [
+            {
+                "name": "m",
+                "mass": 5.0,
+                "motion": "axis",
+                "axis": [0, 0, 1],
+                "position": [0, 0, -1.0],
+                "velocity": [0, 0, 3.0],
+                "markers": [{"name": "top", "position": [0, 0, 0]}],
+            },
+            {
+                "name": "anchor",
+                "mass": 1.0,
+                "motion": "fixed",
+                "position": [0, 0, 0],
+                "markers": [{"name": "p", "position": [0, 0, 0]}],
+            },
+        ],
         "bags": [{"name": "dummy", "volume": 0.1, "pressure": 1e5, "temperature": 293.15}],
         "tendons": [{"name": "t", "start": "anchor.p", "end": "m.top", "stiffness": 2000.0, "preload": 49.0}],
-        "end": {"t_end": 2.0, "rebound": False}, "output": {"sample_rate": 2000.0},
-        "channels": [{"name": "vel_m_z", "kind": "velocity", "body": "m", "axis": [0, 0, 1], "frame": "world"},
-                     {"name": "disp_m_z", "kind": "displacement", "body": "m", "axis": [0, 0, 1], "frame": "world"},
-                     {"name": "F1", "kind": "tendon_force", "tendon": "t"}],
+        "end": {"t_end": 2.0, "rebound": False},
+        "output": {"sample_rate": 2000.0},
+        "channels": [
+            {"name": "vel_m_z", "kind": "velocity", "body": "m", "axis": [0, 0, 1], "frame": "world"},
+            {"name": "disp_m_z", "kind": "displacement", "body": "m", "axis": [0, 0, 1], "frame": "world"},
+            {"name": "F1", "kind": "tendon_force", "tendon": "t"},
+        ],
     }
     return cfg
 
@@ -118,20 +151,20 @@ def test_tendon_strain_and_potential_energy_conserved_through_slack():
     run = simulate(hanging(), "core")
     v, z, F = run["vel_m_z"].values, run["disp_m_z"].values, run["F1"].values
     assert np.any(F == 0.0)  # the tendon goes slack (tension only)
-    E = 0.5 * 5.0 * v ** 2 + F ** 2 / (2 * 2000.0) + 5.0 * 9.80665 * z
+    E = 0.5 * 5.0 * v**2 + F**2 / (2 * 2000.0) + 5.0 * 9.80665 * z
     assert np.max(np.abs(E - E[0])) < 1e-4 * 0.5 * 5.0 * 9.0
 
 
 def test_structural_damping_only_removes_energy():
     run = simulate(hanging(), Model.named("core").with_effect("structural_damping", zeta=0.05))
-    v, z, F = run["vel_m_z"].values, run["disp_m_z"].values, run["F1"].values
+    v, z, _F = run["vel_m_z"].values, run["disp_m_z"].values, run["F1"].values
     k = 2000.0
     # elastic part of the tension is unknown once damped; use the position: stretch = F_el / k
-    E = 0.5 * 5.0 * v ** 2 + 5.0 * 9.80665 * z
+    E = 0.5 * 5.0 * v**2 + 5.0 * 9.80665 * z
     l0 = 1.0 - 49.0 / k
     stretch = np.maximum(-z - l0, 0.0)
-    E = E + 0.5 * k * stretch ** 2
-    ke0 = 0.5 * 5.0 * 3.0 ** 2
+    E = E + 0.5 * k * stretch**2
+    ke0 = 0.5 * 5.0 * 3.0**2
     assert E[0] - E[-1] > 0.5 * ke0
     # while the tendon is slack the energy is purely mechanical and must never have grown
     slack = stretch == 0.0
@@ -146,8 +179,8 @@ def test_pressure_opened_vent_opens_at_its_pressure():
     p, m = run["P1"].values, run["mass1"].values
     first = int(np.argmax(p >= 1.25e5))
     assert first > 0
-    assert np.max(np.abs(m[:first] / m[0] - 1)) < 1e-14   # closed below the opening pressure
-    assert m[-1] < m[0] * (1 - 1e-4)        # open afterwards
+    assert np.max(np.abs(m[:first] / m[0] - 1)) < 1e-14  # closed below the opening pressure
+    assert m[-1] < m[0] * (1 - 1e-4)  # open afterwards
 
 
 def test_inflator_mass_balance():
@@ -168,8 +201,14 @@ def test_bag_rigidly_attached_to_its_payload_is_lossless():
     cfg["bags"][0]["body"] = "payload"
     cfg["bags"][0]["lobes"] = [{"center": [0, 0, 0], "radius": 0.5}]
     cfg["surfaces"] = [{"name": "ground", "kind": "plane", "normal": [0, 0, 1]}]
-    cfg["impact"] = {"body": "payload", "surface": "ground", "bag": "bag", "payload": "world",
-                     "speed": 8.0, "direction": [0, 0, -1]}
+    cfg["impact"] = {
+        "body": "payload",
+        "surface": "ground",
+        "bag": "bag",
+        "payload": "world",
+        "speed": 8.0,
+        "direction": [0, 0, -1],
+    }
     cfg["channels"] = [c for c in cfg["channels"] if c.get("body") != "plate"]
     f = simulate(cfg, "core").meta["features"]
     assert f["rebound_velocity_m_s"] == pytest.approx(8.0, rel=1e-4)

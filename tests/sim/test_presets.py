@@ -1,17 +1,22 @@
-"""Presets against seed 000 Tables 1-4 (ANALYSIS column) and seed 001's parametric trends."""
-
-import csv
-from pathlib import Path
+"""Presets against the JPL paper Tables 1-4 (ANALYSIS column) and the AFRL report's parametric trends."""
 
 import pytest
 
+from correlate.published import read_commented_csv
 from correlate.sim import simulate
 
-TABLES = Path(__file__).parents[2] / ".." / "shared" / "reference" / "pathfinder_tables.csv"
-PRESET = {"1": "pathfinder-t1-flat", "2": "pathfinder-t2-oblique", "3": "pathfinder-t3-bottom",
-          "4": "pathfinder-t4-side"}
-ACCEL = {"1": "peak_accel_plate_z_g", "2": "peak_accel_plate_z_g", "3": "peak_accel_lander_r_g",
-         "4": "peak_accel_lander_r_g"}
+PRESET = {
+    "1": "pathfinder-t1-flat",
+    "2": "pathfinder-t2-oblique",
+    "3": "pathfinder-t3-bottom",
+    "4": "pathfinder-t4-side",
+}
+ACCEL = {
+    "1": "peak_accel_plate_z_g",
+    "2": "peak_accel_plate_z_g",
+    "3": "peak_accel_lander_r_g",
+    "4": "peak_accel_lander_r_g",
+}
 
 _cache = {}
 
@@ -23,8 +28,7 @@ def features(table):
 
 
 def rows():
-    with open(TABLES, newline="") as fh:
-        return list(csv.DictReader(fh))
+    return read_commented_csv()
 
 
 def _channels(response):
@@ -90,11 +94,11 @@ def afrl(**over):
 
 def test_afrl_orders_of_magnitude():
     f = afrl()
-    assert 0.02 < f["t_contact_s"] < 0.06          # seed: 35-40 ms
-    assert 20 < f["peak_accel_sphere_x_g"] < 150     # seed: 55-58 g
-    assert 0.02 < f["contact_time_s"] < 0.15         # seed: ~70 ms
-    assert 3 < f["rebound_velocity_m_s"] < 15        # seed: 7-8 m/s
-    assert 30 < f["volume1_peak_L"] < 150            # seed: 62.5 L
+    assert 0.02 < f["t_contact_s"] < 0.06  # seed: 35-40 ms
+    assert 20 < f["peak_accel_sphere_x_g"] < 150  # seed: 55-58 g
+    assert 0.02 < f["contact_time_s"] < 0.15  # seed: ~70 ms
+    assert 3 < f["rebound_velocity_m_s"] < 15  # seed: 7-8 m/s
+    assert 30 < f["volume1_peak_L"] < 150  # seed: 62.5 L
 
 
 def test_afrl_vent_area_trend():
@@ -128,5 +132,5 @@ def test_afrl_fabric_density_trend():
 def test_afrl_wall_and_inflation_run():
     wall = simulate("afrl-wall").meta["features"]
     free = simulate("afrl-inflation").meta["features"]
-    assert wall["contact"] and 1e3 < wall["force_wall_peak_N"] < 5e4   # seed: ~4000 N
+    assert wall["contact"] and 1e3 < wall["force_wall_peak_N"] < 5e4  # seed: ~4000 N
     assert free["volume1_peak_L"] > wall["volume1_peak_L"]

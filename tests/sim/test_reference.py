@@ -25,7 +25,7 @@ def test_kernel_agrees_with_solve_ivp(name, model):
     assert f["t_contact_s"] == pytest.approx(ref["t_contact"], abs=1e-6)
     assert f["t_separation_s"] == pytest.approx(ref["t_separation"], abs=2e-5)
     ax = np.array(prob.config.impact.direction, dtype=float)
-    v_ref = -(ref["y_separation"][13 * b + 7:13 * b + 10] @ ax)
+    v_ref = -(ref["y_separation"][13 * b + 7 : 13 * b + 10] @ ax)
     assert f["rebound_velocity_m_s"] == pytest.approx(v_ref, rel=2e-4)
 
 
@@ -34,7 +34,7 @@ def test_drop_against_independent_ode():
     R, p0, pa, T0, m, v0 = 0.5, 1.2e5, 1.0e5, 293.15, 20.0, 8.0
     cp, cv = 1005.0, 718.0
     g, Rg = cp / cv, cp - cv
-    V0 = 4 / 3 * math.pi * R ** 3
+    V0 = 4 / 3 * math.pi * R**3
     mg = p0 * V0 / (Rg * T0)
 
     def rhs(t, s):
@@ -44,7 +44,7 @@ def test_drop_against_independent_ode():
         p = (g - 1) * U / V
         return [hd, -(p - pa) * A / m, -p * (-A * hd)]
 
-    sep = lambda t, s: s[0] + (1e-12 if t < 1e-6 else 0.0)  # noqa: E731
+    sep = lambda t, s: s[0] + (1e-12 if t < 1e-6 else 0.0)
     sep.terminal, sep.direction = True, -1
     sol = solve_ivp(rhs, (0, 1), [0.0, v0, mg * cv * T0], rtol=1e-10, atol=1e-12, events=sep, dense_output=True)
     t_c = sol.t_events[0][0]

@@ -31,16 +31,32 @@ def ball_config(rocks=(), position=(0.0, 0.0, 0.6), velocity=(0.0, 0.0, 0.0), gr
         "ambient": {"pressure": 1.0e5, "temperature": 293.15},
         "gas": {"name": "air"},
         "gravity": list(gravity),
-        "bodies": [{"name": "ball", "mass": 10.0, "inertia": [1.0, 1.0, 1.0], "position": list(position),
-                    "velocity": list(velocity)}],
-        "bags": [{"name": "bag", "body": "ball", "lobes": [{"center": [0, 0, 0], "radius": 0.5}],
-                  "pressure": 1.2e5, "temperature": 293.15}],
+        "bodies": [
+            {
+                "name": "ball",
+                "mass": 10.0,
+                "inertia": [1.0, 1.0, 1.0],
+                "position": list(position),
+                "velocity": list(velocity),
+            }
+        ],
+        "bags": [
+            {
+                "name": "bag",
+                "body": "ball",
+                "lobes": [{"center": [0, 0, 0], "radius": 0.5}],
+                "pressure": 1.2e5,
+                "temperature": 293.15,
+            }
+        ],
         "surfaces": [surf],
         "end": {"t_end": 0.2, "rebound": False},
         "output": {"sample_rate": 2000.0},
-        "channels": [{"name": "P1", "kind": "pressure", "bag": "bag"},
-                     {"name": "volume1", "kind": "volume", "bag": "bag"},
-                     {"name": "force_ground", "kind": "surface_force", "surface": "ground"}],
+        "channels": [
+            {"name": "P1", "kind": "pressure", "bag": "bag"},
+            {"name": "volume1", "kind": "volume", "bag": "bag"},
+            {"name": "force_ground", "kind": "surface_force", "surface": "ground"},
+        ],
     }
 
 
@@ -82,7 +98,7 @@ def test_single_rock_under_a_lobe_gives_the_lens_volume_and_a_force_along_the_ce
     prob = prepare(ball_config([rock], position=tuple(centre), downhill_azimuth_deg=90.0), "core")
     S = evaluate_state(prob)
     d = float(np.linalg.norm(centre - rock_world))
-    V_sphere = 4.0 / 3.0 * math.pi * 0.5 ** 3
+    V_sphere = 4.0 / 3.0 * math.pi * 0.5**3
     assert S.Vg[0] == pytest.approx(V_sphere - lens_volume_closed_form(d, 0.5, r), rel=1e-12)
     a = circle_radius_closed_form(d, 0.5, r)
     u = (centre - rock_world) / d
@@ -111,8 +127,10 @@ def test_rock_free_field_is_the_flat_ground_bit_for_bit():
     base = simulate("pathfinder-t3-bottom")
     empty = simulate("pathfinder-t3-bottom", overrides={"config.surfaces.ground.rocks": []})
     # rocks far away exercise the broad phase and the contact slots without touching anything
-    far = simulate("pathfinder-t3-bottom", overrides={"config.surfaces.ground.rocks": [
-        {"x": 80.0 + i, "y": 3.0 * i, "radius": 0.3} for i in range(20)]})
+    far = simulate(
+        "pathfinder-t3-bottom",
+        overrides={"config.surfaces.ground.rocks": [{"x": 80.0 + i, "y": 3.0 * i, "radius": 0.3} for i in range(20)]},
+    )
     for run in (empty, far):
         assert run.names == base.names
         for name in base.names:
@@ -173,14 +191,17 @@ def test_incline_friction_slows_the_slide_by_mu_times_the_normal_impulse():
     assert dvt < frictionless["vel_ball_t"].values[-1] - 5.0
 
 
-@pytest.mark.parametrize("rock, match", [
-    ({"x": 0.0, "y": 0.0, "radius": -0.1}, r"rocks\[0\]\.radius"),
-    ({"x": 0.0, "y": 0.0, "radius": 0.0}, r"rocks\[0\]\.radius"),
-    ({"x": 0.0, "y": 0.0, "radius": 0.2, "height": 0.5}, "exceeds the rock's diameter"),
-    ({"x": float("nan"), "y": 0.0, "radius": 0.2}, r"rocks\[0\]\.x"),
-    ({"x": 0.0, "radius": 0.2}, r"rocks\[0\]\.y.*missing"),
-    ({"x": 0.0, "y": 0.0, "radius": 0.2, "mass": 3.0}, "unknown key"),
-])
+@pytest.mark.parametrize(
+    "rock, match",
+    [
+        ({"x": 0.0, "y": 0.0, "radius": -0.1}, r"rocks\[0\]\.radius"),
+        ({"x": 0.0, "y": 0.0, "radius": 0.0}, r"rocks\[0\]\.radius"),
+        ({"x": 0.0, "y": 0.0, "radius": 0.2, "height": 0.5}, "exceeds the rock's diameter"),
+        ({"x": float("nan"), "y": 0.0, "radius": 0.2}, r"rocks\[0\]\.x"),
+        ({"x": 0.0, "radius": 0.2}, r"rocks\[0\]\.y.*missing"),
+        ({"x": 0.0, "y": 0.0, "radius": 0.2, "mass": 3.0}, "unknown key"),
+    ],
+)
 def test_bad_rock_specs_are_clear_schema_errors(rock, match):
     with pytest.raises(SchemaError, match=match) as info:
         load_config(ball_config([rock]))

@@ -10,9 +10,9 @@ from correlate.sim.kernel import apply_force
 
 @njit(cache=True)
 def drag_forces(t, y, dy, K, S, P, po, so):
-    cda = P[po]                     # parameter 0 of this effect: drag area Cd*A [m^2]
-    rho = K.amb[2]                  # ambient density [kg/m^3]
-    for b in range(1, K.b_mass.shape[0]):   # body 0 is the fixed world frame
+    cda = P[po]  # parameter 0 of this effect: drag area Cd*A [m^2]
+    rho = K.amb[2]  # ambient density [kg/m^3]
+    for b in range(1, K.b_mass.shape[0]):  # body 0 is the fixed world frame
         vx, vy, vz = S.vb[b, 0], S.vb[b, 1], S.vb[b, 2]
         v = math.sqrt(vx * vx + vy * vy + vz * vz)
         f = -0.5 * rho * cda * v

@@ -54,8 +54,19 @@ def main(capsys, *argv):
 def test_sweep_runs_resumes_and_reports(tmp_path, capsys):
     spec = tmp_path / "bag.toml"
     spec.write_text(SPEC, encoding="utf-8")
-    code, out, err = main(capsys, "sweep", str(spec), "--serial", "--json", "--max-samples", "20",
-                          "--exceed", "peak_accel=100g", "--exceed", "stroke=0.1 m")
+    code, out, err = main(
+        capsys,
+        "sweep",
+        str(spec),
+        "--serial",
+        "--json",
+        "--max-samples",
+        "20",
+        "--exceed",
+        "peak_accel=100g",
+        "--exceed",
+        "stroke=0.1 m",
+    )
     assert code == 0, err
     r = json.loads(out)
     assert (r["ran"], r["stored"], r["missing"]) == (20, 20, 40)
@@ -64,8 +75,9 @@ def test_sweep_runs_resumes_and_reports(tmp_path, capsys):
     assert r["display"]["peak_accel"]["mean"] == pytest.approx(r["outputs"]["peak_accel"]["mean"] / 9.80665)
     e = r["exceedance"][0]
     assert e["limit"] == pytest.approx(100 * 9.80665) and e["n"] == 20
-    code, out, err = main(capsys, "sweep", str(spec), "--serial", "--sensitivity", "stroke",
-                          "--plot", str(tmp_path / "fig.html"))
+    code, out, err = main(
+        capsys, "sweep", str(spec), "--serial", "--sensitivity", "stroke", "--plot", str(tmp_path / "fig.html")
+    )
     assert code == 0, err
     assert "ran 40 now, 20 were stored" in out
     assert "rbd-fast sensitivity of stroke (60 samples)" in out
@@ -76,10 +88,11 @@ def test_sweep_runs_resumes_and_reports(tmp_path, capsys):
 def test_bad_spec_is_one_line_and_exit_2(tmp_path, capsys):
     spec = tmp_path / "bad.toml"
     spec.write_text(SPEC.replace("std = 1.0", "std = -1.0"), encoding="utf-8")
-    code, out, err = main(capsys, "sweep", str(spec), "--serial")
+    code, _out, err = main(capsys, "sweep", str(spec), "--serial")
     assert code == 2
-    assert err.strip().splitlines() == [f'error: {spec}: key inputs."impact.velocity".std: '
-                                        "Input should be greater than 0"]
+    assert err.strip().splitlines() == [
+        f'error: {spec}: key inputs."impact.velocity".std: Input should be greater than 0'
+    ]
     assert not (tmp_path / "bad.sweep").exists()
 
 
@@ -95,7 +108,8 @@ def test_bad_limit_unit_and_unknown_output(tmp_path, capsys):
 def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
     spec = tmp_path / "bag.toml"
     spec.write_text(SPEC, encoding="utf-8")
-    code, _, err = main(capsys, "sweep", str(spec), "--scheduler", "tcp://127.0.0.1:9", "--no-progress",
-                          "--connect-timeout", "1")
+    code, _, err = main(
+        capsys, "sweep", str(spec), "--scheduler", "tcp://127.0.0.1:9", "--no-progress", "--connect-timeout", "1"
+    )
     assert code == 2
     assert "cannot reach the Dask scheduler" in err and "--scheduler" in err

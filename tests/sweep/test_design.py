@@ -20,11 +20,15 @@ def design(spec):
     return build_design(parse_spec(spec))
 
 
-@pytest.mark.parametrize("method,samples,expected", [
-    ("monte-carlo", 50, 50), ("latin-hypercube", 50, 50),
-    ("sobol", 64, 64 * (3 + 2)),      # Saltelli without second order: N (D + 2)
-    ("morris", 10, 10 * (3 + 1)),     # Morris: r (D + 1)
-])
+@pytest.mark.parametrize(
+    "method,samples,expected",
+    [
+        ("monte-carlo", 50, 50),
+        ("latin-hypercube", 50, 50),
+        ("sobol", 64, 64 * (3 + 2)),  # Saltelli without second order: N (D + 2)
+        ("morris", 10, 10 * (3 + 1)),  # Morris: r (D + 1)
+    ],
+)
 def test_design_sizes(method, samples, expected):
     d = design(ishigami_spec(method=method, samples=samples))
     assert len(d) == expected
@@ -89,8 +93,10 @@ def test_values_follow_their_distribution():
 
 
 def test_units_are_converted_to_si():
-    inputs = {"angle": {"distribution": "uniform", "low": 0.0, "high": 90.0, "unit": "deg"},
-              "p": {"distribution": "normal", "mean": 1.0, "std": 0.1, "unit": "psi"}}
+    inputs = {
+        "angle": {"distribution": "uniform", "low": 0.0, "high": 90.0, "unit": "deg"},
+        "p": {"distribution": "normal", "mean": 1.0, "std": 0.1, "unit": "psi"},
+    }
     f = design(task_spec(T, inputs, samples=500)).frame
     assert f["angle"].max() <= math.pi / 2 and f["angle"].min() >= 0.0
     assert f["angle"].max() > 0.95 * math.pi / 2
@@ -98,9 +104,11 @@ def test_units_are_converted_to_si():
 
 
 def test_grid_is_crossed_with_the_random_points():
-    inputs = {"v": {"distribution": "uniform", "low": 1.0, "high": 2.0},
-              "incline": {"distribution": "grid", "values": [0.0, 30.0, 60.0], "unit": "deg"},
-              "mu": {"distribution": "grid", "start": 0.2, "stop": 0.8, "num": 2}}
+    inputs = {
+        "v": {"distribution": "uniform", "low": 1.0, "high": 2.0},
+        "incline": {"distribution": "grid", "values": [0.0, 30.0, 60.0], "unit": "deg"},
+        "mu": {"distribution": "grid", "start": 0.2, "stop": 0.8, "num": 2},
+    }
     d = design(task_spec(T, inputs, samples=5))
     f = d.frame
     assert len(f) == 5 * 3 * 2
@@ -112,14 +120,19 @@ def test_grid_is_crossed_with_the_random_points():
 
 
 def test_grid_method_is_the_full_factorial():
-    inputs = {"a": {"distribution": "grid", "values": [1.0, 2.0]}, "b": {"distribution": "grid", "values": ["x", "y", "z"]}}
+    inputs = {
+        "a": {"distribution": "grid", "values": [1.0, 2.0]},
+        "b": {"distribution": "grid", "values": ["x", "y", "z"]},
+    }
     f = design(task_spec(T, inputs, method="grid", samples=1)).frame
     assert sorted(zip(f["a"], f["b"])) == sorted((a, b) for a in (1.0, 2.0) for b in "xyz")
 
 
 def test_morris_cuts_unbounded_tails_and_keeps_bounded_ranges():
-    inputs = {"u": {"distribution": "uniform", "low": 0.0, "high": 10.0},
-              "n": {"distribution": "normal", "mean": 0.0, "std": 1.0}}
+    inputs = {
+        "u": {"distribution": "uniform", "low": 0.0, "high": 10.0},
+        "n": {"distribution": "normal", "mean": 0.0, "std": 1.0},
+    }
     spec = task_spec(T, inputs, method="morris", samples=20)
     spec["sweep"]["morris"] = {"levels": 4, "tail": 0.01}
     f = design(spec).frame

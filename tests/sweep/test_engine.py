@@ -8,8 +8,7 @@ import pandas as pd
 import pytest
 
 from correlate.errors import InputError, ParameterError
-from correlate.sweep import (DaskExecutor, Ishigami, Progress, SerialExecutor, TextProgress, load_sweep,
-                             run_sweep)
+from correlate.sweep import DaskExecutor, Ishigami, Progress, SerialExecutor, TextProgress, load_sweep, run_sweep
 from correlate.sweep.store import ResultStore
 
 from .conftest import ishigami_spec
@@ -96,8 +95,8 @@ def test_interrupted_sweep_resumes_running_only_the_missing_samples(tmp_path):
     resumed = run_sweep(spec, out=out, executor=SerialExecutor(), task=Session(2), batch_size=5)
     assert resumed.complete and resumed.ran == 30 and resumed.skipped == 20
     by_session = resumed.frame.groupby("session")["sample_id"].apply(list)
-    assert by_session[1.0] == list(range(20))          # kept, not run again
-    assert by_session[2.0] == list(range(20, 50))      # only the missing ones ran
+    assert by_session[1.0] == list(range(20))  # kept, not run again
+    assert by_session[2.0] == list(range(20, 50))  # only the missing ones ran
     # and the results equal an uninterrupted sweep
     whole = run_sweep(spec, out=tmp_path / "whole", executor=SerialExecutor())
     pd.testing.assert_frame_equal(resumed.frame[KEEP], whole.frame[KEEP])
@@ -147,8 +146,9 @@ def test_retry_failed_runs_only_the_failed_samples(tmp_path):
 
 
 def test_non_finite_output_is_a_failed_sample(tmp_path):
-    res = run_sweep(ishigami_spec(method="monte-carlo", samples=20), out=tmp_path / "r",
-                    executor=SerialExecutor(), task=NaNBelow())
+    res = run_sweep(
+        ishigami_spec(method="monte-carlo", samples=20), out=tmp_path / "r", executor=SerialExecutor(), task=NaNBelow()
+    )
     neg = res.frame["x1"] < 0
     assert (res.frame.loc[neg, "status"] == "failed").all()
     assert res.frame.loc[neg, "error"].str.contains("not finite").all()
@@ -182,8 +182,13 @@ def test_damaged_part_is_a_clear_error(tmp_path):
 
 def test_progress_reports_rate_and_time_left(tmp_path):
     seen: list[Progress] = []
-    run_sweep(ishigami_spec(method="monte-carlo", samples=30), out=tmp_path / "r", executor=SerialExecutor(),
-              batch_size=10, progress=seen.append)
+    run_sweep(
+        ishigami_spec(method="monte-carlo", samples=30),
+        out=tmp_path / "r",
+        executor=SerialExecutor(),
+        batch_size=10,
+        progress=seen.append,
+    )
     assert [p.done for p in seen] == [0, 10, 20, 30]
     assert all(p.todo == 30 for p in seen)
     assert seen[-1].eta == 0.0 and seen[-1].rate > 0
@@ -214,8 +219,12 @@ class EchoesInput:
 
 
 def test_output_named_like_an_input_is_a_failed_sample(tmp_path):
-    res = run_sweep(ishigami_spec(method="monte-carlo", samples=3), out=tmp_path / "r", executor=SerialExecutor(),
-                    task=EchoesInput())
+    res = run_sweep(
+        ishigami_spec(method="monte-carlo", samples=3),
+        out=tmp_path / "r",
+        executor=SerialExecutor(),
+        task=EchoesInput(),
+    )
     assert (res.frame["status"] == "failed").all()
     assert res.frame["error"].str.contains("'x1' is an input").all()
 

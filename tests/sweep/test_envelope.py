@@ -7,8 +7,14 @@ import pytest
 from scipy.stats import binomtest
 
 from correlate.errors import ReductionError
-from correlate.sweep import (SerialExecutor, exceedance, exceedance_figure, probability_of_exceeding, run_sweep,
-                             scatter_matrix_figure)
+from correlate.sweep import (
+    SerialExecutor,
+    exceedance,
+    exceedance_figure,
+    probability_of_exceeding,
+    run_sweep,
+    scatter_matrix_figure,
+)
 from correlate.sweep.envelope import clopper_pearson
 
 from .conftest import task_spec
@@ -25,9 +31,13 @@ class Pulse:
 
 @pytest.fixture
 def result(tmp_path):
-    spec = task_spec("correlate.sweep.tasks:Ishigami",
-                     {"x": {"distribution": "uniform", "low": 0.0, "high": 100.0, "unit": "m/s^2"}},
-                     method="latin-hypercube", samples=400, seed=2)
+    spec = task_spec(
+        "correlate.sweep.tasks:Ishigami",
+        {"x": {"distribution": "uniform", "low": 0.0, "high": 100.0, "unit": "m/s^2"}},
+        method="latin-hypercube",
+        samples=400,
+        seed=2,
+    )
     spec["outputs"] = [{"name": "peak_accel", "feature": "scalar", "scalar": "unused", "quantity": "acceleration"}]
     return run_sweep(spec, out=tmp_path / "r", executor=SerialExecutor(), task=Pulse(), batch_size=400)
 

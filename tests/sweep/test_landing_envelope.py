@@ -26,9 +26,14 @@ def small(samples, **inputs):
 def test_bundled_spec_loads_with_rocks_on_the_incline():
     spec = load_spec(SPEC)
     assert spec.rocks is not None and spec.rocks.override == "config.surfaces.ground.rocks"
-    assert {"config.layout.impact_speed", "config.surfaces.ground.incline_deg", "config.layout.bag_pressure",
-            "config.surfaces.ground.friction", "config.bodies.lander.angular_velocity.2",
-            "rocks.density"} <= set(spec.varied())
+    assert {
+        "config.layout.impact_speed",
+        "config.surfaces.ground.incline_deg",
+        "config.layout.bag_pressure",
+        "config.surfaces.ground.friction",
+        "config.bodies.lander.angular_velocity.2",
+        "rocks.density",
+    } <= set(spec.varied())
 
 
 def test_small_envelope_runs_ok_with_finite_physically_sane_outputs(tmp_path):

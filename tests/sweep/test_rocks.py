@@ -12,8 +12,13 @@ from correlate.sweep.rocks import RockField, golombek_rapp_q
 
 
 def field(**kw):
-    base = {"density": 0.2, "diameter": {"distribution": "lognormal", "median": 0.3, "sigma": 0.5},
-            "min_diameter": 0.1, "max_diameter": 1.0, "area": (20.0, 10.0)}
+    base = {
+        "density": 0.2,
+        "diameter": {"distribution": "lognormal", "median": 0.3, "sigma": 0.5},
+        "min_diameter": 0.1,
+        "max_diameter": 1.0,
+        "area": (20.0, 10.0),
+    }
     base.update(kw)
     return RockField.model_validate(base)
 
@@ -46,8 +51,13 @@ def test_count_is_poisson_with_mean_density_times_area():
 
 def test_lengths_in_the_spec_unit():
     # density stays per square metre; area and diameters are read in cm
-    rocks = field(unit="cm", area=(2000.0, 1000.0), min_diameter=10.0, max_diameter=100.0,
-                  diameter={"distribution": "lognormal", "median": 30.0, "sigma": 0.5}).generate(3)
+    rocks = field(
+        unit="cm",
+        area=(2000.0, 1000.0),
+        min_diameter=10.0,
+        max_diameter=100.0,
+        diameter={"distribution": "lognormal", "median": 30.0, "sigma": 0.5},
+    ).generate(3)
     d = 2 * np.array([r["radius"] for r in rocks])
     assert len(rocks) > 10
     assert d.min() >= 0.1 and d.max() <= 1.0
@@ -57,8 +67,9 @@ def test_lengths_in_the_spec_unit():
 def test_golombek_rapp_covers_the_model_area_fraction():
     # F_k(D) = k exp(-q D): rocks with D in [a, b] cover k (exp(-q a) - exp(-q b)) of the ground
     k, a, b = 0.15, 0.1, 2.0
-    f = RockField.model_validate({"model": "golombek-rapp", "abundance": k, "min_diameter": a,
-                                  "max_diameter": b, "area": (30.0, 30.0)})
+    f = RockField.model_validate(
+        {"model": "golombek-rapp", "abundance": k, "min_diameter": a, "max_diameter": b, "area": (30.0, 30.0)}
+    )
     q = golombek_rapp_q(k)
     expected = k * (math.exp(-q * a) - math.exp(-q * b))
     covered = []

@@ -23,8 +23,12 @@ def _linear_inputs(low=0.0, high=3.0):
 
 
 def test_sobol_recovers_the_ishigami_indices(tmp_path):
-    res = run_sweep(ishigami_spec(method="sobol", samples=4096, seed=42), out=tmp_path / "r",
-                    executor=SerialExecutor(), batch_size=4096)
+    res = run_sweep(
+        ishigami_spec(method="sobol", samples=4096, seed=42),
+        out=tmp_path / "r",
+        executor=SerialExecutor(),
+        batch_size=4096,
+    )
     idx = res.sobol("y")
     exact = Ishigami(7.0, 0.1).indices()
     # analytic values quoted in the literature for a = 7, b = 0.1
@@ -65,8 +69,7 @@ def test_morris_elementary_effects_of_a_linear_function(tmp_path):
 
 
 def test_given_data_indices_from_a_latin_hypercube(tmp_path):
-    spec = task_spec("correlate.sweep.tasks:Ishigami", _linear_inputs(), method="latin-hypercube",
-                     samples=1000, seed=8)
+    spec = task_spec("correlate.sweep.tasks:Ishigami", _linear_inputs(), method="latin-hypercube", samples=1000, seed=8)
     res = run_sweep(spec, out=tmp_path / "r", executor=SerialExecutor(), task=Linear(), batch_size=1000)
     idx = res.sensitivity("y")
     assert idx.attrs["method"] == "rbd-fast"

@@ -13,8 +13,13 @@ from correlate.sweep import SerialExecutor, SimulatorTask, parse_spec, run_sweep
 from correlate.sweep.engine import make_task
 from correlate.sweep.rocks import RockField
 
-ROCKS = {"density": 0.3, "diameter": {"distribution": "uniform", "low": 0.1, "high": 0.5},
-         "min_diameter": 0.1, "max_diameter": 0.5, "area": (4.0, 4.0)}
+ROCKS = {
+    "density": 0.3,
+    "diameter": {"distribution": "uniform", "low": 0.1, "high": 0.5},
+    "min_diameter": 0.1,
+    "max_diameter": 0.5,
+    "area": (4.0, 4.0),
+}
 
 
 def fake_sim(supports_rocks):
@@ -43,11 +48,19 @@ def fake_sim(supports_rocks):
 
 
 def spec(rocks=None, effects=()):
-    data = {"sweep": {"configuration": "afrl-sphere", "model": "afrl-baseline", "effects": list(effects),
-                      "method": "monte-carlo", "samples": 6, "seed": 1},
-            "overrides": {"config.ambient.pressure": 1.0e5},
-            "inputs": {"config.impact.speed": {"distribution": "uniform", "low": 8.0, "high": 12.0}},
-            "outputs": [{"name": "peak_accel", "feature": "peak_acceleration", "channel": "accel_sphere_x"}]}
+    data = {
+        "sweep": {
+            "configuration": "afrl-sphere",
+            "model": "afrl-baseline",
+            "effects": list(effects),
+            "method": "monte-carlo",
+            "samples": 6,
+            "seed": 1,
+        },
+        "overrides": {"config.ambient.pressure": 1.0e5},
+        "inputs": {"config.impact.speed": {"distribution": "uniform", "low": 8.0, "high": 12.0}},
+        "outputs": [{"name": "peak_accel", "feature": "peak_acceleration", "channel": "accel_sphere_x"}],
+    }
     if rocks:
         data["rocks"] = rocks
     return parse_spec(data)
@@ -61,7 +74,10 @@ def test_adapter_passes_inputs_and_fixed_overrides(tmp_path, monkeypatch):
     assert len(calls) == 6 and (res.frame["status"] == "ok").all()
     for call, (_, row) in zip(calls, res.frame.iterrows()):
         assert call["config"] == "afrl-sphere"
-        assert call["overrides"] == {"config.ambient.pressure": 1.0e5, "config.impact.speed": row["config.impact.speed"]}
+        assert call["overrides"] == {
+            "config.ambient.pressure": 1.0e5,
+            "config.impact.speed": row["config.impact.speed"],
+        }
         assert call["model"].name == "afrl-baseline"
         assert call["model"].effects == (("heat_loss", {}), ("porosity", {"area": 1e-4}))
     assert res.frame["peak_accel"].tolist() == pytest.approx((3.0 * res.frame["config.impact.speed"]).tolist())
@@ -103,9 +119,11 @@ def test_small_sweep_of_the_real_simulator_matches_direct_calls(tmp_path):
     from correlate import sim
     from correlate.sweep.outputs import evaluate
 
-    data = {"sweep": {"configuration": "afrl-sphere", "method": "latin-hypercube", "samples": 4, "seed": 5},
-            "inputs": {"config.impact.speed": {"distribution": "uniform", "low": 9.0, "high": 11.0}},
-            "outputs": [{"name": "stroke", "feature": "stroke"}]}
+    data = {
+        "sweep": {"configuration": "afrl-sphere", "method": "latin-hypercube", "samples": 4, "seed": 5},
+        "inputs": {"config.impact.speed": {"distribution": "uniform", "low": 9.0, "high": 11.0}},
+        "outputs": [{"name": "stroke", "feature": "stroke"}],
+    }
     s = parse_spec(data)
     res = run_sweep(s, out=tmp_path / "r", executor=SerialExecutor())
     assert (res.frame["status"] == "ok").all(), res.frame["error"].tolist()

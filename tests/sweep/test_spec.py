@@ -68,8 +68,7 @@ def write(tmp_path, text, name="spec.toml"):
 def test_good_spec_loads_with_every_part(tmp_path):
     spec = load_spec(write(tmp_path, GOOD_TOML))
     assert spec.title == "landing"
-    assert list(spec.varied()) == ["config.impact.speed", "config.surfaces.ground.friction", "incline",
-                                   "rocks.density"]
+    assert list(spec.varied()) == ["config.impact.speed", "config.surfaces.ground.friction", "incline", "rocks.density"]
     assert spec.rocks.override == "config.surfaces.ground.rocks"
     assert [o.name for o in spec.outputs] == ["peak_accel", "tendon"]
 
@@ -87,8 +86,11 @@ BAD = [
     (lambda d: d["sweep"].update(bogus=1), "sweep.bogus", "unknown key"),
     (lambda d: d["inputs"]["x1"].update(distribution="normall"), "inputs.x1", "unknown distribution 'normall'"),
     (lambda d: d["inputs"]["x1"].pop("distribution"), "inputs.x1", "needs a distribution key"),
-    (lambda d: d["inputs"].update({"v.z": {"distribution": "normal", "mean": 1.0, "std": -1.0}}),
-     'inputs."v.z".std', "greater than 0"),
+    (
+        lambda d: d["inputs"].update({"v.z": {"distribution": "normal", "mean": 1.0, "std": -1.0}}),
+        'inputs."v.z".std',
+        "greater than 0",
+    ),
     (lambda d: d["inputs"]["x1"].update(low=4.0), "inputs.x1", "must be greater than low"),
     (lambda d: d["inputs"]["x1"].update(unit="furlongz"), "inputs.x1.unit", "unknown unit"),
     (lambda d: d["sweep"].update(samples=100), "sweep", "power of 2"),
@@ -98,13 +100,19 @@ BAD = [
     (lambda d: d["sweep"].update(configuration="afrl-sphere"), None, "either configuration"),
     (lambda d: d["inputs"].clear(), None, "at least one input"),
     (lambda d: d.update(overrides={"config.impact.speed": 3.0}), None, "[overrides] only applies to the simulator"),
-    (lambda d: d["inputs"].update(x4={"distribution": "choice", "values": [1.0, 2.0], "weights": [1.0]}),
-     "inputs.x4", "2 values"),
+    (
+        lambda d: d["inputs"].update(x4={"distribution": "choice", "values": [1.0, 2.0], "weights": [1.0]}),
+        "inputs.x4",
+        "2 values",
+    ),
     (lambda d: d.update(rocks={"density": 0.1}), "rocks", "diameter distribution"),
     (lambda d: d.update(rocks={"model": "golombek-rapp", "abundance": 1.5}), "rocks", "between 0 and 1"),
     (lambda d: d.update(outputs=[{"name": "a", "feature": "peak"}]), "outputs[0]", "needs a channel"),
-    (lambda d: d.update(outputs=[{"name": "y", "feature": "stroke", "unit": "kPa"}]), "outputs[0]",
-     "cannot measure displacement"),
+    (
+        lambda d: d.update(outputs=[{"name": "y", "feature": "stroke", "unit": "kPa"}]),
+        "outputs[0]",
+        "cannot measure displacement",
+    ),
 ]
 
 

@@ -11,18 +11,27 @@ from correlate.sweep.store import ResultStore
 
 
 def _design(n=6):
-    return pd.DataFrame({"sample_id": np.arange(n), "seed": 100 + np.arange(n), "x": np.linspace(0.0, 1.0, n),
-                         "material": ["a", "b", "c"] * (n // 3)})
+    return pd.DataFrame(
+        {
+            "sample_id": np.arange(n),
+            "seed": 100 + np.arange(n),
+            "x": np.linspace(0.0, 1.0, n),
+            "material": ["a", "b", "c"] * (n // 3),
+        }
+    )
 
 
 def test_part_joins_design_inputs_and_leaves_a_failed_samples_outputs_empty(tmp_path):
     store = ResultStore(tmp_path / "r")
     design = _design()
     # the failed record comes first: the output columns it lacks must still appear, empty for it
-    store.write_part([{"sample_id": 4, "status": "failed", "error": "ValueError: boom", "elapsed_s": 0.5,
-                       "worker": "h:1"},
-                      {"sample_id": 1, "status": "ok", "error": "", "y": 2.5, "elapsed_s": 0.25, "worker": "h:2"}],
-                     design)
+    store.write_part(
+        [
+            {"sample_id": 4, "status": "failed", "error": "ValueError: boom", "elapsed_s": 0.5, "worker": "h:1"},
+            {"sample_id": 1, "status": "ok", "error": "", "y": 2.5, "elapsed_s": 0.25, "worker": "h:2"},
+        ],
+        design,
+    )
     frame = store.load()
     assert frame.columns[:4].tolist() == ["sample_id", "seed", "status", "error"]
     assert frame["sample_id"].tolist() == [1, 4]

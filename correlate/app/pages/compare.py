@@ -18,30 +18,31 @@ with ui.user_errors("Comparison tables"):
 
 tab_tables, tab_overlays, tab_scores, tab_map = st.tabs(["Tables 1-4", "Overlays", "Scores", "Failure map"])
 with tab_tables:
-    st.caption("Peak and steady-state values of test and model with their deltas; cells coloured against "
-               "the campaign's tolerances (green within, red outside).")
+    st.caption(
+        "Peak and steady-state values of test and model with their deltas; cells coloured against "
+        "the campaign's tolerances (green within, red outside)."
+    )
     for run_id, cmp_ in comparisons.items():
         with ui.user_errors("Comparison table"):
             frame, css = an.comparison_frame(cmp_)
             st.markdown(f"**Run {run_id}**")
             ui.show_table(table_from_frame(frame, css=css), key=f"cmp_{run_id}")
 
-with tab_overlays:
-    with ui.user_errors("Overlays"):
-        pairs = an.pairs()
-        rid = st.selectbox("run", list(pairs), key="overlay_run")
-        measured, simulated = pairs[rid]
-        for ch in measured:
-            sim = simulated.get(ch.name) if simulated is not None else None
-            ui.plot(plots.overlay_figure(ch, sim, title=f"{rid}: {ch.name}", window=window,
-                                         tolerance=an.tolerance_of(ch)), key=f"ov_{rid}_{ch.name}")
+with tab_overlays, ui.user_errors("Overlays"):
+    pairs = an.pairs()
+    rid = st.selectbox("run", list(pairs), key="overlay_run")
+    measured, simulated = pairs[rid]
+    for ch in measured:
+        sim = simulated.get(ch.name) if simulated is not None else None
+        ui.plot(
+            plots.overlay_figure(ch, sim, title=f"{rid}: {ch.name}", window=window, tolerance=an.tolerance_of(ch)),
+            key=f"ov_{rid}_{ch.name}",
+        )
 
-with tab_scores:
-    with ui.user_errors("Time-history scores"):
-        frame, css = an.scores_frame()
-        ui.show_table(table_from_frame(frame, css=css), key="scores_table")
+with tab_scores, ui.user_errors("Time-history scores"):
+    frame, css = an.scores_frame()
+    ui.show_table(table_from_frame(frame, css=css), key="scores_table")
 
-with tab_map:
-    with ui.user_errors("Failure map"):
-        matrix, metric = an.failure_matrix()
-        ui.plot(plots.failure_map_figure(matrix, metric=metric), key="failure_map")
+with tab_map, ui.user_errors("Failure map"):
+    matrix, metric = an.failure_matrix()
+    ui.plot(plots.failure_map_figure(matrix, metric=metric), key="failure_map")

@@ -12,9 +12,11 @@ st.title("Diagnose")
 camp, mkey, an = ui.open_analysis("Diagnosis")
 window = ui.window_control(an.reduced)
 
-st.caption("Calibrates the current model (the ladder's last step) and ranks the library effects it lacks by a "
-           "score test on the residuals (correlate.diagnose); the best candidates are refitted; look-alike "
-           "effects are reported as a tie with the measurement that separates them. The ladder is not changed.")
+st.caption(
+    "Calibrates the current model (the ladder's last step) and ranks the library effects it lacks by a "
+    "score test on the residuals (correlate.diagnose); the best candidates are refitted; look-alike "
+    "effects are reported as a tie with the measurement that separates them. The ladder is not changed."
+)
 if st.button("Run the diagnosis", key="run_diagnosis", type="primary"):
     with ui.user_errors("Diagnosis"):
         result = loop.run("Diagnosing ...", "diagnosis done", an.diagnosis)
@@ -31,8 +33,10 @@ if held["model_key"] != mkey:
 cal = result.get("calibration") or {}
 if cal.get("cost_after") is not None:
     st.markdown(f"current error: {cal['cost_after']:.6g}")  # weighted SSE, read by the browser test
-    st.caption(f"weighted SSE of the current model ({result.get('model')}) recalibrated on the fit runs "
-               f"before the score test; free: {', '.join(result.get('free') or []) or '-'}")
+    st.caption(
+        f"weighted SSE of the current model ({result.get('model')}) recalibrated on the fit runs "
+        f"before the score test; free: {', '.join(result.get('free') or []) or '-'}"
+    )
 
 with ui.user_errors("Diagnosis"):
     for kind, value, *title in an.diagnosis_blocks(result):
@@ -60,25 +64,33 @@ if top is not None:
             if an.current_error() is None:  # the ladder starts with the calibrated baseline
                 loop.run("Calibrating the baseline ...", "baseline calibrated", an.calibrate)
             out = loop.run(f"Adding {top} and recalibrating ...", "effect added", an.add_effect, top)
-            msg = (f"Added {top} and recalibrated ({an.step_summary(out)}); "
-                   "see and calibrate it on the Model page.")
+            msg = f"Added {top} and recalibrated ({an.step_summary(out)}); see and calibrate it on the Model page."
             st.session_state[state.LAST_ACTION] = msg
             st.success(msg)
 
 admissible = [r for r in ranking if r["admissible"]]
 if admissible:
     st.subheader("What a candidate would change")
-    st.caption("Test, current model and the current model with the candidate at its Gauss-Newton step "
-               "(the score test's linearised best value), on the runs and channels where it helps most.")
+    st.caption(
+        "Test, current model and the current model with the candidate at its Gauss-Newton step "
+        "(the score test's linearised best value), on the runs and channels where it helps most."
+    )
     labels = [r["effect"] for r in admissible]
-    choice = st.selectbox("candidate", labels, index=labels.index(top) if top in labels else 0,
-                          key="diag_candidate")
+    choice = st.selectbox("candidate", labels, index=labels.index(top) if top in labels else 0, key="diag_candidate")
     cand = next(r for r in admissible if r["effect"] == choice)
     with ui.user_errors("Candidate changes"):
         with st.spinner(f"Simulating the model with {choice} ..."):
             changes = an.candidate_changes(cand)
         step = ", ".join(f"{k} = {v:.4g}" for k, v in cand["step"].items())
         for rid, meas, now, with_ in changes:
-            ui.plot(plots.candidate_figure(meas, now, with_, candidate_label=f"+ {choice} ({step})",
-                                           title=f"{rid}: {meas.name} with {choice}", window=window),
-                    key=f"cand_{choice}_{rid}_{meas.name}")
+            ui.plot(
+                plots.candidate_figure(
+                    meas,
+                    now,
+                    with_,
+                    candidate_label=f"+ {choice} ({step})",
+                    title=f"{rid}: {meas.name} with {choice}",
+                    window=window,
+                ),
+                key=f"cand_{choice}_{rid}_{meas.name}",
+            )

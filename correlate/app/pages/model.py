@@ -17,26 +17,44 @@ if msg:
 
 with ui.user_errors("Model"):
     model = an.model
-    st.caption("The current model is the last step of the campaign's ladder of models "
-               f"({compute.content.ladder_file(camp).name} next to its store): "
-               + (f"{model.name}" if model is not None else "each configuration's own baseline")
-               + ". Every page, `correlate compare` and the report use it.")
+    st.caption(
+        "The current model is the last step of the campaign's ladder of models "
+        f"({compute.content.ladder_file(camp).name} next to its store): "
+        + (f"{model.name}" if model is not None else "each configuration's own baseline")
+        + ". Every page, `correlate compare` and the report use it."
+    )
 
 st.subheader("Effects")
 with ui.user_errors("Effects"):
     effects = an.available_effects()
-    st.dataframe([{"effect": e["name"], "on": e["on"], "equation": e.get("equation") or "",
-                   "parameters": ", ".join(f"{p['name']} [{p['unit'] or '1'}]" for p in e["parameters"])}
-                  for e in effects], hide_index=True, key="effects_table")
-    st.caption("An effect is switched on by adding it (a new ladder step, recalibrated with its parameters "
-               "free) and off by undoing to a step without it.")
+    st.dataframe(
+        [
+            {
+                "effect": e["name"],
+                "on": e["on"],
+                "equation": e.get("equation") or "",
+                "parameters": ", ".join(f"{p['name']} [{p['unit'] or '1'}]" for p in e["parameters"]),
+            }
+            for e in effects
+        ],
+        hide_index=True,
+        key="effects_table",
+    )
+    st.caption(
+        "An effect is switched on by adding it (a new ladder step, recalibrated with its parameters "
+        "free) and off by undoing to a step without it."
+    )
     off = [e["name"] for e in effects if not e["on"]]
     held = st.session_state.get(state.DIAGNOSIS)
     top = an.top_candidate(held["result"]) if held else None
     if off:
-        choice = st.selectbox("effect to add", off, index=off.index(top) if top in off else 0,
-                              key="add_effect_choice",
-                              help="Preselected: the top candidate of the last diagnosis.")
+        choice = st.selectbox(
+            "effect to add",
+            off,
+            index=off.index(top) if top in off else 0,
+            key="add_effect_choice",
+            help="Preselected: the top candidate of the last diagnosis.",
+        )
         if st.button("Add effect", key="add_effect"):
             with ui.user_errors("Adding the effect"):
                 if an.current_error() is None:
@@ -52,8 +70,10 @@ with ui.user_errors("Fitted parameters"):
     ui.show_table(an.parameters_table(), key="fitted_parameters")
 
 st.subheader("Calibrate")
-st.caption("Recalibrates the current model on the fit runs (the manifest's [model] free parameters and the "
-           "parameters of the effects added), starting where the last step ended; adds a ladder step.")
+st.caption(
+    "Recalibrates the current model on the fit runs (the manifest's [model] free parameters and the "
+    "parameters of the effects added), starting where the last step ended; adds a ladder step."
+)
 if st.button("Calibrate", key="calibrate", type="primary"):
     with ui.user_errors("Calibration"):
         out = loop.run("Calibrating ...", "calibration done", an.calibrate)
@@ -70,15 +90,25 @@ with ui.user_errors("Ladder"):
     if steps:
         if steps[-1].get("error") is not None:
             st.markdown(f"current error: {steps[-1]['error']:.6g}")  # read by the browser test
-        ui.plot(plots.ladder_figure(steps, error_key="error", error_label="weighted SSE", log=True),
-                key="ladder_chart")
-        ui.show_table(table_from_rows(
-            ["step", "model", "effects", "weighted SSE", "mean ISO rating", "validation SSE"],
-            [[s["index"], s["label"], "+".join(s["effects"]) or "-", s["error"], s["iso"], s["validation"]]
-             for s in steps]), key="ladder_table")
+        ui.plot(plots.ladder_figure(steps, error_key="error", error_label="weighted SSE", log=True), key="ladder_chart")
+        ui.show_table(
+            table_from_rows(
+                ["step", "model", "effects", "weighted SSE", "mean ISO rating", "validation SSE"],
+                [
+                    [s["index"], s["label"], "+".join(s["effects"]) or "-", s["error"], s["iso"], s["validation"]]
+                    for s in steps
+                ],
+            ),
+            key="ladder_table",
+        )
         if len(steps) > 1:
-            back = st.selectbox("undo to step", list(range(len(steps) - 1)), index=len(steps) - 2,
-                                format_func=lambda i: f"{i}: {steps[i]['label']}", key="undo_step")
+            back = st.selectbox(
+                "undo to step",
+                list(range(len(steps) - 1)),
+                index=len(steps) - 2,
+                format_func=lambda i: f"{i}: {steps[i]['label']}",
+                key="undo_step",
+            )
             st.caption("Undo adds a new step that restores the chosen step's model and values; no step is deleted.")
             if st.button("Undo to this step", key="undo"):
                 new = an.undo_to(back)

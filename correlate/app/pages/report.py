@@ -9,25 +9,36 @@ from correlate.report import build_report
 
 st.title("Report")
 camp = ui.require_campaign()
-st.caption("One self-contained HTML file (plotly.js embedded, opens offline) with every section of the "
-           "correlation: the same data as these pages and as `correlate report`.")
+st.caption(
+    "One self-contained HTML file (plotly.js embedded, opens offline) with every section of the "
+    "correlation: the same data as these pages and as `correlate report`."
+)
 title = st.text_input("title", value=f"Correlation report: {camp.name}", key="report_title")
 if st.button("Build the report", key="build_report", type="primary"):
-    with ui.user_errors():
-        with st.status("Building the report ...", expanded=False) as status:
-            out = state.workspace() / "report.html"
-            result = build_report(camp, out, settings=state.settings(), title=title)
-            st.session_state["report"] = {"path": str(out), "sections": result.to_dict()["sections"],
-                                          "bytes": result.size}
-            status.update(label="Report built", state="complete")
+    with ui.user_errors(), st.status("Building the report ...", expanded=False) as status:
+        out = state.workspace() / "report.html"
+        result = build_report(camp, out, settings=state.settings(), title=title)
+        st.session_state["report"] = {"path": str(out), "sections": result.to_dict()["sections"], "bytes": result.size}
+        status.update(label="Report built", state="complete")
 
 rep = st.session_state.get("report")
 if rep:
     from pathlib import Path
 
     data = Path(rep["path"]).read_bytes()
-    st.download_button("Download the report", data=data, file_name=f"{camp.root.name}_report.html",
-                       mime="text/html", key="download_report")
+    st.download_button(
+        "Download the report",
+        data=data,
+        file_name=f"{camp.root.name}_report.html",
+        mime="text/html",
+        key="download_report",
+    )
     st.write(f"{rep['bytes'] / 1e6:.1f} MB, {len(rep['sections'])} sections")
-    st.dataframe([{"section": s["title"], "available": "yes" if s["available"] else "no",
-                   "note": s["reason"] or ""} for s in rep["sections"]], hide_index=True, key="report_sections")
+    st.dataframe(
+        [
+            {"section": s["title"], "available": "yes" if s["available"] else "no", "note": s["reason"] or ""}
+            for s in rep["sections"]
+        ],
+        hide_index=True,
+        key="report_sections",
+    )

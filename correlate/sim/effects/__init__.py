@@ -15,12 +15,14 @@ from . import damping, fabric, friction, gas_dynamics, leakage, thermal  # noqa:
 NAMED_MODELS = {
     "core": ("core equations only: adiabatic chambers, rigid tendons, no losses", []),
     "pathfinder-baseline": (
-        "seed 000's own model: adiabatic gas, rigid tendons with EA, no skin compliance, frictional ground "
-        "reaction, and the 'assumed values for damping, internal in the system' of seed 000 sec. 5: tendon "
+        "the JPL paper's own model: adiabatic gas, rigid tendons with EA, no skin compliance, frictional ground "
+        "reaction, and the 'assumed values for damping, internal in the system' of the JPL paper sec. 5: tendon "
         "damping ratio 0.05 and skin damping 200 Pa s/m per contact area (chosen: reproduces the analysis "
         "column's restitution, 10.88/13.5 and 12.4/14.9; the seed gives no value)",
-        [("ground_friction", {}), ("structural_damping", {"zeta": 0.05, "c_skin": 200.0})]),
+        [("ground_friction", {}), ("structural_damping", {"zeta": 0.05, "c_skin": 200.0})],
+    ),
     "afrl-baseline": (
-        "seed 001's control-volume model: adiabatic Wang-Nefske gas, elastic fabric of given mass",
-        [("fabric_elasticity", {}), ("fabric_mass", {})]),
+        "the AFRL report's control-volume model: adiabatic Wang-Nefske gas, elastic fabric of given mass",
+        [("fabric_elasticity", {}), ("fabric_mass", {})],
+    ),
 }

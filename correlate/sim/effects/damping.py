@@ -36,7 +36,7 @@ class StructuralDamping(Effect):
     """
 
     name = "structural_damping"
-    source = "seed 000 sec. 5 (assumed internal damping); physics.md sec. 3"
+    source = "the JPL paper sec. 5 (assumed internal damping); docs/physics.md sec. 3"
     equation = "T += 2 zeta sqrt(k m_eff) dl/dt;  F_n += c_skin A dh/dt"
     parameters = (
         Parameter("zeta", "-", 0.05, (0.0, 2.0), 0.0, "linear", "tendon damping ratio"),

@@ -25,10 +25,13 @@ class FabricElasticity(Effect):
     """
 
     name = "fabric_elasticity"
-    source = "thin-membrane sphere (hoop strain p r (1 - nu) / (2 E t)); fabric data seed 001 Table I"
+    source = "thin-membrane sphere (hoop strain p r (1 - nu) / (2 E t)); fabric data the AFRL report Table I"
     equation = "V += k * 3 V r (1 - nu) / (2 E t) * (p - p0)"
-    parameters = (Parameter("k", "-", 1.0, (0.0, 20.0), 0.0, "linear",
-                            "multiplier of the membrane compliance computed from the fabric"),)
+    parameters = (
+        Parameter(
+            "k", "-", 1.0, (0.0, 20.0), 0.0, "linear", "multiplier of the membrane compliance computed from the fabric"
+        ),
+    )
     geometry = elasticity_geometry
 
 
@@ -67,10 +70,13 @@ class FabricMass(Effect):
     """
 
     name = "fabric_mass"
-    source = "momentum balance of the arrested skin (physics.md sec. 3); fabric density seed 001 Table I"
+    source = "momentum balance of the arrested skin (docs/physics.md sec. 3); fabric density the AFRL report Table I"
     equation = "F_n += k sigma max(dA/dt, 0) max(dh/dt, 0)"
-    parameters = (Parameter("k", "-", 1.0, (0.0, 20.0), 0.0, "linear",
-                            "multiplier of the fabric areal density of the configuration"),)
+    parameters = (
+        Parameter(
+            "k", "-", 1.0, (0.0, 20.0), 0.0, "linear", "multiplier of the fabric areal density of the configuration"
+        ),
+    )
     forces = fabric_mass_forces
 
 
@@ -87,15 +93,14 @@ class SkinCompliance(Effect):
 
     Each tendon acts in series with a skin spring ``k_s = k_t / r``:
     ``k_eff = k_t k_s / (k_t + k_s) = k_t / (1 + r)``; the initial tension is
-    kept.  Lowers the dynamic tendon peaks (seed 000 blames its 200 %
+    kept.  Lowers the dynamic tendon peaks (the JPL paper blames its 200 %
     over-prediction on the infinitely stiff junctions).
     """
 
     name = "skin_compliance"
-    source = "seed 000 sec. 5 (compliant skin at tendon junctions); physics.md sec. 3"
+    source = "the JPL paper sec. 5 (compliant skin at tendon junctions); docs/physics.md sec. 3"
     equation = "k_tendon -> k_tendon / (1 + r)"
-    parameters = (Parameter("r", "-", 3.0, (0.0, 1000.0), 0.0, "log",
-                            "tendon stiffness over skin junction stiffness"),)
+    parameters = (Parameter("r", "-", 3.0, (0.0, 1000.0), 0.0, "log", "tendon stiffness over skin junction stiffness"),)
     geometry = skin_geometry
 
 

@@ -42,17 +42,24 @@ class GroundFriction(Effect):
 
     ``F_t = - s mu R_n v_t / sqrt(|v_t|^2 + v_eps^2)`` with ``mu`` the
     ``friction`` of each surface in the configuration and ``R_n = p_gauge A``
-    (seed 000: ``R_t = R_n x friction coeff``).  Splits energy into sliding and
+    (the JPL paper: ``R_t = R_n x friction coeff``).  Splits energy into sliding and
     spin on oblique and incline impacts.
     """
 
     name = "ground_friction"
-    source = "seed 000 sec. 3 (tangential ground reaction)"
+    source = "the JPL paper sec. 3 (tangential ground reaction)"
     equation = "F_t = -s mu R_n v_t / sqrt(|v_t|^2 + v_eps^2)"
     parameters = (
         Parameter("s", "-", 1.0, (0.0, 10.0), 0.0, "linear", "multiplier of the surfaces' friction coefficients"),
-        Parameter("v_eps", "m/s", 0.5, (1e-3, 10.0), None, "log",
-                  "slip speed below which friction is viscous (small values make the equations stiff)"),
+        Parameter(
+            "v_eps",
+            "m/s",
+            0.5,
+            (1e-3, 10.0),
+            None,
+            "log",
+            "slip speed below which friction is viscous (small values make the equations stiff)",
+        ),
     )
     forces = friction_forces
 

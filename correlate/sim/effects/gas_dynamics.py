@@ -34,10 +34,9 @@ class GasInertia(Effect):
     """
 
     name = "gas_inertia"
-    source = "acoustic time L/c of the chamber (physics.md sec. 3)"
+    source = "acoustic time L/c of the chamber (docs/physics.md sec. 3)"
     equation = "dp_c/dt = (p - p_c) c / (k L); contact forces use p_c"
-    parameters = (Parameter("k", "-", 0.5, (0.0, 10.0), 0.0, "linear",
-                            "lag time in units of the acoustic time L/c"),)
+    parameters = (Parameter("k", "-", 0.5, (0.0, 10.0), 0.0, "linear", "lag time in units of the acoustic time L/c"),)
     gas = inertia_gas
 
     @classmethod
@@ -77,7 +76,7 @@ class PressureDependentCd(Effect):
     """
 
     name = "pressure_dependent_cd"
-    source = "Perry, J. A., Critical flow through sharp-edged orifices, Trans. ASME 1949 (seed 000 ref. 3)"
+    source = "Perry, J. A., Critical flow through sharp-edged orifices, Trans. ASME 1949 (the JPL paper ref. 3)"
     equation = "Cd -> Cd (1 + k (1 - p_d/p_u))"
     parameters = (Parameter("k", "-", 0.3, (0.0, 2.0), 0.0, "linear", "slope of Cd over 1 - pressure ratio"),)
     gas = cd_gas

@@ -40,10 +40,11 @@ class PorosityLeak(Effect):
     """
 
     name = "porosity_leak"
-    source = "fabric porosity, Bernoulli form (physics.md sec. 2, 3)"
+    source = "fabric porosity, Bernoulli form (docs/physics.md sec. 2, 3)"
     equation = "dm/dt -= f A_wall sqrt(2 rho (p - p_amb)); dU/dt -= cp T mdot"
-    parameters = (Parameter("area_fraction", "-", 1e-5, (0.0, 1e-2), 0.0, "log",
-                            "effective porous area per wall area"),)
+    parameters = (
+        Parameter("area_fraction", "-", 1e-5, (0.0, 1e-2), 0.0, "log", "effective porous area per wall area"),
+    )
     gas = porosity_gas
 
 

@@ -25,10 +25,9 @@ class HeatLoss(Effect):
     """
 
     name = "heat_loss"
-    source = "Wang-Nefske control volume with the usual heat-transfer extension (physics.md sec. 2, 3)"
+    source = "Wang-Nefske control volume with the usual heat-transfer extension (docs/physics.md sec. 2, 3)"
     equation = "dU/dt += -h A_wall (T - T_amb)"
-    parameters = (Parameter("h", "W/m^2/K", 20.0, (0.0, 5000.0), 0.0, "log",
-                            "heat transfer coefficient gas -> wall"),)
+    parameters = (Parameter("h", "W/m^2/K", 20.0, (0.0, 5000.0), 0.0, "log", "heat transfer coefficient gas -> wall"),)
     gas = heat_loss_gas
 
 

@@ -1,0 +1,8 @@
+# pre-commit install   (once per clone; the hooks then run on every commit)
+repos:
+  - repo: https://github.com/astral-sh/ruff-pre-commit
+    rev: v0.17.7
+    hooks:
+      - id: ruff
+        args: [--fix]
+      - id: ruff-format
