@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import re
+import unicodedata
 
 import numpy as np
 
@@ -40,102 +41,385 @@ QUANTITY_SI: dict[str, str] = {
     "dimensionless": "1",
 }
 
-#: Lab spellings mapped to pint expressions.  Only spelling: the factors come
-#: from pint's definitions.  Keys are compared after lower-casing and removing
-#: spaces, so "Deg C", "degC" and "deg c" are one entry.
-_SPELLINGS: dict[str, str] = {
-    "g": "standard_gravity",  # in a test lab "g" on an accelerometer is g0, never gram
-    "gs": "standard_gravity",
-    "g's": "standard_gravity",
-    "gn": "standard_gravity",
-    "g0": "standard_gravity",
-    "m/s2": "m/s**2",
-    "m/s^2": "m/s**2",
-    "m/s²": "m/s**2",
-    "m/sec^2": "m/s**2",
-    "ft/s2": "ft/s**2",
-    "ft/s^2": "ft/s**2",
-    "psia": "psi",  # absolute: the reference is recorded separately
-    "psig": "psi",  # gauge: the reference is recorded separately
+# --- the lab-unit vocabulary ---------------------------------------------------------
+# A unit string is never handed to pint as it is: pint's parser evaluates
+# expressions (a stray bracket raises a tokenizer error, "1/0" divides by zero)
+# and knows thousands of names a DAQ never writes ("lambda" is a microlitre,
+# "G" a gauss).  Each string is tokenised here against a small grammar, each
+# name is looked up in the vocabulary below, and pint only sees the vetted
+# names it defines.  Only spelling is decided here: the factors are pint's.
+#
+# Case rules, in the order they are tried for each name:
+#   1. _SYMBOLS: lab spellings whose case carries meaning, matched exactly
+#      ("g" and "G" are standard gravity on an accelerometer, never gram or
+#      gauss; "mg" / "mG" milli-g; "kg" kilogram; "Nm" newton metre).
+#   2. An SI prefix (case-sensitive: m milli, M mega) on a symbol of
+#      _PREFIXED ("kPa", "mm", "ms", "mbar", "mV").
+#   3. _WORDS, compared lower-case: unit words and their plurals ("Volts",
+#      "Newton", "Kelvin") and spellings DAQ software writes in one case
+#      ("KPA", "kpa", "PSI", "MPA", "KN").  Lower-casing is only used through
+#      this table, so "mG" can never become a mega-anything.
+
+#: Unit names a pint registry gets beyond its own (milli-g and micro-g).
+_DEFINITIONS = ("milli_g0 = 1e-3 * standard_gravity", "micro_g0 = 1e-6 * standard_gravity")
+
+_G0 = "standard_gravity"
+
+#: Case-sensitive lab symbols -> pint names.
+_SYMBOLS: dict[str, str] = {
+    "g": _G0,
+    "G": _G0,
+    "gs": _G0,
+    "Gs": _G0,
+    "g's": _G0,
+    "G's": _G0,
+    "gn": _G0,
+    "g0": _G0,
+    "mg": "milli_g0",  # an accelerometer range, never a milligram
+    "mG": "milli_g0",  # never milli-gauss
+    "µg": "micro_g0",
+    "μg": "micro_g0",
+    "ug": "micro_g0",
+    "µG": "micro_g0",
+    "uG": "micro_g0",
+    "kg": "kilogram",
+    "psi": "psi",
+    "psia": "psi",  # the reference (absolute, gauge) is recorded by pressure_reference()
+    "psig": "psi",
     "psid": "psi",
-    "kpaa": "kPa",
-    "kpag": "kPa",
-    "mbar": "millibar",
+    "ksi": "ksi",
+    "kPaa": "kilopascal",
+    "kPag": "kilopascal",
+    "bara": "bar",
+    "barg": "bar",
+    "mbara": "millibar",
+    "mbarg": "millibar",
+    "atm": "atmosphere",
     "torr": "torr",
-    "mmhg": "mmHg",
-    "degc": "degC",
-    "°c": "degC",
-    "deg c": "degC",
-    "celsius": "degC",
-    "degf": "degF",
-    "°f": "degF",
-    "k": "kelvin",
-    "in": "inch",
-    "inch": "inch",
-    "inches": "inch",
-    "ft": "foot",
-    "kn": "kilonewton",
-    "lbf": "lbf",
-    "lb": "lbf",  # on a load cell "lb" is pound-force
-    "kgf": "kilogram_force",
-    "m/s": "m/s",
-    "mps": "m/s",
-    "km/h": "km/hour",
-    "kph": "km/hour",
-    "mph": "mile/hour",
-    "ft/s": "ft/s",
-    "s": "second",
-    "sec": "second",
-    "ms": "millisecond",
-    "us": "microsecond",
-    "µs": "microsecond",
-    "deg": "degree",
+    "Torr": "torr",
+    "mmHg": "mmHg",
+    "inHg": "inch_Hg",
+    "inH2O": "inch_H2O",
+    "mmH2O": "millimeter_H2O",
+    "cmH2O": "centimeter_H2O",
+    "°C": "degC",
+    "ºC": "degC",
+    "℃": "degC",
+    "degC": "degC",
+    "C": "degC",  # a temperature channel's "C"; no test channel is in coulomb
+    "°F": "degF",
+    "ºF": "degF",
+    "degF": "degF",
+    "F": "degF",
+    "°K": "kelvin",
     "°": "degree",
-    "rad": "radian",
-    "deg/s": "degree/second",
-    "rad/s": "radian/second",
-    "rpm": "revolution/minute",
-    "kg/s": "kg/s",
-    "g/s": "gram/second",  # mass flow: here "g" is gram
-    "l": "liter",
-    "liter": "liter",
-    "litre": "liter",
-    "nm": "newton*meter",  # torque, not nanometre, on a test channel
-    "n.m": "newton*meter",
-    "n*m": "newton*meter",
-    "-": "dimensionless",
-    "1": "dimensionless",
-    "": "dimensionless",
-    "none": "dimensionless",
-    "novalue": "dimensionless",
+    "º": "degree",
+    "deg": "degree",
+    "rpm": "revolutions_per_minute",
+    "min": "minute",
+    "h": "hour",
+    "hr": "hour",
+    "sec": "second",
+    "msec": "millisecond",
+    "usec": "microsecond",
+    "µsec": "microsecond",
+    "S": "second",  # a DAQ's capital S on a time axis; no channel here is in siemens
+    "in": "inch",
+    "ft": "foot",
+    "lbf": "force_pound",
+    "lb": "force_pound",  # on a load cell "lb" is pound-force
+    "lbs": "force_pound",
+    "kip": "kip",
+    "kgf": "force_kilogram",
+    "Nm": "newton * meter",  # torque, not nanometre, on a test channel
+    "kNm": "kilonewton * meter",
+    "mps": "meter / second",
+    "kph": "kilometer / hour",
+    "kmh": "kilometer / hour",
+    "mph": "mile / hour",
+    "fps": "foot / second",
+    "cc": "cubic_centimeter",
+    "%": "percent",
+    "Ω": "ohm",
+    "ohm": "ohm",
 }
 
-#: Pressure units that state the reference in their name.
-_GAUGE_SPELLINGS = {"psig", "kpag"}
-_ABSOLUTE_SPELLINGS = {"psia", "kpaa"}
+#: Symbols that take an SI prefix (case-sensitive) -> pint names.
+_PREFIXED: dict[str, str] = {
+    "m": "meter",
+    "s": "second",
+    "Pa": "pascal",
+    "N": "newton",
+    "V": "volt",
+    "A": "ampere",
+    "K": "kelvin",
+    "Hz": "hertz",
+    "J": "joule",
+    "W": "watt",
+    "bar": "bar",
+    "L": "liter",
+    "l": "liter",
+    "rad": "radian",
+}
+
+#: SI prefixes -> pint prefixes; centi and deci only on metres and litres.
+_PREFIXES: dict[str, str] = {
+    "p": "pico",
+    "n": "nano",
+    "µ": "micro",
+    "μ": "micro",
+    "u": "micro",
+    "m": "milli",
+    "c": "centi",
+    "d": "deci",
+    "h": "hecto",
+    "k": "kilo",
+    "M": "mega",
+    "G": "giga",
+}
+_SMALL_PREFIX_BASES = {"c": ("m", "L", "l"), "d": ("m", "L", "l"), "h": ("Pa",)}
+
+#: Unit words and one-case spellings, compared lower-case -> pint names.
+_WORDS: dict[str, str] = {
+    **{w: "volt" for w in ("v", "volt", "volts", "vdc", "vac")},
+    **{w: "millivolt" for w in ("mv", "millivolt", "millivolts", "mvdc")},
+    **{w: "kilovolt" for w in ("kv", "kilovolt", "kilovolts")},
+    **{w: "newton" for w in ("n", "newton", "newtons")},
+    **{w: "kilonewton" for w in ("kn", "kilonewton", "kilonewtons")},
+    **{w: "kelvin" for w in ("k", "kelvin", "kelvins")},
+    **{w: "pascal" for w in ("pa", "pascal", "pascals")},
+    **{w: "hectopascal" for w in ("hpa",)},
+    **{w: "kilopascal" for w in ("kpa", "kilopascal", "kilopascals", "kpaa", "kpag")},
+    **{w: "megapascal" for w in ("mpa", "megapascal", "megapascals")},
+    **{w: "psi" for w in ("psi", "psia", "psig", "psid")},
+    **{w: "bar" for w in ("bar", "bars", "bara", "barg")},
+    **{w: "millibar" for w in ("mbar", "millibar", "millibars", "mbara", "mbarg")},
+    **{w: "torr" for w in ("torr",)},
+    **{w: "mmHg" for w in ("mmhg",)},
+    **{w: "inch_H2O" for w in ("inh2o",)},
+    **{w: "meter" for w in ("m", "meter", "meters", "metre", "metres")},
+    **{w: "millimeter" for w in ("mm", "millimeter", "millimeters", "millimetre", "millimetres")},
+    **{w: "centimeter" for w in ("cm", "centimeter", "centimeters", "centimetre", "centimetres")},
+    **{w: "micrometer" for w in ("micrometer", "micrometers", "micrometre", "micrometres", "micron", "microns")},
+    **{w: "kilometer" for w in ("km", "kilometer", "kilometers", "kilometre", "kilometres")},
+    **{w: "inch" for w in ("in", "inch", "inches")},
+    **{w: "foot" for w in ("ft", "foot", "feet")},
+    **{w: "second" for w in ("s", "sec", "secs", "second", "seconds")},
+    **{w: "millisecond" for w in ("ms", "msec", "msecs", "millisecond", "milliseconds")},
+    **{w: "microsecond" for w in ("us", "µs", "μs", "usec", "microsecond", "microseconds")},
+    **{w: "minute" for w in ("minute", "minutes")},
+    **{w: "hour" for w in ("hour", "hours")},
+    **{w: "hertz" for w in ("hz", "hertz")},
+    **{w: "kilohertz" for w in ("khz", "kilohertz")},
+    **{w: "degree" for w in ("deg", "degree", "degrees")},
+    **{w: "radian" for w in ("rad", "radian", "radians")},
+    **{w: "degC" for w in ("degc", "°c", "celsius", "degreec", "degreesc", "degreecelsius", "degreescelsius")},
+    **{w: "degF" for w in ("degf", "°f", "fahrenheit", "degreef", "degreesf", "degreefahrenheit")},
+    **{w: "joule" for w in ("j", "joule", "joules")},
+    **{w: "kilojoule" for w in ("kj", "kilojoule", "kilojoules")},
+    **{w: "gram" for w in ("gram", "grams", "gramme", "grammes")},
+    **{w: "kilogram" for w in ("kg", "kilogram", "kilograms", "kilogramme", "kilogrammes")},
+    **{w: "force_pound" for w in ("lb", "lbs", "lbf", "pound", "pounds", "pound-force", "poundforce")},
+    **{w: "liter" for w in ("l", "liter", "liters", "litre", "litres")},
+    **{w: "milliliter" for w in ("ml", "milliliter", "milliliters", "millilitre", "millilitres")},
+    **{w: "revolutions_per_minute" for w in ("rpm",)},
+    **{w: _G0 for w in ("g", "gs", "g's", "gee", "gees")},
+    **{w: "milli_g0" for w in ("mg",)},
+    **{w: "percent" for w in ("percent", "pct")},
+}
+
+#: Whole strings (lower-case, white space removed) that the grammar would read
+#: another way: "g/s" is a mass flow (gram), "psi(g)" a gauge pressure.
+_PHRASES: dict[str, str] = {
+    "g/s": "gram / second",
+    "g/min": "gram / minute",
+    "km/h": "kilometer / hour",
+    "km/hr": "kilometer / hour",
+    "psi(g)": "psi",
+    "psi(a)": "psi",
+    "kpa(g)": "kilopascal",
+    "kpa(a)": "kilopascal",
+    "bar(g)": "bar",
+    "bar(a)": "bar",
+    **{k: "degC" for k in ("degc", "°c", "ºc", "degreec", "degreesc", "degreecelsius", "degreescelsius")},
+    **{k: "degF" for k in ("degf", "°f", "ºf", "degreef", "degreesf", "degreefahrenheit", "degreesfahrenheit")},
+    **{k: "dimensionless" for k in ("", "-", "1", "none", "novalue")},
+}
+
+#: Pressure spellings that state their reference (lower-case, white space removed).
+_GAUGE_SPELLINGS = {"psig", "kpag", "barg", "mbarg", "psi(g)", "kpa(g)", "bar(g)"}
+_ABSOLUTE_SPELLINGS = {"psia", "kpaa", "bara", "mbara", "psi(a)", "kpa(a)", "bar(a)"}
+
+#: Longest unit string accepted [characters]; a header cell longer than this is not a unit.
+MAX_UNIT_LENGTH = 48
+
+_OFFSET_UNITS = {"degC", "degF"}
+_TOKEN = re.compile(
+    r"(?P<space>\s+)"
+    r"|(?P<pow>\*\*|\^)"
+    r"|(?P<op>[*/·⋅×.\-])"
+    r"|(?P<open>[(\[])|(?P<close>[)\]])"
+    r"|(?P<sup>[⁻]?[¹²³⁴])"
+    r"|(?P<int>[+-]?\d+)"
+    r"|(?P<name>(?:mm|cm|in)H2O|[^\W\d_¹²³⁴⁻]+(?:'s)?|[°º℃%Ω'µμ]+[^\W\d_¹²³⁴⁻]*)",
+)
+_SUPERSCRIPTS = {"¹": 1, "²": 2, "³": 3, "⁴": 4}
 
 
-@functools.lru_cache(maxsize=1)
-def registry():
-    """The shared pint unit registry (built once; pint is slow to start)."""
-    import pint
+def _vocabulary_name(name: str) -> str | None:
+    """The pint name of one unit name of the vocabulary, or None (case rules above)."""
+    if name in _SYMBOLS:
+        return _SYMBOLS[name]
+    for base in sorted(_PREFIXED, key=len, reverse=True):
+        if name.endswith(base):
+            prefix = name[: -len(base)]
+            if not prefix:
+                return _PREFIXED[base]
+            if prefix in _PREFIXES and base in _SMALL_PREFIX_BASES.get(prefix, (base,)):
+                return _PREFIXES[prefix] + _PREFIXED[base]
+    return _WORDS.get(name.lower())
 
-    return pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+
+class _UnitSyntax(Exception):
+    """A unit string outside the grammar (turned into a UnitError by the caller)."""
 
 
-def _pint_name(unit: str) -> str:
-    key = re.sub(r"\s+", " ", unit.strip()).lower()
-    if key in _SPELLINGS:
-        return _SPELLINGS[key]
-    squashed = key.replace(" ", "")
-    if squashed in _SPELLINGS:
-        return _SPELLINGS[squashed]
-    return unit.strip().replace("^", "**").replace("²", "**2").replace("³", "**3")
+class _Expression:
+    """Recursive-descent reader of a unit expression: products, quotients, powers, brackets.
+
+    ``expr := term (("*" | "·" | "." | "-" | " " ) term | "/" term)*``,
+    ``term := "(" expr ")" [power] | "1" | name [power]``, ``power := ("^" | "**") int | digits | superscript``.
+    """
+
+    def __init__(self, text: str):
+        self.tokens: list[tuple[str, str]] = []
+        pos = 0
+        while pos < len(text):
+            m = _TOKEN.match(text, pos)
+            if m is None:
+                raise _UnitSyntax(f"unexpected character {text[pos]!r}")
+            self.tokens.append((m.lastgroup, m.group()))
+            pos = m.end()
+        self.i = 0
+        self.names: list[tuple[str, int]] = []  # (pint name, net exponent sign) for the offset-unit check
+
+    def peek(self, skip_space: bool = True) -> tuple[str, str] | None:
+        j = self.i
+        while skip_space and j < len(self.tokens) and self.tokens[j][0] == "space":
+            j += 1
+        return self.tokens[j] if j < len(self.tokens) else None
+
+    def take(self) -> tuple[str, str]:
+        while self.tokens[self.i][0] == "space":
+            self.i += 1
+        tok = self.tokens[self.i]
+        self.i += 1
+        return tok
+
+    def parse(self, ureg):
+        unit = self.expr(ureg)
+        if self.peek() is not None:
+            raise _UnitSyntax(f"unexpected {self.peek()[1]!r}")
+        return unit
+
+    def expr(self, ureg):
+        unit = self.term(ureg)
+        while True:
+            nxt = self.peek()
+            if nxt is None or nxt[0] == "close":
+                return unit
+            if nxt[0] == "op":
+                self.take()
+                if nxt[1] == "/":
+                    unit = unit / self.term(ureg)
+                else:
+                    unit = unit * self.term(ureg)
+            elif self.i < len(self.tokens) and self.tokens[self.i][0] == "space":
+                unit = unit * self.term(ureg)  # "N m": a space is a product
+            else:
+                raise _UnitSyntax(f"{nxt[1]!r} follows a unit without an operator")
+
+    def term(self, ureg):
+        if self.peek() is None:
+            raise _UnitSyntax("a unit is missing")
+        kind, text = self.take()
+        if kind == "open":
+            unit = self.expr(ureg)
+            if self.peek() is None or self.peek()[0] != "close":
+                raise _UnitSyntax("unbalanced bracket")
+            self.take()
+        elif kind == "int" and text == "1":
+            unit = ureg.Unit("dimensionless")
+        elif kind == "name":
+            pint_name = _vocabulary_name(text)
+            if pint_name is None:
+                raise _UnitSyntax(f"unknown unit name {text!r}")
+            unit = ureg.Unit(pint_name)
+            self.names.append((pint_name, 1))
+        else:
+            raise _UnitSyntax(f"unexpected {text!r}")
+        return unit ** self.power()
+
+    def power(self) -> int:
+        nxt = self.peek(skip_space=False)
+        if nxt is None:
+            return 1
+        kind, text = nxt
+        if kind == "pow":
+            self.take()
+            sign = 1
+            got = self.peek(skip_space=False)
+            if got is not None and got[1] in ("-", "+"):  # "s^-2": the tokenizer reads "-" as an operator
+                self.take()
+                sign = -1 if got[1] == "-" else 1
+                got = self.peek(skip_space=False)
+            if got is None or got[0] != "int":
+                raise _UnitSyntax("a power needs a whole number")
+            self.take()
+            return self._check_power(sign * int(got[1]))
+        if kind == "int":
+            self.take()
+            return self._check_power(int(text))
+        after = self.tokens[self.i + 1] if self.i + 1 < len(self.tokens) else None
+        if kind == "op" and text == "-" and after is not None and after[0] == "int":  # SI style "m s-2"
+            self.take()
+            self.take()
+            return self._check_power(-int(after[1]))
+        if kind == "sup":
+            self.take()
+            return self._check_power(-_SUPERSCRIPTS[text[-1]] if text.startswith("⁻") else _SUPERSCRIPTS[text])
+        return 1
+
+    @staticmethod
+    def _check_power(p: int) -> int:
+        if p == 0 or abs(p) > 4:
+            raise _UnitSyntax(f"power {p} is not a unit power")
+        return p
+
+
+def _pint_expression(unit: str):
+    """The pint Unit of a lab unit string (see the case rules above)."""
+    ureg = registry()
+    text = unicodedata.normalize("NFC", unit).strip()
+    if len(text) > MAX_UNIT_LENGTH:
+        raise _UnitSyntax(f"longer than {MAX_UNIT_LENGTH} characters")
+    if any(unicodedata.category(ch).startswith("C") for ch in text):
+        raise _UnitSyntax("control characters")
+    key = re.sub(r"\s+", "", text).lower()
+    if key in _PHRASES:
+        return ureg.Unit(_PHRASES[key])
+    spaced = re.sub(r"\s+", " ", text)
+    reader = _Expression(spaced)
+    result = reader.parse(ureg)
+    offsets = [n for n, _ in reader.names if n in _OFFSET_UNITS]
+    if offsets and (len(reader.names) > 1 or result != ureg.Unit(offsets[0])):
+        raise _UnitSyntax(f"{offsets[0]} has an offset and cannot be combined with other units")
+    return result
 
 
 def pressure_reference(unit: str) -> str | None:
     """``"gauge"`` or ``"absolute"`` when the unit spelling says so, else None."""
-    key = unit.strip().lower()
+    key = re.sub(r"\s+", "", str(unit)).lower()
     if key in _GAUGE_SPELLINGS:
         return "gauge"
     if key in _ABSOLUTE_SPELLINGS:
@@ -143,24 +427,28 @@ def pressure_reference(unit: str) -> str | None:
     return None
 
 
-@functools.lru_cache(maxsize=512)
+_EXAMPLES = "a unit such as g, m/s^2, kPa, psi, bar, N, kN, lbf, mm, in, V, K or degC"
+
+
+@functools.lru_cache(maxsize=1024)
 def _parse(unit: str):
+    if not isinstance(unit, str):
+        raise UnitError(f"unit {unit!r} is not text", expected=_EXAMPLES)
+    try:
+        return _pint_expression(unit)
+    except _UnitSyntax as exc:
+        raise UnitError(f"unknown unit {unit!r} ({exc})", expected=_EXAMPLES) from None
+
+
+@functools.lru_cache(maxsize=1)
+def registry():
+    """The shared pint unit registry (built once; pint is slow to start)."""
     import pint
 
-    ureg = registry()
-    try:
-        return ureg.Unit(_pint_name(unit))
-    except (
-        pint.errors.UndefinedUnitError,
-        pint.errors.DefinitionSyntaxError,
-        AttributeError,
-        TypeError,
-        ValueError,
-        AssertionError,
-    ) as exc:
-        raise UnitError(
-            f"unknown unit {unit!r}", expected="a unit such as g, m/s^2, kPa, psi, torr, N, lbf, mm, in, K or degC"
-        ) from exc
+    ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+    for definition in _DEFINITIONS:
+        ureg.define(definition)
+    return ureg
 
 
 def quantity_of_unit(unit: str) -> str:
@@ -172,7 +460,6 @@ def quantity_of_unit(unit: str) -> str:
         When the unit is unknown or measures none of ``QUANTITY_SI``.
     """
     u = _parse(unit)
-    ureg = registry()
     if u.dimensionless:
         # pint treats angles as dimensionless: tell them apart by the unit itself
         angular = {"radian", "degree", "revolution", "turn", "arcminute", "arcsecond", "gradian"}
@@ -180,9 +467,9 @@ def quantity_of_unit(unit: str) -> str:
     for quantity, si in QUANTITY_SI.items():
         if quantity in ("dimensionless", "moment", "energy"):
             continue  # ambiguous with angle / each other: checked below
-        if u.dimensionality == ureg.Unit(_pint_name(si)).dimensionality:
+        if u.dimensionality == _parse(si).dimensionality:
             return quantity
-    if u.dimensionality == ureg.Unit("J").dimensionality:
+    if u.dimensionality == _parse("J").dimensionality:
         return "energy"
     if u.dimensionless:
         return "dimensionless"
