@@ -9,10 +9,14 @@ here so that every format behaves alike.
 
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
+import dataclasses
 import hashlib
 import math
 import os
 import re
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -20,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..data import Channel, Run, Scalar
-from ..errors import CorrelateError, InputError, ParameterError, UnitError
+from ..errors import CorrelateError, CorrelateWarning, InputError, ParameterError, UnitError
 from ..units import QUANTITY_SI, check_unit, pressure_reference, quantity_of_unit, to_si
 from . import names
 
@@ -65,6 +69,18 @@ def sha256_file(path: str | Path, chunk: int = 1 << 22, *, cache: bool = True) -
     if key is not None and _stat_key(Path(path)) == key:  # unchanged while it was read
         _HASH_CACHE[key] = digest
     return digest
+
+
+def hash_in_background(path: Path) -> concurrent.futures.Future:
+    """Start :func:`sha256_file` in a second thread (hashlib releases the GIL while it hashes).
+
+    A reader starts it before parsing a file and takes ``.result()`` at the
+    end, so the digest costs no wall time on a second core.
+    """
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="sha256")
+    future = pool.submit(sha256_file, path)
+    pool.shutdown(wait=False)
+    return future
 
 
 def clear_hash_cache() -> None:
@@ -149,7 +165,7 @@ def time_base(
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
         raise InputError(
-            f"time value {t[bad[0]]!r} is not a number",
+            f"time value {number(t[bad[0]])} is not a number",
             source=source,
             field=where(int(bad[0])),
             expected="finite times",
@@ -162,7 +178,7 @@ def time_base(
         i = int(back[0]) + 1
         what = "duplicate time" if d[back[0]] == 0 else "time goes backwards"
         raise InputError(
-            f"{what}: {t[i]!r} s after {t[i - 1]!r} s",
+            f"{what}: {number(t[i])} s after {number(t[i - 1])} s",
             source=source,
             field=where(i),
             expected="strictly increasing time",
@@ -177,6 +193,131 @@ def time_base(
 # --- channels -------------------------------------------------------------------
 def is_no_unit(unit: str | None) -> bool:
     return unit is not None and unit.strip().lower() in _NO_UNIT
+
+
+@dataclasses.dataclass(frozen=True)
+class Identity:
+    """What a channel will be called, known before its samples are read.
+
+    Attributes
+    ----------
+    name : str
+        The channel's name in the Run.
+    canonical : tuple or None
+        ``(name, quantity, meta)`` when the name is canonical (:func:`names.canonical`).
+    keys : tuple of str
+        The names the options may use for this channel.
+    mapped : bool
+        The ``channel_map`` option names it.
+    unit_override : str or None
+        The unit the ``units`` option gives it.
+    """
+
+    name: str
+    canonical: tuple | None
+    keys: tuple
+    mapped: bool
+    unit_override: str | None
+
+    @property
+    def needed(self) -> bool:
+        """A channel the workbench (or the user) asks for: a problem with it refuses the file.
+
+        Canonical channels are the ones reductions, comparisons and
+        calibrations use; a channel the user named in ``channel_map`` or
+        ``units`` is one they want.  Any other channel with a problem is
+        skipped with a note.
+        """
+        return self.canonical is not None or self.mapped or self.unit_override is not None
+
+
+def identify(
+    original_name: str,
+    options: Mapping[str, Any],
+    *,
+    base_name: str | None = None,
+    default_name: str | None = None,
+    aliases: Sequence[str | None] = (),
+) -> Identity:
+    """Name a channel from the file's names and the options (see :func:`make_channel`)."""
+    base = original_name.strip() if base_name is None else base_name
+    keys = tuple(k for k in (original_name, base, default_name, *aliases) if k is not None)
+    override = names.lookup(options.get("units", {}), *keys)
+    mapped = names.lookup(options.get("channel_map", {}), *keys)
+    if mapped is not None:
+        found = names.canonical(mapped)
+        name = found[0] if found else mapped
+    else:
+        found = names.canonical(base)
+        if found is None and default_name is not None:
+            found = names.canonical(default_name)
+        name = found[0] if found else (default_name or base)
+    return Identity(name, found, keys, mapped is not None, override)
+
+
+class Channels:
+    """The channels of one file, with the ones skipped and why.
+
+    A reader builds each channel inside :meth:`slot`; a :class:`CorrelateError`
+    raised there refuses the file when the channel is needed
+    (:attr:`Identity.needed`) and otherwise skips the channel with a note
+    (``run.meta["skipped_channels"]``), so that one odd channel (text, CAN
+    records, no unit, a NaN sample) does not reject the numeric channels a
+    user wants.
+    """
+
+    def __init__(self, source, options: Mapping[str, Any]):
+        self.source = source
+        self.options = options
+        self.channels: list[Channel] = []
+        self.skipped: list[dict[str, Any]] = []
+
+    @contextlib.contextmanager
+    def slot(self, original_name: str, *, field: str, **naming):
+        """Build one channel in the block; ``naming`` as for :func:`identify`.
+
+        Yields the channel's :class:`Identity`; the block appends the channel
+        with :meth:`add`.
+        """
+        ident = identify(original_name, self.options, **naming)
+        try:
+            yield ident
+        except CorrelateError as exc:
+            if ident.needed:
+                raise
+            self.skip(original_name, field=exc.field or field, reason=exc.problem, expected=exc.expected)
+
+    def add(self, channel: Channel) -> None:
+        self.channels.append(channel)
+
+    def skip(self, original_name: str, *, field: str | None, reason: str, expected: str | None = None) -> None:
+        """Record a channel that is not read, and why."""
+        self.skipped.append({"channel": original_name, "field": field, "reason": reason, "expected": expected})
+
+    def finish(self, *, expected: str = "at least one numeric channel with samples") -> list[Channel]:
+        """The channels read; an InputError when none is left, a warning listing the skipped ones."""
+        if not self.channels:
+            if not self.skipped:
+                raise InputError("no channels with data", source=self.source, expected=expected)
+            raise InputError(
+                "no usable channel: " + self.summary(limit=3), source=self.source, expected=expected
+            )
+        if self.skipped:
+            warnings.warn(
+                f"{self.source}: skipped {len(self.skipped)} channel(s): {self.summary(limit=5)}",
+                CorrelateWarning,
+                stacklevel=3,
+            )
+        return self.channels
+
+    def summary(self, limit: int) -> str:
+        parts = [f"{s['channel']!r} ({s['reason']})" for s in self.skipped[:limit]]
+        more = len(self.skipped) - limit
+        return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
+
+    def meta(self) -> dict[str, Any]:
+        """Run metadata: ``{"skipped_channels": [...]}`` when any was skipped."""
+        return {"skipped_channels": list(self.skipped)} if self.skipped else {}
 
 
 def make_channel(
@@ -226,21 +367,12 @@ def make_channel(
         Other names the ``channel_map``/``units``/``quantities`` options may
         use for this channel (an MME channel code, ``"group/channel"`` in TDMS).
     """
-    base = original_name.strip() if base_name is None else base_name
-    keys = (original_name, base, default_name, *aliases)
-    override = names.lookup(options.get("units", {}), *keys)
-    if override is not None:
-        unit = override
-    mapped = names.lookup(options.get("channel_map", {}), *keys)
+    ident = identify(original_name, options, base_name=base_name, default_name=default_name, aliases=aliases)
+    keys = ident.keys
+    if ident.unit_override is not None:
+        unit = ident.unit_override
+    name, found = ident.name, ident.canonical
     chan_meta: dict[str, Any] = {}
-    if mapped is not None:
-        found = names.canonical(mapped)
-        name = found[0] if found else mapped
-    else:
-        found = names.canonical(base)
-        if found is None and default_name is not None:
-            found = names.canonical(default_name)
-        name = found[0] if found else (default_name or base)
     name_quantity = None
     if found is not None:
         name, name_quantity, implied = found
@@ -290,14 +422,32 @@ def make_channel(
 
 def check_finite(values: np.ndarray, *, source, where: Callable[[int], str]) -> None:
     """Raise when a sample is NaN or infinite (``where(i)`` names sample i)."""
+    # A sum propagates NaN and inf at a fraction of the cost of isfinite on
+    # the whole array; only a non-finite sum needs the search.
+    with np.errstate(over="ignore", invalid="ignore"):
+        if np.isfinite(np.sum(values)):
+            return
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
         raise InputError(
-            f"value {values[bad[0]]!r} is not a finite number",
+            f"value {number(values[bad[0]])} is not a finite number",
             source=source,
             field=where(int(bad[0])),
             expected="a finite number in every sample",
         )
+
+
+def number(x) -> str:
+    """A number as plain text for a message (``0.0005``, ``nan``), never a numpy repr."""
+    try:
+        value = float(x)
+    except (TypeError, ValueError):
+        return repr(x)
+    if math.isnan(value):
+        return "nan"
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return f"{value:.10g}"
 
 
 # --- runs -----------------------------------------------------------------------

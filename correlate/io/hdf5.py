@@ -77,17 +77,6 @@ def _open(path: str | Path, mode: str = "r"):
         raise InputError(hint, source=p, expected="a complete HDF5 file (truncated or still being written?)") from None
 
 
-def is_run_store(path: str | Path) -> bool:
-    """True when the file is an HDF5 file in the workbench's own layout."""
-    if not is_hdf5(path):
-        return False
-    try:
-        with _open(path) as f:
-            return f.attrs.get("format") == FORMAT_NAME
-    except CorrelateError:
-        return False
-
-
 # --- JSON metadata -------------------------------------------------------------------
 def _json_default(obj):
     if isinstance(obj, np.generic):

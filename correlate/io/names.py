@@ -120,12 +120,6 @@ def canonical(name: str) -> tuple[str, str, dict[str, Any]] | None:
     return None
 
 
-def quantity_of_name(name: str) -> str | None:
-    """The quantity a canonical name implies, or None."""
-    c = canonical(name)
-    return None if c is None else c[1]
-
-
 def check_options_map(option: str, value, source) -> dict[str, str]:
     """Validate a ``{file name -> something}`` option such as ``channel_map``."""
     if value is None:
