@@ -299,9 +299,7 @@ class Channels:
         if not self.channels:
             if not self.skipped:
                 raise InputError("no channels with data", source=self.source, expected=expected)
-            raise InputError(
-                "no usable channel: " + self.summary(limit=3), source=self.source, expected=expected
-            )
+            raise InputError("no usable channel: " + self.summary(limit=3), source=self.source, expected=expected)
         if self.skipped:
             warnings.warn(
                 f"{self.source}: skipped {len(self.skipped)} channel(s): {self.summary(limit=5)}",

@@ -41,6 +41,7 @@ from ..data import Channel, Run
 from ..errors import CorrelateWarning, InputError, ParameterError, UnitError
 from ..units import QUANTITY_SI, check_unit, convert
 from . import assemble, names
+from . import text as text_io
 from .atomic import atomic_folder, atomic_path
 
 #: Options of :func:`read_mme` beyond the common ones.
@@ -186,12 +187,14 @@ def zlib_error():
 
 
 # --- header lines --------------------------------------------------------------------------
-def decode_text(data: bytes) -> str:
-    """UTF-8 first, ISO-8859-1 (the usual MME encoding) when that fails."""
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        return data.decode("latin-1")
+def decode_text(data: bytes, source=None) -> str:
+    """Text of an MME file: byte-order mark, UTF-8, windows-1252, then ISO-8859-1 (see :mod:`correlate.io.text`)."""
+    return text_io.decode(data, source)[0]
+
+
+def text_lines(data: bytes, source=None) -> list[str]:
+    """Lines of an MME file, split on CR/LF only (a windows-1252 "…" is not a line break)."""
+    return text_io.split_lines(decode_text(data, source))
 
 
 def parse_lines(
@@ -248,8 +251,8 @@ class _Header:
     def need(self, key: str, expected: str) -> str:
         value = self.get(key)
         if value is None:
-            what = "has no value (NOVALUE)" if self.has(key) else "is missing"
-            raise InputError(f"key {key!r} {what}", source=self.source, field=f"key {key!r}", expected=expected)
+            what = "required key has no value (NOVALUE)" if self.has(key) else "required key is missing"
+            raise InputError(what, source=self.source, field=self.line(key), expected=expected)
         return value
 
     def number(self, key: str, expected: str) -> float:
@@ -267,14 +270,11 @@ class _Header:
         return value
 
     def as_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for _, key, value in self.entries:
-            if key in out:
-                prev = out[key]
-                out[key] = (prev if isinstance(prev, list) else [prev]) + [value]
-            else:
-                out[key] = value
-        return out
+        """Keys in file order; a repeated key (Comments) gives the list of its values."""
+        values: dict[str, list] = {}
+        for _, key, value in self.entries:  # one pass: a header may repeat a key 300,000 times
+            values.setdefault(key, []).append(value)
+        return {k: v[0] if len(v) == 1 else v for k, v in values.items()}
 
 
 # --- channel codes -------------------------------------------------------------------------
@@ -392,16 +392,27 @@ def _find_mme(cont: _Container, wanted: str | None) -> str:
     return found[0]
 
 
-def _read_samples(text_lines, start, source) -> np.ndarray:
-    """The values after the header, one a line (blank lines ignored)."""
-    data = [ln for ln in text_lines[start:] if ln.strip()]
+def _read_samples(lines: list[str], start: int, source) -> tuple[np.ndarray, np.ndarray | None]:
+    """The values after the header, one a line (blank lines ignored).
+
+    Returns ``(values, missing)``: ``NOVALUE`` samples are NaN in ``values``
+    and True in ``missing`` (None when every sample is there).
+    """
+    data = [ln for ln in lines[start:] if ln.strip()]
     try:
-        return np.array(data, dtype=np.float64)
+        return np.array(data, dtype=np.float64), None
     except ValueError:
         pass
-    for i in range(start, len(text_lines)):  # find the line to report
-        ln = text_lines[i]
-        if not ln.strip():
+    missing = np.array([ln.strip().upper() == NOVALUE for ln in data], dtype=bool)
+    if missing.any():
+        data = ["nan" if m else ln for ln, m in zip(data, missing)]
+        try:
+            return np.array(data, dtype=np.float64), missing
+        except ValueError:
+            pass
+    for i in range(start, len(lines)):  # find the line to report
+        ln = lines[i]
+        if not ln.strip() or ln.strip().upper() == NOVALUE:
             continue
         try:
             float(ln)
@@ -410,19 +421,19 @@ def _read_samples(text_lines, start, source) -> np.ndarray:
                 f"{ln.strip()[:40]!r} is not a number",
                 source=source,
                 field=f"line {i + 1}",
-                expected="one sample value a line",
+                expected="one sample value a line (or NOVALUE)",
             ) from None
     raise InputError("cannot read the samples", source=source, expected="one sample value a line")
 
 
-def _line_of_sample(text_lines, start, index) -> int:
+def _line_of_sample(lines: list[str], start: int, index: int) -> int:
     k = -1
-    for i in range(start, len(text_lines)):
-        if text_lines[i].strip():
+    for i in range(start, len(lines)):
+        if lines[i].strip():
             k += 1
             if k == index:
                 return i + 1
-    return len(text_lines)
+    return len(lines)
 
 
 def read_mme(path: str | Path, **options) -> Run:
@@ -444,6 +455,9 @@ def read_mme(path: str | Path, **options) -> Run:
         the lab applied, None when unfiltered), ``mme_code`` and the decoded
         code fields; ``run.meta["mme"]`` holds the test header keys; the
         ``Impact velocity`` key becomes the scalar ``impact_velocity``.
+        ``NOVALUE`` samples are NaN, counted in ``meta["missing_samples"]``
+        (with a warning); a channel that cannot be read and is not needed
+        is skipped (``run.meta["skipped_channels"]``).
     """
     p = assemble.check_exists(path)
     opts = assemble.check_options(options, OPTIONS, p, "MME")
@@ -460,18 +474,25 @@ def read_mme(path: str | Path, **options) -> Run:
         cont.close()
 
 
-def _read_container(cont: _Container, wanted: str | None, opts) -> Run:  # noqa: C901  (to split: issue 10)
-    mme_key = _find_mme(cont, wanted)
+def _read_test_header(cont: _Container, mme_key: str) -> _Header:
     mme_src = cont.display(mme_key)
-    mme_lines = decode_text(cont.read(mme_key)).splitlines()
-    entries, _ = parse_lines(mme_lines, mme_src)
+    entries, _ = parse_lines(text_lines(cont.read(mme_key), mme_src), mme_src)
     if not entries:
         raise InputError("the test header is empty", source=mme_src, expected="ISO/TS 13499 test header keys")
     head = _Header(entries, mme_src)
-    head.need("Data format edition number", "the format edition, e.g. 1.6")
-    test_number = head.need("Test number", "the test number")
+    if head.get("Data format edition number") is None:
+        # pyisomme and most tools read such files; the edition changes nothing the workbench reads
+        warnings.warn(
+            f"{mme_src}: no 'Data format edition number'; read as ISO/TS 13499 edition 1.6",
+            CorrelateWarning,
+            stacklevel=4,
+        )
+    head.need("Test number", "the test number")
+    return head
 
-    # The channel folder sits beside the .mme file.
+
+def _channel_list(cont: _Container, mme_key: str) -> tuple[str, list[tuple[int, str, str | None]]]:
+    """The .chn file beside the .mme file and its 'Name of channel NNN' entries."""
     base = str(PurePosixPath(mme_key).parent)
     prefix = "" if base == "." else base + "/"
     chn_keys = sorted(
@@ -489,7 +510,7 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:  # noqa:
     stem = PurePosixPath(mme_key).stem
     chn_key = next((k for k in chn_keys if PurePosixPath(k).stem == stem), chn_keys[0])
     chn_src = cont.display(chn_key)
-    chn_entries, _ = parse_lines(decode_text(cont.read(chn_key)).splitlines(), chn_src)
+    chn_entries, _ = parse_lines(text_lines(cont.read(chn_key), chn_src), chn_src)
     chn = _Header(chn_entries, chn_src)
     listed = [(no, k, v) for no, k, v in chn_entries if re.match(r"^name of channel\s+\d+$", k, re.I)]
     if chn.has("Number of channels"):
@@ -508,32 +529,49 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:  # noqa:
             field="key 'Name of channel 001'",
             expected="'Name of channel 001' ... lines",
         )
+    return chn_key, listed
+
+
+def _read_channel_file(cont: _Container, chn_key: str, no: int, key: str, value: str | None) -> dict[str, Any]:
+    """Header, samples and code of the channel file a .chn entry names."""
+    chn_src = cont.display(chn_key)
     chn_stem = PurePosixPath(cont.files[chn_key]).stem  # as spelled, for messages; keys are lower-case
     folder = str(PurePosixPath(chn_key).parent) + "/"
-
-    # Read every channel file: header and samples.
-    parsed = []
-    for no, key, value in listed:
-        num = re.search(r"(\d+)$", key).group(1)
-        ch_key = f"{folder}{chn_stem}.{num}".lower()
-        if ch_key not in cont.files:
-            alt = [k for k in cont.files if k.startswith(folder) and re.search(rf"\.0*{int(num)}$", k)]
-            if not alt:
-                raise InputError(
-                    f"channel file {chn_stem}.{num} is missing",
-                    source=chn_src,
-                    field=f"line {no}, key {key!r}",
-                    expected=f"a file Channel/{chn_stem}.{num}",
-                )
-            ch_key = alt[0]
-        src = cont.display(ch_key)
-        lines = decode_text(cont.read(ch_key)).splitlines()
-        ch_entries, start = parse_lines(lines, src, stop_at_data=True)
-        hdr = _Header(ch_entries, src)
-        values = _read_samples(lines, start, src)
+    num = re.search(r"(\d+)$", key).group(1)
+    ch_key = f"{folder}{chn_stem}.{num}".lower()
+    if ch_key not in cont.files:
+        alt = [k for k in cont.files if k.startswith(folder) and re.search(rf"\.0*{int(num)}$", k)]
+        if not alt:
+            raise InputError(
+                f"channel file {chn_stem}.{num} is missing",
+                source=chn_src,
+                field=f"line {no}, key {key!r}",
+                expected=f"a file Channel/{chn_stem}.{num}",
+            )
+        ch_key = alt[0]
+    src = cont.display(ch_key)
+    lines = text_lines(cont.read(ch_key), src)
+    ch_entries, start = parse_lines(lines, src, stop_at_data=True)
+    hdr = _Header(ch_entries, src)
+    code = hdr.get("Channel code") or (value.split("/")[0].strip() if value else "")
+    item = {
+        "num": num,
+        "src": src,
+        "hdr": hdr,
+        "lines": lines,
+        "start": start,
+        "code": code,
+        "listed": value,
+        "stem": chn_stem,
+        "values": None,
+        "missing": None,
+        "error": None,
+    }
+    try:
+        values, missing = _read_samples(lines, start, src)
         if values.size == 0:
             raise InputError("no samples", source=src, field=f"line {start + 1}", expected="one sample value a line")
-        if hdr.has("Number of samples") and hdr.get("Number of samples") is not None:
+        if hdr.get("Number of samples") is not None:
             n_decl = int(hdr.number("Number of samples", "the number of samples"))
             if n_decl != values.size:
                 raise InputError(
@@ -542,148 +580,189 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:  # noqa:
                     field=hdr.line("Number of samples"),
                     expected="as many values as 'Number of samples' says",
                 )
-        code = hdr.get("Channel code") or (value.split("/")[0].strip() if value else "")
         if not code and hdr.get("Name of the channel") is None:
             hdr.need("Channel code", "the 16-character channel code")
-        parsed.append(
-            {
-                "num": num,
-                "src": src,
-                "hdr": hdr,
-                "lines": lines,
-                "start": start,
-                "values": values,
-                "code": code,
-                "listed": value,
-                "chn_line": no,
-            }
-        )
+        item["values"], item["missing"] = values, missing
+    except InputError as exc:
+        item["error"] = exc  # raised or noted when the channel is built (a time base must read)
+    return item
 
-    # Which channels are time bases of others (explicit time).
-    def ref_of(item) -> str | None:
-        hdr = item["hdr"]
-        ref = hdr.get("Reference channel")
-        if ref is None or ref.strip().lower() == "implicit":
-            return None
-        if ref.strip().lower() == "explicit":
-            return hdr.need("Reference channel name", "the name or code of the time channel")
-        return ref.strip()
 
-    def find(ref: str, item):
-        r = ref.strip().lower()
-        for other in parsed:
-            labels = {
-                other["code"].lower(),
-                (other["hdr"].get("Name of the channel") or "").lower(),
-                other["num"],
-                other["num"].lstrip("0"),
-                f"{chn_stem}.{other['num']}".lower(),
-            } - {""}
-            if r in labels:
-                return other
+def _reference_of(item) -> str | None:
+    """The time channel an explicit-time channel names, or None (implicit time)."""
+    hdr = item["hdr"]
+    ref = hdr.get("Reference channel")
+    if ref is None or ref.strip().lower() == "implicit":
+        return None
+    if ref.strip().lower() == "explicit":
+        return hdr.need("Reference channel name", "the name or code of the time channel")
+    return ref.strip()
+
+
+def _find_reference(ref: str, item, parsed: list[dict]) -> dict:
+    r = ref.strip().lower()
+    for other in parsed:
+        labels = {
+            other["code"].lower(),
+            (other["hdr"].get("Name of the channel") or "").lower(),
+            other["num"],
+            other["num"].lstrip("0"),
+            f"{other['stem']}.{other['num']}".lower(),
+        } - {""}
+        if r in labels:
+            return other
+    raise InputError(
+        f"reference channel {ref!r} is not in the test",
+        source=item["src"],
+        field=item["hdr"].line("Reference channel"),
+        expected="the code, name or number of a channel of this test",
+    )
+
+
+def _explicit_timing(item, t_item, opts) -> dict[str, Any]:
+    """Time base from the time channel ``t_item`` [its unit, default s]."""
+    if t_item["error"] is not None:
+        raise t_item["error"]
+    if t_item["missing"] is not None:
+        k = int(np.argmax(t_item["missing"]))
         raise InputError(
-            f"reference channel {ref!r} is not in the test",
+            "a time sample is NOVALUE",
+            source=t_item["src"],
+            field=f"line {_line_of_sample(t_item['lines'], t_item['start'], k)}",
+            expected="a time for every sample",
+        )
+    t_unit = t_item["hdr"].get("Unit") or "s"
+    try:
+        t_si = convert(t_item["values"], t_unit, "s")
+    except UnitError as exc:
+        raise UnitError(
+            exc.problem,
+            source=t_item["src"],
+            field=t_item["hdr"].line("Unit"),
+            expected="a unit of time such as s or ms",
+        ) from None
+    if t_si.size != item["values"].size:
+        raise InputError(
+            f"{item['values'].size} samples but the time channel has {t_si.size}",
             source=item["src"],
             field=item["hdr"].line("Reference channel"),
-            expected="the code, name or number of a channel of this test",
+            expected="one time per sample",
         )
+    return assemble.time_base(
+        t_si,
+        source=t_item["src"],
+        tolerance=opts["uniform_tolerance"],
+        where=lambda i, it=t_item: f"line {_line_of_sample(it['lines'], it['start'], i)}",
+    )
 
-    time_refs = {}
-    for item in parsed:
-        ref = ref_of(item)
-        if ref is not None:
-            time_refs[item["num"]] = find(ref, item)
-    time_nums = {t["num"] for t in time_refs.values()}
 
-    channels = []
-    for item in parsed:
-        if item["num"] in time_nums:
-            continue
-        hdr, src, values = item["hdr"], item["src"], item["values"]
-        assemble.check_finite(
-            values, source=src, where=lambda i, it=item: f"line {_line_of_sample(it['lines'], it['start'], i)}"
+def _implicit_timing(item) -> dict[str, Any]:
+    hdr, src = item["hdr"], item["src"]
+    dt = hdr.number("Sampling interval", "the sampling interval [s]")
+    if not dt > 0:
+        raise InputError(
+            f"sampling interval {assemble.number(dt)} is not positive",
+            source=src,
+            field=hdr.line("Sampling interval"),
+            expected="a positive interval [s]",
         )
-        if item["num"] in time_refs:
-            t_item = time_refs[item["num"]]
-            t_unit = t_item["hdr"].get("Unit") or "s"
-            try:
-                t_si = convert(t_item["values"], t_unit, "s")
-            except UnitError as exc:
-                raise UnitError(
-                    exc.problem,
-                    source=t_item["src"],
-                    field=t_item["hdr"].line("Unit"),
-                    expected="a unit of time such as s or ms",
-                ) from None
-            if t_si.size != values.size:
-                raise InputError(
-                    f"{values.size} samples but the time channel has {t_si.size}",
-                    source=src,
-                    field=hdr.line("Reference channel"),
-                    expected="one time per sample",
-                )
-            timing = assemble.time_base(
-                t_si,
-                source=t_item["src"],
-                tolerance=opts["uniform_tolerance"],
-                where=lambda i, it=t_item: f"line {_line_of_sample(it['lines'], it['start'], i)}",
+    t0 = hdr.number("Time of first sample", "the time of the first sample [s]")
+    return {"dt": dt, "t0": t0}
+
+
+def _channel_naming(item) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(naming, meta)``: the names :func:`assemble.identify` takes, and the code's metadata."""
+    hdr, code = item["hdr"], item["code"]
+    dec = decode_code(code) if code else {"quantity": None, "cfc": None, "default_name": None}
+    lab_name = hdr.get("Name of the channel")
+    if lab_name is None and item["listed"] and "/" in item["listed"]:
+        lab_name = item["listed"].split("/", 1)[1].strip() or None
+    cfc = dec.get("cfc")
+    cfc_key = hdr.get("Channel frequency class")
+    if cfc_key is not None:
+        with contextlib.suppress(ValueError):
+            cfc = int(float(cfc_key))
+    meta = {"cfc": cfc, "mme_code": code or None, "channel_number": item["num"]}
+    for k in ("test_object", "position", "main_location", "fine_location", "dimension", "filter_class"):
+        if dec.get(k) is not None:
+            meta[k] = dec[k]
+    if dec.get("direction"):
+        meta["direction"] = dec["direction"]
+    meta["mme"] = hdr.as_dict()
+    # Keep the lab's name when it is canonical; else the one derived from the code.
+    if lab_name is not None and names.canonical(lab_name) is not None:
+        base, default = lab_name, None
+    else:
+        base, default = (code or lab_name), dec.get("default_name") or lab_name or code
+        if dec.get("body") and dec.get("default_name") and not re.match(r"^(P|Tgas|F)\d+$", dec["default_name"]):
+            meta["location"] = dec["body"]
+    naming = {"base_name": base, "default_name": default, "aliases": (code, lab_name)}
+    return {"original": lab_name or code, "naming": naming, "quantity": dec.get("quantity")}, meta
+
+
+def _build_channel(item, time_refs: dict, opts, collected: assemble.Channels) -> None:
+    info, meta = _channel_naming(item)
+    hdr, src = item["hdr"], item["src"]
+    with collected.slot(info["original"], field=hdr.line("Unit"), **info["naming"]):
+        if item["error"] is not None:
+            raise item["error"]
+        values = item["values"]
+        missing = item["missing"]
+        where = lambda i, it=item: f"line {_line_of_sample(it['lines'], it['start'], i)}"
+        assemble.check_finite(values if missing is None else np.where(missing, 0.0, values), source=src, where=where)
+        if missing is not None:
+            if missing.all():
+                raise InputError("every sample is NOVALUE", source=src, field=where(0), expected="samples")
+            meta["missing_samples"] = int(missing.sum())
+            warnings.warn(
+                f"{src}: {int(missing.sum())} of {values.size} samples are NOVALUE (first at {where(int(np.argmax(missing)))}); "
+                "read as missing (NaN)",
+                CorrelateWarning,
+                stacklevel=4,
             )
-        else:
-            dt = hdr.number("Sampling interval", "the sampling interval [s]")
-            if not dt > 0:
-                raise InputError(
-                    f"sampling interval {dt!r} is not positive",
-                    source=src,
-                    field=hdr.line("Sampling interval"),
-                    expected="a positive interval [s]",
-                )
-            t0 = hdr.number("Time of first sample", "the time of the first sample [s]")
-            timing = {"dt": dt, "t0": t0}
-        code = item["code"]
-        dec = decode_code(code) if code else {"quantity": None, "cfc": None, "default_name": None}
-        lab_name = hdr.get("Name of the channel")
-        if lab_name is None and item["listed"] and "/" in item["listed"]:
-            lab_name = item["listed"].split("/", 1)[1].strip() or None
+        timing = (
+            _explicit_timing(item, time_refs[item["num"]], opts) if item["num"] in time_refs else _implicit_timing(item)
+        )
         unit = hdr.get("Unit")
         if unit is None:
             unit = ""  # NOVALUE: a pure number, unless the code says otherwise (then a UnitError)
-        cfc = dec.get("cfc")
-        cfc_key = hdr.get("Channel frequency class")
-        if cfc_key is not None:
-            with contextlib.suppress(ValueError):
-                cfc = int(float(cfc_key))
-        meta = {"cfc": cfc, "mme_code": code or None, "channel_number": item["num"]}
-        for k in ("test_object", "position", "main_location", "fine_location", "dimension", "filter_class"):
-            if dec.get(k) is not None:
-                meta[k] = dec[k]
-        if dec.get("direction"):
-            meta["direction"] = dec["direction"]
-        meta["mme"] = hdr.as_dict()
-        # Keep the lab's name when it is canonical; else the one derived from the code.
-        original = lab_name or code
-        if lab_name is not None and names.canonical(lab_name) is not None:
-            base, default = lab_name, None
-        else:
-            base, default = (code or lab_name), dec.get("default_name") or lab_name or code
-            if dec.get("body") and dec.get("default_name") and not re.match(r"^(P|Tgas|F)\d+$", dec["default_name"]):
-                meta["location"] = dec["body"]
-        ch = assemble.make_channel(
-            original,
-            values,
-            unit,
-            timing=timing,
-            source=src,
-            field=hdr.line("Unit"),
-            options=opts,
-            base_name=base,
-            default_name=default,
-            quantity=dec.get("quantity"),
-            meta=meta,
-            aliases=(code, lab_name),
+        collected.add(
+            assemble.make_channel(
+                info["original"],
+                values,
+                unit,
+                timing=timing,
+                source=src,
+                field=hdr.line("Unit"),
+                options=opts,
+                quantity=info["quantity"],
+                meta=meta,
+                **info["naming"],
+            )
         )
-        channels.append(ch)
 
-    channels = _resolve_duplicates(channels, cont.path)
+
+def _read_container(cont: _Container, wanted: str | None, opts) -> Run:
+    mme_key = _find_mme(cont, wanted)
+    mme_src = cont.display(mme_key)
+    head = _read_test_header(cont, mme_key)
+    test_number = head.need("Test number", "the test number")
+    chn_key, listed = _channel_list(cont, mme_key)
+    parsed = [_read_channel_file(cont, chn_key, no, key, value) for no, key, value in listed]
+
+    # Which channels are time bases of others (explicit time): those are not channels themselves.
+    time_refs = {}
+    for item in parsed:
+        ref = _reference_of(item)
+        if ref is not None:
+            time_refs[item["num"]] = _find_reference(ref, item, parsed)
+    time_nums = {t["num"] for t in time_refs.values()}
+
+    collected = assemble.Channels(cont.path, opts)
+    for item in parsed:
+        if item["num"] not in time_nums:
+            _build_channel(item, time_refs, opts, collected)
+    channels = _resolve_duplicates(collected.finish(), cont.path)
     scalars = []
     vel = head.get("Impact velocity")
     if vel is not None:
@@ -703,6 +782,7 @@ def _read_container(cont: _Container, wanted: str | None, opts) -> Run:  # noqa:
         "comments": head.all("Comments"),
         "test_number": test_number,
         "mme_container": cont.kind,
+        **collected.meta(),
     }
     hashes = dict(cont.hashes)
     return assemble.build_run(

@@ -215,15 +215,16 @@ def test_header_missing_test_number(tmp_path):
     folder = write_lab_test(
         tmp_path / "T", mme_keys=[line("Data format edition number", "1.6"), line("Laboratory name", "x")]
     )
-    with pytest.raises(InputError, match="'Test number' is missing") as ei:
+    with pytest.raises(InputError, match="key 'Test number': required key is missing") as ei:
         read(folder)
     assert ei.value.source.endswith("LAB123.mme") and ei.value.field == "key 'Test number'"
     assert ei.value.expected
+    assert str(ei.value).count("Test number") == 1  # the key is named once
 
 
 def test_channel_missing_sampling_interval(tmp_path):
     folder = write_lab_test(tmp_path / "T", channel_keys=lambda keys: [k for k in keys if not k.startswith("Sampling")])
-    with pytest.raises(InputError, match="'Sampling interval' is missing") as ei:
+    with pytest.raises(InputError, match="key 'Sampling interval': required key is missing") as ei:
         read(folder)
     assert ei.value.source.endswith("LAB123.001")
 
@@ -303,3 +304,44 @@ def test_two_channels_decoding_to_one_name(tmp_path):
     with pytest.warns(UserWarning, match="named by its code"):
         run = read(write_lab_test(tmp_path / "T", extra_channel=extra))
     assert "accel_impactor_z" in run and "H0IMPA000100ACZC" in run
+
+
+def test_utf16_with_bom(tmp_path):
+    run = read(write_lab_test(tmp_path / "T", encoding="utf-16"))
+    assert run.names == ["accel_impactor_z", "P1", "F1", "Tgas1"]
+    assert run.meta["mme"]["Laboratory name"] == "Prüflabor"
+
+
+def test_repeated_header_keys_kept_in_order():
+    entries, _ = mme.parse_lines([line("Comments", f"c{i}") for i in range(5)] + [line("Test number", "x")], "t.mme")
+    d = mme._Header(entries, "t.mme").as_dict()
+    assert d["Comments"] == ["c0", "c1", "c2", "c3", "c4"] and d["Test number"] == "x"
+
+
+def test_odd_channel_is_skipped_with_a_note(tmp_path):
+    # a lab channel the workbench does not name (a voltage with a made-up unit) must not reject the test
+    extra = ("T0TRIG000000VO00", "Trigger", "Volt-ish", "0", ["0", "5", "5", "0"])
+    with pytest.warns(UserWarning, match="skipped 1 channel"):
+        run = read(write_lab_test(tmp_path / "T", extra_channel=extra))
+    assert run.names == ["accel_impactor_z", "P1", "F1", "Tgas1"]
+    (note,) = run.meta["skipped_channels"]
+    assert note["channel"] == "Trigger" and "Volt-ish" in note["reason"] and "Unit" in note["field"]
+
+
+def test_needed_channel_with_a_bad_unit_still_refuses(tmp_path):
+    folder = write_lab_test(
+        tmp_path / "T",
+        channel_keys=lambda keys: [line("Unit", "kPa") if k.startswith("Unit") else k for k in keys],
+    )
+    with pytest.raises(UnitError, match="cannot measure acceleration") as ei:
+        read(folder)  # accel_impactor_z in kPa: a canonical channel, so the test is refused
+    assert ei.value.source.endswith("LAB123.001")
+
+
+def test_novalue_sample_is_missing_not_an_error(tmp_path):
+    folder = write_lab_test(tmp_path / "T", samples=["1.0", "NOVALUE", "-3.5E+00", "4"])
+    with pytest.warns(UserWarning, match="1 of 4 samples are NOVALUE"):
+        run = read(folder)
+    acc = run["accel_impactor_z"]
+    assert acc.meta["missing_samples"] == 1 and np.isnan(acc.values[1])
+    np.testing.assert_allclose(acc.values[[0, 2, 3]], np.array([1.0, -3.5, 4.0]) * G0)
