@@ -282,3 +282,43 @@ def test_unknown_unit_in_units_row(tmp_path):
     with pytest.raises(UnitError, match="kPaX") as ei:
         read(p)
     check(ei.value, p, "line 3, column 'P1'")
+
+
+# --- files from other software -------------------------------------------------------------
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-le", "utf-8-sig", "cp1252"])
+def test_encodings(tmp_path, encoding):
+    text = "Prüfung: Fall … 3\r\nZeit;Druck 1;F1\r\nms;kPa;N\r\n0;1;2\r\n1;2;3\r\n"
+    run = read(put(tmp_path, "enc.csv", text, encoding=encoding))
+    assert run.meta["header"]["Prüfung"] == "Fall … 3"  # windows-1252 0x85 is "…", not a line break
+    np.testing.assert_allclose(run["Druck 1"].values, [1000.0, 2000.0])
+    assert run["F1"].dt == pytest.approx(1e-3)
+
+
+def test_doubled_quotes_in_names_are_unescaped(tmp_path):
+    p = put(tmp_path, "q.csv", 'time,"""x""",P1\ns,kPa,kPa\n0,1,2\n1,2,3\n')
+    assert read(p).names == ['"x"', "P1"]
+    q = put(tmp_path, "q.txt", 'time """a"" b" P1\ns kPa kPa\n0 1 2\n1 2 3\n')
+    assert read(q).names == ['"a" b', "P1"]
+
+
+def test_odd_column_is_skipped_with_a_note(tmp_path):
+    p = put(tmp_path, "odd.csv", "time,Status,Spare,P1\ns,,V,kPa\n0,ok,1,1\n0.1,ok,nan,2\n0.2,fail,3,3\n")
+    with pytest.warns(UserWarning, match="skipped 2 channel"):
+        run = read(p)
+    assert run.names == ["P1"]
+    notes = {n["channel"]: n for n in run.meta["skipped_channels"]}
+    assert "text 'ok'" in notes["Status"]["reason"] and notes["Status"]["field"] == "line 3, column 'Status'"
+    assert "'nan'" in notes["Spare"]["reason"] and notes["Spare"]["field"] == "line 4, column 'Spare'"
+
+
+def test_nothing_usable_left_is_an_error(tmp_path):
+    p = put(tmp_path, "none.csv", "time,Status,Note\ns,,\n0,ok,a\n0.1,ok,b\n")
+    with pytest.raises(InputError, match="no usable channel: 'Status' \\(text 'ok'") as ei:
+        read(p)
+    assert ei.value.source == str(p) and ei.value.expected
+
+
+def test_channel_map_makes_a_channel_needed(tmp_path):
+    p = put(tmp_path, "need.csv", "time,Spare,P1\ns,V,kPa\n0,1,1\n0.1,x,2\n")
+    with pytest.raises(InputError, match="text 'x' in numeric column 'Spare'"):
+        read(p, channel_map={"Spare": "force_wall"})
