@@ -1,4 +1,4 @@
-"""NI TDMS files (LabVIEW, DIAdem, NI DAQ systems), read through npTDMS.
+"""NI TDMS files (LabVIEW, SignalExpress, DIAdem, NI DAQ systems), read through npTDMS.
 
 Each channel of each group becomes a Channel.  Its unit is the channel
 property ``unit_string`` (or a unit in the name, ``"P1 [kPa]"``, or the
@@ -6,19 +6,31 @@ property ``unit_string`` (or a unit in the name, ``"P1 [kPa]"``, or the
 (``wf_increment`` [s], ``wf_start_offset`` [s]) or, for channels without it,
 a time channel of the same group (found by name, or ``time_channel=``) whose
 values are times in its own ``unit_string`` (default s) or timestamps.
-A channel name that occurs in two groups must be told apart with ``group=``
-or ``channel_map={"group/channel": ...}``.
+
+A channel name that occurs in two groups is named ``group/channel`` (a
+canonical name in two groups must be told apart with ``group=`` or
+``channel_map={"group/channel": ...}``).  Channels that cannot be read
+(strings, timestamps, no unit, a NaN sample) are skipped with a note unless
+they are needed (:class:`~correlate.io.assemble.Channels`).
+
+npTDMS reads a damaged file as far as it can and logs warnings: they are
+captured (none reach stderr); a truncated file is an error, other warnings
+are summarised in one :class:`~correlate.errors.CorrelateWarning`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import struct
+import warnings
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 from ..data import Run
-from ..errors import InputError, UnitError
+from ..errors import CorrelateWarning, InputError, UnitError
 from ..units import to_si
 from . import assemble, names
 
@@ -28,6 +40,12 @@ OPTIONS = ("group", "time_channel")
 _RUN_ID_KEYS = ("run_id", "test number", "test", "test_number")
 _VELOCITY_KEYS = ("impact velocity", "impact_velocity", "v_impact")
 
+#: Bytes of a segment's lead-in: tag, table-of-contents mask, version, next-segment and raw-data offsets.
+LEAD_IN = 28
+_TOC_BIG_ENDIAN = 1 << 6
+#: Words in npTDMS warnings that mean the file ends early.
+_TRUNCATION_WORDS = ("incomplete", "less data than expected", "not a multiple of the chunk size", "truncated")
+
 
 def _prop(props, keys):
     lowered = {str(k).lower(): k for k in props}
@@ -35,6 +53,89 @@ def _prop(props, keys):
         if k in lowered:
             return lowered[k], props[lowered[k]]
     return None
+
+
+class _Heard(logging.Handler):
+    """Collects npTDMS's log records while a file is read."""
+
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record):
+        self.messages.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def _captured_nptdms_log():
+    """npTDMS gives each module logger a console handler: detach it, listen instead."""
+    from nptdms.log import log_manager
+
+    heard = _Heard()
+    console = log_manager.console_handler
+    loggers = list(log_manager.loggers.values()) + [logging.getLogger("nptdms")]
+    for log in loggers:
+        log.removeHandler(console)
+        log.addHandler(heard)
+    try:
+        yield heard
+    finally:
+        for log in loggers:
+            log.removeHandler(heard)
+            if log.name in log_manager.loggers:
+                log.addHandler(console)
+
+
+def _check_lead_in(p: Path, size: int) -> None:
+    """Refuse a file whose first segment is cut short (npTDMS would read it as empty)."""
+    with open(p, "rb") as f:
+        head = f.read(LEAD_IN)
+    if head[:4] != b"TDSm":
+        raise InputError("not a TDMS file (no 'TDSm' tag)", source=p, expected="a TDMS file")
+    if len(head) < LEAD_IN:
+        raise InputError(
+            f"truncated: the file ends inside the first segment's lead-in ({size} of {LEAD_IN} bytes)",
+            source=p,
+            expected="a complete TDMS file (truncated download or still being written?)",
+        )
+    (toc,) = struct.unpack("<I", head[4:8])
+    order = ">" if toc & _TOC_BIG_ENDIAN else "<"
+    _version, next_offset, _raw_offset = struct.unpack(order + "IQQ", head[8:28])
+    if next_offset != 0xFFFFFFFFFFFFFFFF and LEAD_IN + next_offset > size:
+        raise InputError(
+            f"truncated: the first segment declares {LEAD_IN + next_offset} bytes but the file holds {size}",
+            source=p,
+            expected="a complete TDMS file (truncated download or still being written?)",
+        )
+
+
+def _open_tdms(p: Path):
+    """The TdmsFile, with npTDMS's warnings captured: an error when the file ends early."""
+    from nptdms import TdmsFile
+
+    with _captured_nptdms_log() as heard:
+        try:
+            tdms = TdmsFile.read(p)
+        except Exception as exc:  # noqa: BLE001  npTDMS raises ValueError, KeyError, struct.error, EOFError ... on bad files
+            raise InputError(
+                f"not a readable TDMS file ({type(exc).__name__}: {exc})",
+                source=p,
+                expected="a complete TDMS file (truncated?)",
+            ) from None
+    if heard.messages:
+        counts = Counter(heard.messages)
+        first = heard.messages[0]
+        summary = f"{len(heard.messages)} warning(s) from npTDMS, first: {first}"
+        if len(counts) > 1:
+            summary += f" ({len(counts)} kinds)"
+        if any(w in m.lower() for m in counts for w in _TRUNCATION_WORDS):
+            raise InputError(
+                f"the file is incomplete ({summary})",
+                source=p,
+                expected="a complete TDMS file (truncated or still being written?)",
+            )
+        warnings.warn(f"{p}: {summary}", CorrelateWarning, stacklevel=4)
+    return tdms
 
 
 def _time_values(ch, source, field, tolerance):
@@ -46,6 +147,10 @@ def _time_values(ch, source, field, tolerance):
         unit = str(ch.properties.get("unit_string", "") or "s")
         try:
             t, _, _ = to_si(np.asarray(data, dtype=np.float64), unit, "time")
+        except (TypeError, ValueError):
+            raise InputError(
+                f"time channel data of type {data.dtype} is not numeric", source=source, field=field, expected="times"
+            ) from None
         except UnitError as exc:
             raise UnitError(
                 exc.problem, source=source, field=field, expected="a unit of time such as s or ms"
@@ -53,131 +158,92 @@ def _time_values(ch, source, field, tolerance):
     return assemble.time_base(t, source=source, where=lambda i: f"{field}, sample {i}", tolerance=tolerance)
 
 
-class _Warnings(logging.Handler):
-    def __init__(self):
-        super().__init__(logging.WARNING)
-        self.messages: list[str] = []
-
-    def emit(self, record):
-        msg = record.getMessage()
-        if "less data than expected" in msg or "not a multiple of the chunk size" in msg:
-            self.messages.append(msg)
-
-
-def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str | None = None, **options) -> Run:  # noqa: C901  (to split: issue 10)
-    """Read an NI TDMS file into a Run.
-
-    Parameters
-    ----------
-    path : str or Path
-    group : str, optional
-        Read only this group.
-    time_channel : str, optional
-        Name of the time channel for channels without waveform timing.
-    **options
-        Common reader options (``channel_map`` keys may be ``"channel"`` or
-        ``"group/channel"``; ``units``; ``run_id`` ...).
-    """
-    from nptdms import TdmsFile
-
-    p = assemble.check_exists(path)
-    opts = assemble.check_options(options, OPTIONS, p, "TDMS")
-    if p.is_dir():
-        raise InputError("is a folder, not a TDMS file", source=p, expected="a .tdms file")
-    digest = assemble.sha256_file(p)
-    if p.stat().st_size == 0:
-        raise InputError("the file is empty", source=p, expected="a TDMS file")
-    # npTDMS reads a truncated file as far as it goes and only logs a warning:
-    # listen for it, a cut-off test must not pass as a short one.
-    heard = _Warnings()
-    log = logging.getLogger("nptdms")
-    log.addHandler(heard)
-    try:
-        tdms = TdmsFile.read(p)
-    except Exception as exc:  # noqa: BLE001  npTDMS raises ValueError, KeyError, struct.error, EOFError ... on bad files
+def _time_channel(g, time_channel, source, single_group: bool):
+    """The group's time channel: ``time_channel`` by name, else one named like time without waveform timing."""
+    chans = g.channels()
+    for c in chans:
+        base, _ = names.split_unit(c.name)
+        if (time_channel is not None and c.name == time_channel) or (
+            time_channel is None and names.is_time_name(base) and "wf_increment" not in c.properties
+        ):
+            return c
+    if time_channel is not None and single_group:
         raise InputError(
-            f"not a readable TDMS file ({type(exc).__name__}: {exc})",
-            source=p,
-            expected="a complete TDMS file (truncated?)",
-        ) from None
-    finally:
-        log.removeHandler(heard)
-    if heard.messages:
-        raise InputError(
-            f"the file is incomplete ({heard.messages[0]})",
-            source=p,
-            expected="a complete TDMS file (truncated or still being written?)",
+            f"no time channel {time_channel!r} in group {g.name!r}",
+            source=source,
+            field="parameter 'time_channel'",
+            expected="one of " + ", ".join(c.name for c in chans),
         )
-    groups = tdms.groups()
-    if group is not None:
-        groups = [g for g in groups if g.name == group]
-        if not groups:
-            raise InputError(
-                f"no group {group!r}",
-                source=p,
-                field="parameter 'group'",
-                expected="one of " + ", ".join(g.name for g in tdms.groups()),
-            )
-    channels = []
-    for g in groups:
-        chans = g.channels()
-        t_chan = None
-        for c in chans:
-            base, _ = names.split_unit(c.name)
-            if (time_channel is not None and c.name == time_channel) or (
-                time_channel is None and names.is_time_name(base) and "wf_increment" not in c.properties
-            ):
-                t_chan = c
-                break
-        if time_channel is not None and t_chan is None and len(groups) == 1:
-            raise InputError(
-                f"no time channel {time_channel!r} in group {g.name!r}",
-                source=p,
-                field="parameter 'time_channel'",
-                expected="one of " + ", ".join(c.name for c in chans),
-            )
-        shared = None
-        for c in chans:
-            if c is t_chan:
-                continue
-            field = f"group {g.name!r}, channel {c.name!r}"
-            try:
-                values = np.asarray(c[:], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise InputError(
-                    f"channel data of type {c.dtype} is not numeric", source=p, field=field, expected="numeric samples"
-                ) from None
-            if values.size == 0:
-                continue  # empty placeholder channels are common in TDMS exports
+    return None
+
+
+def _waveform_timing(props, source, field) -> dict:
+    dt = float(props["wf_increment"])
+    xunit = str(props.get("wf_xunit_string", "s") or "s")
+    try:
+        scale = float(to_si([1.0], xunit, "time")[0][0])
+    except UnitError as exc:
+        raise UnitError(
+            exc.problem, source=source, field=f"{field}, property 'wf_xunit_string'", expected="a unit of time"
+        ) from None
+    if not dt > 0:
+        raise InputError(
+            f"wf_increment {assemble.number(dt)} is not positive",
+            source=source,
+            field=f"{field}, property 'wf_increment'",
+            expected="a positive interval [s]",
+        )
+    return {"dt": dt * scale, "t0": float(props.get("wf_start_offset", 0.0)) * scale}
+
+
+def _samples(c, source, field) -> np.ndarray:
+    try:
+        values = np.asarray(c[:], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"channel data of type {c.dtype} is not numeric", source=source, field=field, expected="numeric samples"
+        ) from None
+    if values.ndim != 1:
+        raise InputError(f"channel data has shape {values.shape}", source=source, field=field, expected="1-D samples")
+    return values
+
+
+def _repeated_names(groups) -> set[str]:
+    counts = Counter(c.name for g in groups for c in g.channels())
+    return {n for n, k in counts.items() if k > 1}
+
+
+def _read_group(g, p: Path, opts, time_channel, repeated: set[str], single: bool, collected) -> None:
+    t_chan = _time_channel(g, time_channel, p, single)
+    shared = None
+    for c in g.channels():
+        if c is t_chan:
+            continue
+        field = f"group {g.name!r}, channel {c.name!r}"
+        if len(c) == 0:
+            collected.skip(c.name if single else f"{g.name}/{c.name}", field=field, reason="no samples")
+            continue  # empty placeholder channels are common in TDMS exports
+        base, embedded = names.split_unit(c.name)
+        qualified = f"{g.name}/{c.name}"
+        original = c.name if single else qualified
+        # A name in two groups is told apart by its group (unless it is canonical: then the user says which).
+        naming_base = f"{g.name}/{base}" if c.name in repeated and names.canonical(base) is None else base
+        aliases = (qualified, f"{g.name}/{base}", c.name)
+        with collected.slot(original, field=field, base_name=naming_base, aliases=aliases):
+            values = _samples(c, p, field)
             assemble.check_finite(values, source=p, where=lambda i, f=field: f"{f}, sample {i}")
             props = c.properties
             if "wf_increment" in props:
-                dt = float(props["wf_increment"])
-                xunit = str(props.get("wf_xunit_string", "s") or "s")
-                try:
-                    scale = float(to_si([1.0], xunit, "time")[0][0])
-                except UnitError as exc:
-                    raise UnitError(
-                        exc.problem, source=p, field=f"{field}, property 'wf_xunit_string'", expected="a unit of time"
-                    ) from None
-                if not dt > 0:
-                    raise InputError(
-                        f"wf_increment {dt!r} is not positive",
-                        source=p,
-                        field=f"{field}, property 'wf_increment'",
-                        expected="a positive interval [s]",
-                    )
-                timing = {"dt": dt * scale, "t0": float(props.get("wf_start_offset", 0.0)) * scale}
+                timing = _waveform_timing(props, p, field)
             elif t_chan is not None:
                 if shared is None:
                     shared = _time_values(
                         t_chan, p, f"group {g.name!r}, channel {t_chan.name!r}", opts["uniform_tolerance"]
                     )
                 timing = shared
-                n_t = len(t_chan)
-                if n_t != values.size:
+                if len(t_chan) != values.size:
                     raise InputError(
-                        f"{values.size} samples but time channel {t_chan.name!r} has {n_t}",
+                        f"{values.size} samples but time channel {t_chan.name!r} has {len(t_chan)}",
                         source=p,
                         field=field,
                         expected="one time per sample",
@@ -190,13 +256,11 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
                     expected="waveform properties wf_increment/wf_start_offset, a time channel in the "
                     "group, or time_channel=",
                 )
-            base, embedded = names.split_unit(c.name)
             unit = props.get("unit_string") or embedded
             meta = {"tdms_group": g.name}
             if "wf_start_time" in props:
                 meta["start_time"] = str(props["wf_start_time"])
-            original = c.name if len(groups) == 1 else f"{g.name}/{c.name}"
-            channels.append(
+            collected.add(
                 assemble.make_channel(
                     original,
                     values,
@@ -205,13 +269,57 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
                     source=p,
                     field=field,
                     options=opts,
-                    base_name=base,
+                    base_name=naming_base,
                     meta=meta,
-                    aliases=(f"{g.name}/{c.name}", f"{g.name}/{base}", c.name),
+                    aliases=aliases,
                 )
             )
-    if not channels:
-        raise InputError("no channels with data", source=p, expected="at least one channel with samples")
+
+
+def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str | None = None, **options) -> Run:
+    """Read an NI TDMS file into a Run.
+
+    Parameters
+    ----------
+    path : str or Path
+    group : str, optional
+        Read only this group.
+    time_channel : str, optional
+        Name of the time channel for channels without waveform timing.
+    **options
+        Common reader options (``channel_map`` keys may be ``"channel"`` or
+        ``"group/channel"``; ``units``; ``run_id`` ...).
+
+    Returns
+    -------
+    Run
+        ``run.meta["skipped_channels"]`` lists the channels not read and why.
+    """
+    p = assemble.check_exists(path)
+    opts = assemble.check_options(options, OPTIONS, p, "TDMS")
+    if p.is_dir():
+        raise InputError("is a folder, not a TDMS file", source=p, expected="a .tdms file")
+    size = p.stat().st_size
+    if size == 0:
+        raise InputError("the file is empty", source=p, expected="a TDMS file")
+    _check_lead_in(p, size)
+    digest = assemble.hash_in_background(p)
+    tdms = _open_tdms(p)
+    groups = tdms.groups()
+    if group is not None:
+        groups = [g for g in groups if g.name == group]
+        if not groups:
+            raise InputError(
+                f"no group {group!r}",
+                source=p,
+                field="parameter 'group'",
+                expected="one of " + ", ".join(g.name for g in tdms.groups()),
+            )
+    collected = assemble.Channels(p, opts)
+    repeated = _repeated_names(groups)
+    for g in groups:
+        _read_group(g, p, opts, time_channel, repeated, len(groups) == 1, collected)
+    channels = collected.finish()
     root = dict(tdms.properties)
     run_id = p.stem
     found = _prop(root, _RUN_ID_KEYS)
@@ -225,12 +333,12 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
         )
         if s is not None:
             scalars.append(s)
-    meta = {"tdms_properties": {str(k): str(v) for k, v in root.items()}}
+    meta = {"tdms_properties": {str(k): str(v) for k, v in root.items()}, **collected.meta()}
     return assemble.build_run(
         run_id,
         channels,
         source=p,
-        hashes={str(p.resolve()): digest},
+        hashes={str(p.resolve()): digest.result()},
         options=opts,
         fmt="tdms",
         scalars=scalars,

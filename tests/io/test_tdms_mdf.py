@@ -76,9 +76,64 @@ def test_tdms_truncated(tmp_path):
     data = p.read_bytes()
     cut = tmp_path / "cut.tdms"
     cut.write_bytes(data[: len(data) // 2])
-    with pytest.raises(InputError, match="incomplete|not a readable") as ei:
+    with pytest.raises(InputError, match="truncated") as ei:
         read(cut)
     assert ei.value.source == str(cut)
+
+
+@pytest.mark.parametrize("keep", [10, 28, 40, 100])
+def test_tdms_cut_in_or_right_after_the_lead_in_is_truncated(tmp_path, keep):
+    p = tdms_file(tmp_path / "a.tdms", channels=[("P1", np.arange(50.0), {"unit_string": "kPa", "wf_increment": 1e-3})])
+    cut = tmp_path / "cut.tdms"
+    cut.write_bytes(p.read_bytes()[:keep])
+    with pytest.raises(InputError, match="truncated") as ei:
+        read(cut)
+    assert "no channels" not in str(ei.value)
+
+
+def test_tdms_damaged_file_warnings_stay_off_stderr(tmp_path, capfd):
+    p = tmp_path / "two.tdms"
+    with TdmsWriter(p) as w:
+        w.write_segment(
+            [
+                RootObject({}),
+                GroupObject("g"),
+                ChannelObject("g", "P1", np.arange(1000.0), properties={"unit_string": "kPa", "wf_increment": 1e-3}),
+            ]
+        )
+        w.write_segment([ChannelObject("g", "P1", np.arange(1000.0))])
+    cut = tmp_path / "cut.tdms"
+    cut.write_bytes(p.read_bytes()[:-100])  # the second segment is cut short
+    with pytest.raises(InputError, match="incomplete \\(\\d+ warning\\(s\\) from npTDMS") as ei:
+        read(cut)
+    assert len(str(ei.value).splitlines()) == 1
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+def test_tdms_odd_channels_skipped_and_repeated_names_told_apart(tmp_path):
+    p = tmp_path / "sx.tdms"
+    wf = {"wf_increment": 1e-3}
+    with TdmsWriter(p) as w:
+        w.write_segment(
+            [
+                RootObject({}),
+                GroupObject("Run 1"),
+                GroupObject("Run 2"),
+                ChannelObject("Run 1", "Voltage", np.arange(4.0), properties={"unit_string": "Volts", **wf}),
+                ChannelObject("Run 2", "Voltage", np.arange(4.0) * 2, properties={"unit_string": "Volts", **wf}),
+                ChannelObject("Run 2", "Operator", np.array(["a", "b", "c", "d"]), properties=wf),
+                ChannelObject("Run 2", "Spare", np.arange(4.0), properties=wf),  # no unit
+            ]
+        )
+    with pytest.warns(UserWarning, match="skipped 2 channel"):
+        run = read(p)
+    assert run.names == ["Run 1/Voltage", "Run 2/Voltage"]
+    np.testing.assert_array_equal(run["Run 2/Voltage"].values, np.arange(4.0) * 2)
+    assert run["Run 1/Voltage"].quantity == "voltage" and run["Run 1/Voltage"].meta["original_unit"] == "Volts"
+    reasons = {n["channel"]: n["reason"] for n in run.meta["skipped_channels"]}
+    assert "not numeric" in reasons["Run 2/Operator"] and "no unit" in reasons["Run 2/Spare"]
+    assert read(p, group="Run 1").names == ["Voltage"]
 
 
 def mdf_file(path, signals):
