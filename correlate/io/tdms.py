@@ -197,12 +197,12 @@ def _waveform_timing(props, source, field) -> dict:
 
 
 def _samples(c, source, field) -> np.ndarray:
-    try:
-        values = np.asarray(c[:], dtype=np.float64)
-    except (TypeError, ValueError):
+    data = c[:]
+    if data.dtype.kind not in "biuf":  # strings (also numeric-looking ones), timestamps, complex
         raise InputError(
-            f"channel data of type {c.dtype} is not numeric", source=source, field=field, expected="numeric samples"
-        ) from None
+            f"channel data of type {data.dtype} is not numeric", source=source, field=field, expected="numeric samples"
+        )
+    values = np.asarray(data, dtype=np.float64)
     if values.ndim != 1:
         raise InputError(f"channel data has shape {values.shape}", source=source, field=field, expected="1-D samples")
     return values

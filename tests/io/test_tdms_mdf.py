@@ -202,3 +202,39 @@ def test_tdms_same_name_in_two_groups(tmp_path):
     assert read(p, group="B")["P1"].meta["tdms_group"] == "B"
     run = read(p, channel_map={"B/P1": "P2"})
     assert run.names == ["P1", "P2"]
+
+
+def test_mdf_text_can_records_and_repeated_names(tmp_path):
+    t = np.arange(10) * 1e-3
+    gear = Signal(
+        np.arange(10, dtype=np.uint8) % 2,
+        t,
+        name="Gear",
+        unit="",
+        conversion={"val_0": 0, "text_0": b"P", "val_1": 1, "text_1": b"R", "default": b"X"},
+    )
+    frames = np.rec.fromarrays([np.arange(10, dtype=np.uint32), np.arange(10, dtype=np.uint8)], names="ID,DLC")
+    p = mdf_file(
+        tmp_path / "can.mf4",
+        [
+            [Signal(np.arange(10.0), t, name="Speed", unit="km/h"), gear],
+            [Signal(np.arange(10.0) * 2, t + 0.5, name="Speed", unit="km/h")],
+            [Signal(frames, t, name="CAN_DataFrame")],
+        ],
+    )
+    with pytest.warns(UserWarning, match="skipped 2 channel"):
+        run = read(p)
+    assert run.names == ["Speed@0", "Speed@1"]  # the same name in two groups, told apart by group
+    np.testing.assert_allclose(run["Speed@1"].values, np.arange(10.0) * 2 / 3.6)
+    assert run["Speed@1"].t0 == pytest.approx(0.5)
+    reasons = {n["channel"]: n["reason"] for n in run.meta["skipped_channels"]}
+    assert "text (a value table)" in reasons["Gear"] and "CAN bus frame" in reasons["CAN_DataFrame"]
+    assert read(p, group=1, channel_map={"Speed": "vel_sled_x"}).names == ["vel_sled_x"]
+    with pytest.raises(InputError, match="no channel group 'nope'") as ei:
+        read(p, group="nope")
+    assert ei.value.field == "parameter 'group'"
+    # a canonical name repeated in two groups must be told apart by the user
+    q = mdf_file(tmp_path / "p.mf4", [[Signal(np.ones(3), t[:3], name="P1", unit="kPa")]] * 2)
+    with pytest.raises(InputError, match="both named 'P1'"):
+        read(q)
+    assert read(q, channel_map={"P1@1": "P2"}).names == ["P1", "P2"]
