@@ -8,6 +8,7 @@ it would use.  The formats (docs/formats.md, "Data file formats"):
 name     files                                                  module
 =======  =====================================================  =======================
 csv      .csv .tsv .txt .asc (DAQ exports)                      :mod:`correlate.io.csv`
+lvm      .lvm (LabVIEW Measurement text)                        :mod:`correlate.io.lvm`
 hdf5     .h5 .hdf5 (run store, or any layout with ``mapping``)  :mod:`correlate.io.hdf5`
 mme      ISO/TS 13499 folder, .mme, .zip, .tar.gz               :mod:`correlate.io.mme`
 tdms     .tdms (NI)                                             :mod:`correlate.io.tdms`
@@ -31,31 +32,30 @@ from ..data import Run
 from ..errors import CorrelateError, InputError, ParameterError
 from . import assemble
 
-#: The supported formats: name -> extensions, reader and description.
+#: The supported formats: name -> extensions and description.
 FORMATS: dict[str, dict[str, Any]] = {
     "csv": {
         "extensions": [".csv", ".tsv", ".txt", ".asc", ".dat"],
-        "reader": "correlate.io.csv.read_csv",
         "description": "DAQ text export: metadata lines, names row, optional units row; , ; or tab; decimal comma",
+    },
+    "lvm": {
+        "extensions": [".lvm"],
+        "description": "NI LabVIEW Measurement text file: file header, segments with channel headers, comments",
     },
     "hdf5": {
         "extensions": [".h5", ".hdf5", ".hdf", ".he5"],
-        "reader": "correlate.io.hdf5.read_hdf5",
         "description": "correlate run store (own layout), or any layout through mapping=",
     },
     "mme": {
         "extensions": [".mme", ".zip", ".tar.gz", ".tgz", ".tar", "(folder)"],
-        "reader": "correlate.io.mme.read_mme",
         "description": "ISO/TS 13499 test folder, its .mme file, or a .zip/.tar.gz of it",
     },
     "tdms": {
         "extensions": [".tdms"],
-        "reader": "correlate.io.tdms.read_tdms",
         "description": "NI TDMS (npTDMS): unit_string, waveform timing or a time channel",
     },
     "mdf": {
         "extensions": [".mf4", ".mdf", ".mf3", ".dat"],
-        "reader": "correlate.io.mdf.read_mdf",
         "description": "ASAM MDF 3/4 (asammdf): Signal units and timestamps",
     },
 }
@@ -68,6 +68,8 @@ _MAGIC = [
     (b"PK\x03\x04", "mme"),
     (b"PK\x05\x06", "mme"),
     (b"\x1f\x8b", "mme"),
+    (b"LabVIEW Measurement", "lvm"),
+    (b"\xef\xbb\xbfLabVIEW Measurement", "lvm"),
 ]
 _TEXT_EXT = (".csv", ".tsv", ".txt", ".asc", ".dat")
 
@@ -101,7 +103,7 @@ def detect_format(path: str | Path) -> str:
     name = p.name.lower()
     try:
         with open(p, "rb") as f:
-            head = f.read(8)
+            head = f.read(32)
     except OSError as exc:
         raise InputError(f"cannot open the file ({exc.strerror})", source=p, expected="a readable file") from None
     for magic, fmt in _MAGIC:
@@ -142,7 +144,8 @@ def read(path: str | Path, format: str | None = None, **options) -> Run:
         Reader options: ``channel_map``, ``units``, ``quantities``, ``run_id``,
         ``configuration``, ``uniform_tolerance`` for every format; ``time_column``,
         ``delimiter``, ``decimal``, ``encoding`` (csv); ``run_id``, ``mapping``,
-        ``hash_source`` (hdf5); ``group``, ``time_channel`` (tdms).
+        ``hash_source`` (hdf5); ``group``, ``time_channel`` (tdms); ``group`` (mdf);
+        ``segment``, ``encoding`` (lvm).
 
     Returns
     -------
@@ -178,6 +181,10 @@ def read(path: str | Path, format: str | None = None, **options) -> Run:
             from .tdms import read_tdms
 
             return read_tdms(p, **options)
+        if fmt == "lvm":
+            from .lvm import read_lvm
+
+            return read_lvm(p, **options)
         from .mdf import read_mdf
 
         return read_mdf(p, **options)

@@ -170,7 +170,7 @@ def _read_signals(mdf, p: Path, opts, groups: set[int] | None, collected: assemb
     for s in signals:
         field = f"channel {s.name!r} (group {s.group_index})"
         qualified = f"{s.name}@{s.group_index}"
-        base, embedded = names.split_unit(s.name)
+        base, embedded = names.split_unit(s.name, only_units=True)
         repeated = counts[s.name] > 1
         original = qualified if repeated else s.name
         naming_base = f"{base}@{s.group_index}" if repeated and names.canonical(base) is None else base

@@ -59,16 +59,27 @@ TIME_NAMES = (
 _UNIT_IN_NAME = re.compile(r"^\s*(?P<name>.*?)\s*(?:\[(?P<u1>[^\]]*)\]|\((?P<u2>[^)]*)\))\s*$")
 
 
-def split_unit(header: str) -> tuple[str, str | None]:
+def split_unit(header: str, *, only_units: bool = False) -> tuple[str, str | None]:
     """Split ``"P1 [kPa]"`` or ``"P1 (kPa)"`` into ``("P1", "kPa")``.
 
-    Returns ``(header.strip(), None)`` when the header holds no unit.
+    Returns ``(header.strip(), None)`` when the header holds no unit.  With
+    ``only_units`` the brackets are split off only when they hold a unit the
+    workbench knows, so that ``"Excitation (Trigger)"`` keeps its name (for
+    formats that carry the unit elsewhere: LVM, TDMS, MDF).
     """
     m = _UNIT_IN_NAME.match(header)
     if not m or not m.group("name"):
         return header.strip(), None
-    unit = m.group("u1") if m.group("u1") is not None else m.group("u2")
-    return m.group("name"), unit.strip()
+    unit = (m.group("u1") if m.group("u1") is not None else m.group("u2")).strip()
+    if only_units:
+        from ..errors import UnitError
+        from ..units import quantity_of_unit
+
+        try:
+            quantity_of_unit(unit)
+        except UnitError:
+            return header.strip(), None
+    return m.group("name"), unit
 
 
 def is_time_name(name: str) -> bool:

@@ -162,7 +162,7 @@ def _time_channel(g, time_channel, source, single_group: bool):
     """The group's time channel: ``time_channel`` by name, else one named like time without waveform timing."""
     chans = g.channels()
     for c in chans:
-        base, _ = names.split_unit(c.name)
+        base, _ = names.split_unit(c.name, only_units=True)
         if (time_channel is not None and c.name == time_channel) or (
             time_channel is None and names.is_time_name(base) and "wf_increment" not in c.properties
         ):
@@ -223,7 +223,7 @@ def _read_group(g, p: Path, opts, time_channel, repeated: set[str], single: bool
         if len(c) == 0:
             collected.skip(c.name if single else f"{g.name}/{c.name}", field=field, reason="no samples")
             continue  # empty placeholder channels are common in TDMS exports
-        base, embedded = names.split_unit(c.name)
+        base, embedded = names.split_unit(c.name, only_units=True)
         qualified = f"{g.name}/{c.name}"
         original = c.name if single else qualified
         # A name in two groups is told apart by its group (unless it is canonical: then the user says which).

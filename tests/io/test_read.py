@@ -22,9 +22,9 @@ FILES = {  # bundled file -> (format, relative quantisation of its numbers)
 
 
 def test_formats_listing():
-    assert set(FORMATS) == {"csv", "hdf5", "mme", "tdms", "mdf"}
+    assert set(FORMATS) == {"csv", "lvm", "hdf5", "mme", "tdms", "mdf"}
     for spec in FORMATS.values():
-        assert spec["extensions"] and spec["reader"].startswith("correlate.io.") and spec["description"]
+        assert spec["extensions"] and spec["description"]
 
 
 @pytest.mark.parametrize("name", list(FILES))
