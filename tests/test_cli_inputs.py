@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from correlate.cli import main
+from correlate.constants import G0
 from correlate.io.mme import write_mme
 from correlate.synthetic import AnalyticDrop
 
@@ -149,3 +150,85 @@ def test_reduce_writes_store_atomically(tmp_path, capsys):
     assert {p.name: _digest(p) for p in camp.iterdir() if p.name not in ("campaign.toml", ".correlate")} == {
         k: v for k, v in before.items() if k not in ("campaign.toml", ".correlate")
     }
+
+
+# --- inspect: the options a manifest has, the skipped channels, the feature convention ------------
+def _tdms_two_groups(path):
+    from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
+
+    wf = {"wf_increment": 1e-3}
+    with TdmsWriter(path) as w:
+        w.write_segment(
+            [
+                RootObject({}),
+                GroupObject("Run 1"),
+                GroupObject("Run 2"),
+                ChannelObject("Run 1", "Druck", np.ones(5), properties=wf),
+                ChannelObject("Run 2", "Druck", 2 * np.ones(5), properties=wf),
+                ChannelObject("Run 2", "Note", np.array(["a"] * 5), properties=wf),
+            ]
+        )
+    return path
+
+
+def test_inspect_units_channel_map_and_group(tmp_path, capsys):
+    p = _tdms_two_groups(tmp_path / "rig.tdms")
+    argv = ["inspect", str(p), "--group", "Run 2", "--units", "Druck=bar", "--channel-map", "Druck=P2", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    (ch,) = out["channels"]
+    assert ch["name"] == "P2" and ch["original_unit"] == "bar" and ch["max"] == pytest.approx(2e5)
+    assert [s["channel"] for s in out["skipped"]] == ["Note"] and "not numeric" in out["skipped"][0]["reason"]
+    # the human-readable table lists the skipped channel and why
+    assert main(["inspect", str(p), "--group", "Run 2", "--units", "Druck=bar"]) == 0
+    text = capsys.readouterr().out
+    assert "skipped channel" in text and "Note" in text and "not numeric" in text
+
+
+@pytest.mark.parametrize(
+    "argv, phrase",
+    [
+        (["--units", "Druck"], "is not NAME=UNIT"),
+        (["--channel-map", "=P1"], "is not FILE=NAME"),
+        (["--group", "Run 9"], "no group 'Run 9'"),
+        (["--units", "Druck=(kPa"], "unknown unit '(kPa'"),
+    ],
+)
+def test_inspect_bad_options_are_one_line_errors(tmp_path, argv, phrase):
+    p = _tdms_two_groups(tmp_path / "rig.tdms")
+    proc = subprocess.run(
+        [sys.executable, "-m", "correlate.cli", "inspect", str(p), *argv], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    err = proc.stderr.strip()
+    assert err.startswith("error: ") and len(err.splitlines()) == 1 and phrase in err, err
+
+
+def test_feature_convention_is_stated_and_chosen(tmp_path, capsys):
+    """One pulse under two names: the canonical accel_plate_z (vertical, gravity removed) and a lab
+    name without a direction (kinematic).  Their velocity changes differ by g times the contact
+    duration (the integral of g over the pulse); --gravity makes them agree."""
+    from correlate.io.csv import write_csv
+
+    drop = AnalyticDrop()
+    run = drop.run("d1").select(["accel_plate_z"])
+    canonical = write_csv(tmp_path / "canonical.csv", run, units={"accel_plate_z": "g"})
+    lab = tmp_path / "lab.csv"
+    lab.write_text(canonical.read_text().replace("accel_plate_z", "Beschleunigung"))
+
+    def features(path, *extra):
+        assert main(["inspect", str(path), "--features", "--json", *extra]) == 0
+        out = json.loads(capsys.readouterr().out)
+        return {f["key"]: f["value"] for f in out["features"]}, out["feature_convention"]
+
+    f_can, conv_can = features(canonical)
+    f_lab, conv_lab = features(lab)
+    assert conv_can["gravity_removed"] and conv_can["gravity"] == pytest.approx(G0)
+    assert not conv_lab["gravity_removed"] and "no vertical direction" in conv_lab["chosen_by"]
+    duration = f_can["contact_duration"]
+    assert abs(f_lab["velocity_change"] - f_can["velocity_change"]) == pytest.approx(G0 * duration, rel=1e-6)
+    f_chosen, conv_chosen = features(lab, "--gravity", "remove")
+    assert conv_chosen["gravity_removed"] and conv_chosen["chosen_by"] == "--gravity remove"
+    assert f_chosen["velocity_change"] == pytest.approx(f_can["velocity_change"], rel=1e-12)
+    assert main(["inspect", str(lab), "--features"]) == 0
+    assert "kinematic acceleration" in capsys.readouterr().out
