@@ -1,9 +1,13 @@
-"""The reduction pipeline: filter, time zero, bias removal, resampling.
+"""The reduction pipeline: missing samples, filter, time zero, bias removal, resampling.
 
 :func:`reduce_run` applies the steps a :class:`ReductionSettings` describes,
 in this order:
 
-1. **CFC filter** per quantity (defaults below), SAE J211-1 or ISO 6487;
+1. **CFC filter** per quantity, after the **missing samples** (NaN, e.g. MME
+   ``NOVALUE``) are dealt with: interior gaps filled by linear interpolation,
+   end gaps cut, or an error (:mod:`correlate.reduce.missing`; recorded as a
+   ``fill_missing`` step only when a sample is missing).  The filter class
+   per quantity (defaults below), SAE J211-1 or ISO 6487;
 2. **time zero**: first contact found on the plate accelerometer (threshold
    5 % of peak, sustained 1 ms, backtracked to the start of the rise) and
    every channel shifted so that contact is at t = 0;
@@ -29,6 +33,7 @@ Defaults (documented choices, override them in the campaign manifest):
 ``zero_window``        (-0.010, 0.0) s, relative to the detected contact
 ``time_zero``          "threshold" (or "given", "meta", "trigger_channel", "none")
 ``resample_dt``        None (keep each channel's time base)
+``missing``            "interpolate" (or "error")
 =====================  ==========================================================
 """
 
@@ -44,6 +49,7 @@ from ..errors import CorrelateError, ParameterError, SchemaError
 from ..units import QUANTITY_SI
 from .features import FeatureSet, drop_features
 from .filters import filter_run
+from .missing import MISSING_POLICIES, missing_run
 from .resample import resample_run
 from .timezero import DEFAULT_FRACTION, DEFAULT_SUSTAIN, find_time_zero
 from .zeroing import DEFAULT_WINDOW, set_time_zero, zero_run
@@ -93,6 +99,9 @@ class ReductionSettings:
         Common sample interval [s]; None keeps the channels' own.
     resample_window : (float, float), optional
         Limits [s] of the common time base.
+    missing : str
+        ``"interpolate"`` (fill interior gaps of missing samples linearly,
+        cut end gaps) or ``"error"``; see :mod:`correlate.reduce.missing`.
     """
 
     cfc: dict = dataclasses.field(default_factory=lambda: dict(DEFAULT_CFC))
@@ -111,6 +120,7 @@ class ReductionSettings:
     zero_simulated: bool = False
     resample_dt: float | None = None
     resample_window: tuple | None = None
+    missing: str = "interpolate"
 
     def __post_init__(self):
         self.validate()
@@ -164,6 +174,8 @@ class ReductionSettings:
             bad("zero_window", f"{self.zero_window!r} is empty or reversed", "start < end [s]")
         if self.zero_missing not in ("error", "skip"):
             bad("zero_missing", f"{self.zero_missing!r}", "'error' or 'skip'")
+        if self.missing not in MISSING_POLICIES:
+            bad("missing", f"unknown missing-sample policy {self.missing!r}", " or ".join(MISSING_POLICIES))
         if self.resample_dt is not None and not (float(self.resample_dt) > 0 and math.isfinite(self.resample_dt)):
             bad("resample_dt", f"{self.resample_dt!r} is not a positive interval", "a sample interval [s]")
 
@@ -253,7 +265,9 @@ class Step:
         return self.fn(run, **dict(self.params))
 
 
-def _filter_step(run: Run, *, cfc, cfc_channels, standard, padding) -> Run:
+def _filter_step(run: Run, *, cfc, cfc_channels, standard, padding, missing="interpolate") -> Run:
+    # missing samples first: a filter would spread one NaN over the record (recorded only when there are any)
+    run = missing_run(run, missing)
     return filter_run(run, cfc, channels=cfc_channels, standard=standard, padding=padding)
 
 
@@ -314,6 +328,7 @@ class Pipeline:
                     "cfc_channels": dict(s.cfc_channels),
                     "standard": s.standard,
                     "padding": s.padding,
+                    "missing": s.missing,
                 },
             ),
             Step(
