@@ -233,6 +233,7 @@ _WORDS: dict[str, str] = {
 _PHRASES: dict[str, str] = {
     "g/s": "gram / second",
     "g/min": "gram / minute",
+    "u/min": "revolutions_per_minute",  # German "Umdrehungen pro Minute"
     "km/h": "kilometer / hour",
     "km/hr": "kilometer / hour",
     "psi(g)": "psi",
