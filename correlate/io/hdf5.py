@@ -22,6 +22,7 @@ failed write leaves the previous store intact.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import json
 import math
 import urllib.parse
@@ -61,6 +62,21 @@ def is_hdf5(path: str | Path) -> bool:
     except OSError:
         return False
     return False
+
+
+@contextlib.contextmanager
+def _damage_reported(p: Path):
+    """h5py's errors on a damaged file (a cut or overwritten block) as one InputError."""
+    try:
+        yield
+    except CorrelateError:
+        raise
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:  # h5py raises these on damaged files
+        raise InputError(
+            f"the file is damaged ({type(exc).__name__}: {exc})",
+            source=p,
+            expected="a complete HDF5 file (truncated or overwritten?)",
+        ) from None
 
 
 def _open(path: str | Path, mode: str = "r"):
@@ -379,7 +395,7 @@ def _read(path, run_ids: list[str] | None, hash_source: bool) -> list[Run]:
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=1) if hash_source else None
     fut = pool.submit(assemble.sha256_file, p) if pool else None
     try:
-        with _open(p) as f:
+        with _damage_reported(p), _open(p) as f:
             _check_store(f, p)
             grp = f["runs"]
             by_id = {_attr_str(grp[k].attrs.get("run_id", urllib.parse.unquote(k))): k for k in grp}
@@ -497,7 +513,7 @@ def read_hdf5_generic(path: str | Path, mapping: Mapping[str, Any], **options) -
         )
     digest = assemble.sha256_file(p) if options.get("hash_source", True) else None
     channels = []
-    with _open(p) as f:
+    with _damage_reported(p), _open(p) as f:
 
         def time_of(spec, field):
             if isinstance(spec, str):
@@ -629,7 +645,7 @@ def read_hdf5(
             field="parameter 'units'",
             expected="no units option",
         )
-    with _open(p) as f:
+    with _damage_reported(p), _open(p) as f:
         _check_store(f, p)
         ids = [_attr_str(f["runs"][k].attrs.get("run_id", urllib.parse.unquote(k))) for k in f["runs"]]
     if run_id is None:

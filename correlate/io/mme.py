@@ -28,9 +28,11 @@ import contextlib
 import io
 import math
 import re
+import struct
 import tarfile
 import warnings
 import zipfile
+import zlib
 from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -101,6 +103,22 @@ _CFC_TO_CLASS = {1000: "A", 600: "B", 180: "C", 60: "D"}
 TIME_CODE = "T0TIME000000TI00"
 
 
+#: What zipfile, tarfile and zlib raise on a damaged archive: a cut file, a bad header byte
+#: (a member name that is not UTF-8), an unknown compression, an encrypted member.
+_ARCHIVE_ERRORS = (
+    zipfile.BadZipFile,
+    zipfile.LargeZipFile,
+    OSError,
+    EOFError,
+    UnicodeDecodeError,
+    ValueError,
+    NotImplementedError,
+    RuntimeError,
+    struct.error,
+    zlib.error,
+)
+
+
 # --- the container: folder, zip or tar ----------------------------------------------------
 class _Container:
     """Files of an MME test by lower-case relative path, from a folder or an archive."""
@@ -125,9 +143,9 @@ class _Container:
                 for info in self._zip.infolist():
                     if not info.is_dir():
                         self.files[info.filename.lower()] = info.filename
-            except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            except _ARCHIVE_ERRORS as exc:
                 raise InputError(
-                    f"not a readable zip archive ({exc})",
+                    f"not a readable zip archive ({type(exc).__name__}: {exc})",
                     source=path,
                     expected="a complete .zip file (truncated download?)",
                 ) from None
@@ -141,9 +159,9 @@ class _Container:
                             f = tar.extractfile(member)
                             self._data[member.name.lower()] = f.read()
                             self.files[member.name.lower()] = member.name
-            except (tarfile.TarError, OSError, EOFError, zlib_error()) as exc:
+            except (tarfile.TarError, *_ARCHIVE_ERRORS) as exc:
                 raise InputError(
-                    f"not a readable tar archive ({exc})",
+                    f"not a readable tar archive ({type(exc).__name__}: {exc})",
                     source=path,
                     expected="a complete .tar.gz file (truncated download?)",
                 ) from None
@@ -167,9 +185,9 @@ class _Container:
         if self.kind == "zip":
             try:
                 return self._zip.read(real)
-            except (zipfile.BadZipFile, OSError, EOFError, zlib_error()) as exc:
+            except _ARCHIVE_ERRORS as exc:
                 raise InputError(
-                    f"cannot extract {real!r} ({exc})",
+                    f"cannot extract {real!r} ({type(exc).__name__}: {exc})",
                     source=self.path,
                     expected="a complete .zip file (truncated download?)",
                 ) from None
@@ -178,12 +196,6 @@ class _Container:
     def close(self):
         if self._zip is not None:
             self._zip.close()
-
-
-def zlib_error():
-    import zlib
-
-    return zlib.error
 
 
 # --- header lines --------------------------------------------------------------------------
