@@ -218,10 +218,12 @@ def parse_lines(
     (the first sample of a channel file); the index of that line is returned.
     """
     entries = []
-    for i, line in enumerate(lines):
-        if not line.strip():
-            continue
-        if ":" not in line:
+    append = entries.append
+    for i, line in enumerate(lines):  # a header may have 300,000 lines: keep the loop lean
+        key, sep, value = line.partition(":")
+        if not sep:
+            if not line.strip():
+                continue
             if stop_at_data:
                 return entries, i
             raise InputError(
@@ -230,9 +232,10 @@ def parse_lines(
                 field=f"line {i + 1}",
                 expected="a key padded to 28 characters, ':' and the value",
             )
-        key, _, value = line.partition(":")
         value = value.strip()
-        entries.append((i + 1, key.strip(), None if value.upper() == NOVALUE or value == "" else value))
+        if not value or (len(value) == 7 and value.upper() == NOVALUE):
+            value = None
+        append((i + 1, key.strip(), value))
     return entries, len(lines)
 
 
@@ -243,8 +246,15 @@ class _Header:
         self.source = source
         self.entries = entries
         self._first: dict[str, tuple[int, str | None]] = {}
+        self._values: dict[str, list[str]] = {}  # lower-case key -> its values, in file order
+        lowered: dict[str, str] = {}
         for no, key, value in entries:
-            self._first.setdefault(key.lower(), (no, value))
+            low = lowered.get(key)
+            if low is None:
+                low = lowered[key] = key.lower()
+                self._first.setdefault(low, (no, value))
+            if value is not None:
+                self._values.setdefault(low, []).append(value)
 
     def get(self, key: str, default=None):
         hit = self._first.get(key.lower())
@@ -254,7 +264,7 @@ class _Header:
         return key.lower() in self._first
 
     def all(self, key: str) -> list[str]:
-        return [v for _, k, v in self.entries if k.lower() == key.lower() and v is not None]
+        return list(self._values.get(key.lower(), ()))
 
     def line(self, key: str) -> str:
         hit = self._first.get(key.lower())

@@ -23,7 +23,6 @@ feed, the Unicode separators), which can sit inside a comment.
 from __future__ import annotations
 
 import codecs
-import re
 
 from ..errors import InputError
 
@@ -35,7 +34,6 @@ _BOMS = (
     (codecs.BOM_UTF16_LE, "utf-16"),
     (codecs.BOM_UTF16_BE, "utf-16"),
 )
-_LINE_END = re.compile(r"\r\n|\r|\n")
 
 
 def sniff_encoding(data: bytes) -> str | None:
@@ -99,7 +97,7 @@ def decode(data: bytes, source=None, encoding: str | None = None) -> tuple[str, 
 
 def split_lines(text: str) -> list[str]:
     """Lines split on CR/LF, CR or LF only; no empty last line for a final line end."""
-    lines = _LINE_END.split(text)
+    lines = normalise_line_ends(text).split("\n")  # str.split runs at C speed, a regex split does not
     if lines and lines[-1] == "":
         lines.pop()
     return lines
