@@ -475,6 +475,19 @@ def _dataset(f, path: str, source, field: str):
     return obj
 
 
+def _interval(value, *, rate: bool) -> float | None:
+    """A sample interval [s] from a rate [Hz] or an interval attribute; None when it is not a positive number."""
+    if value is None:
+        return None
+    try:
+        x = float(np.asarray(value).ravel()[0])
+    except (TypeError, ValueError, IndexError):
+        return None
+    if not (math.isfinite(x) and x > 0):
+        return None
+    return 1.0 / x if rate else x
+
+
 def read_hdf5_generic(path: str | Path, mapping: Mapping[str, Any], **options) -> Run:
     """Read an HDF5 file of any layout, told where the data is.
 
@@ -571,15 +584,13 @@ def read_hdf5_generic(path: str | Path, mapping: Mapping[str, Any], **options) -
             else:
                 dt = None
                 if spec.get("sample_rate"):
-                    dt = 1.0 / float(spec["sample_rate"])
+                    dt = _interval(spec["sample_rate"], rate=True)
                 rate_attr = spec.get("sample_rate_attr", mapping.get("sample_rate_attr"))
                 dt_attr = spec.get("dt_attr", mapping.get("dt_attr"))
                 if dt is None and rate_attr:
-                    rate = _attr_lookup(f, ds, rate_attr)
-                    dt = None if rate is None else 1.0 / float(np.asarray(rate).ravel()[0])
+                    dt = _interval(_attr_lookup(f, ds, rate_attr), rate=True)
                 if dt is None and dt_attr:
-                    val = _attr_lookup(f, ds, dt_attr)
-                    dt = None if val is None else float(np.asarray(val).ravel()[0])
+                    dt = _interval(_attr_lookup(f, ds, dt_attr), rate=False)
                 if dt is None or not (math.isfinite(dt) and dt > 0):
                     raise InputError(
                         f"no time base for channel {name!r}",
@@ -590,7 +601,15 @@ def read_hdf5_generic(path: str | Path, mapping: Mapping[str, Any], **options) -
                     )
                 t0_attr = spec.get("t0_attr", mapping.get("t0_attr"))
                 t0 = _attr_lookup(f, ds, t0_attr) if t0_attr else None
-                t0 = float(np.asarray(t0).ravel()[0]) if t0 is not None else float(mapping.get("t0", 0.0))
+                try:
+                    t0 = float(np.asarray(t0).ravel()[0]) if t0 is not None else float(mapping.get("t0", 0.0))
+                except (TypeError, ValueError, IndexError):
+                    raise InputError(
+                        f"time of the first sample {t0!r} is not a number",
+                        source=p,
+                        field=field,
+                        expected="a number [s] in the attribute named by 't0_attr', or mapping 't0'",
+                    ) from None
                 timing = {"dt": dt, "t0": t0}
             channels.append(
                 assemble.make_channel(

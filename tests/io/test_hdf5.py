@@ -208,3 +208,19 @@ def test_names_hdf5_cannot_spell(tmp_path):
     back = hdf5.read_runs(hdf5.write_runs(tmp_path / "odd.h5", run))[0]
     assert back.id == "." and back.names == [".", "a/b %"]
     np.testing.assert_array_equal(back["a/b %"].values, [3.0])
+
+
+def test_generic_layout_with_a_zero_or_text_rate_is_an_error(tmp_path):
+    import h5py
+
+    from correlate.errors import InputError
+    from correlate.io import read
+
+    p = tmp_path / "bad.h5"
+    with h5py.File(p, "w") as f:
+        f.create_dataset("a", data=np.ones(4)).attrs["fs"] = 0.0
+        f.create_dataset("b", data=np.ones(4)).attrs["fs"] = "fast"
+    for path in ("/a", "/b"):
+        with pytest.raises(InputError, match="no time base") as ei:
+            read(p, mapping={"sample_rate_attr": "fs", "channels": {"P1": {"path": path, "unit": "kPa"}}})
+        assert ei.value.source == str(p) and "positive number" in ei.value.expected
