@@ -10,10 +10,9 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-# Calibration, diagnosis and the model ladder (the CLI's commands call exactly these).
-from .calibrate.workflow import add_effect, calibrate_campaign, diagnose_campaign, show_ladder
 from .campaign import Campaign
 from .data import Run
+from .study import Progress, Study
 
 
 @dataclasses.dataclass
@@ -78,15 +77,11 @@ def reduce_campaign(path: str | Path, *, store: str | Path | None = None, write:
     """
     from .io.hdf5 import write_runs
     from .reduce.features import drop_features
-    from .reduce.pipeline import reduce_run
 
-    campaign = Campaign.load(path, store=store)
-    settings = campaign.reduction_settings
-    reduced, features = [], {}
-    for run_id in campaign.run_ids:
-        run = reduce_run(campaign.read_run(run_id), settings)
-        reduced.append(run)
-        features[run.id] = drop_features(run)
+    study = Study.open(path, store=store)
+    campaign = study.campaign
+    reduced = list(study.measured.values())
+    features = {run.id: drop_features(run) for run in reduced}
     target = None
     if write:
         target = campaign.store_path
@@ -95,8 +90,65 @@ def reduce_campaign(path: str | Path, *, store: str | Path | None = None, write:
     return ReductionResult(campaign, reduced, features, target)
 
 
+# --- calibration, diagnosis and the model ladder: the CLI's commands call exactly these ------------
+def calibrate_campaign(
+    path: str | Path,
+    *,
+    free: tuple[str, ...] | list[str] = (),
+    model: str | None = None,
+    channels: list[str] | None = None,
+    store: str | Path | None = None,
+    stride: int = 1,
+    label: str | None = None,
+    progress: Progress = None,
+) -> dict:
+    """Calibrate the campaign's current model and add it as a ladder step (:meth:`Study.calibrate`).
+
+    Defaults for ``free``, ``model``, ``channels`` and the window come from the
+    manifest's ``[model]`` table; runs with role ``validate`` are predicted, not fitted.
+    """
+    study = Study.open(path, store=store)
+    res = study.calibrate(free=free, channels=channels, stride=stride, model=model, label=label, progress=progress)
+    return res.to_dict()
+
+
+def diagnose_campaign(
+    path: str | Path,
+    *,
+    free: tuple[str, ...] | list[str] = (),
+    channels: list[str] | None = None,
+    store: str | Path | None = None,
+    stride: int = 1,
+    progress: Progress = None,
+) -> dict:
+    """Calibrate the current model and diagnose which library effect it lacks (:meth:`Study.diagnose`)."""
+    study = Study.open(path, store=store)
+    return study.diagnose(free=free, channels=channels, stride=stride, progress=progress).to_dict()
+
+
+def add_effect(
+    path: str | Path,
+    effect: str,
+    *,
+    free: tuple[str, ...] | list[str] = (),
+    channels: list[str] | None = None,
+    store: str | Path | None = None,
+    stride: int = 1,
+    progress: Progress = None,
+) -> dict:
+    """Add a library effect, recalibrate with its parameters free, add a ladder step (:meth:`Study.add_effect`)."""
+    study = Study.open(path, store=store)
+    return study.add_effect(effect, free=free, channels=channels, stride=stride, progress=progress).to_dict()
+
+
+def show_ladder(path: str | Path, *, store: str | Path | None = None, export_csv=None, export_json=None) -> dict:
+    """The campaign's ladder of models, optionally exported (:meth:`Study.ladder_summary`)."""
+    return Study.open(path, store=store).ladder_summary(export_csv=export_csv, export_json=export_json)
+
+
 __all__ = [
     "ReductionResult",
+    "Study",
     "add_effect",
     "calibrate_campaign",
     "diagnose_campaign",

@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .data import Run, Scalar
 from .errors import CorrelateError, InputError, SchemaError
+from .reduce.pipeline import ReductionSettings
 
 MANIFEST_NAME = "campaign.toml"
 DEFAULT_STORE = ".correlate/store.h5"
@@ -73,6 +74,39 @@ class RunSpec(_Strict):
         return v
 
 
+class ModelSpec(_Strict):
+    """The ``[model]`` table: the campaign's starting model and what calibration fits.
+
+    Attributes
+    ----------
+    base : str, optional
+        Name of the starting model (``correlate.sim.Model.named``); None: each
+        configuration's own baseline.
+    free : list of str
+        Parameters calibration fits by default, in the simulator's flat namespace
+        (``"config.impact.speed"``, ``"heat_loss.h"``).
+    channels : list of str, optional
+        Measured channels to fit (default: every acceleration, pressure and force channel).
+    window : (float, float), optional
+        Time window [s] of the fit.
+    stride : int
+        Use every ``stride``-th measured sample (speed).
+    """
+
+    base: str | None = None
+    free: list[str] = Field(default_factory=list)
+    channels: list[str] | None = None
+    window: tuple[float, float] | None = None
+    stride: int = Field(1, ge=1)
+
+    @field_validator("window")
+    @classmethod
+    def _window_is_ordered(cls, v):
+        if v is not None and not v[0] < v[1]:
+            raise ValueError(f"window {list(v)} is not a time window: expected [start, end] in s with start < end")
+        return v
+
+
 class CampaignSection(_Strict):
     name: str = Field(min_length=1)
     description: str | None = None
@@ -87,7 +121,7 @@ class ManifestSpec(_Strict):
     campaign: CampaignSection
     reduction: dict[str, Any] = Field(default_factory=dict)
     tolerances: dict[str, float] = Field(default_factory=dict)
-    model: dict[str, Any] = Field(default_factory=dict)
+    model: ModelSpec = Field(default_factory=ModelSpec)
     run: list[RunSpec] = Field(min_length=1)
 
     @field_validator("run")
@@ -141,9 +175,22 @@ def load_manifest(path: str | Path) -> ManifestSpec:
     except tomllib.TOMLDecodeError as exc:
         raise SchemaError(f"TOML syntax error: {exc}", source=path) from None
     try:
-        return ManifestSpec.model_validate(raw)
+        spec = ManifestSpec.model_validate(raw)
     except ValidationError as exc:
         raise _pydantic_to_schema_error(exc, path) from None
+    reduction_settings(spec, path)  # the [reduction] table is checked when the manifest is loaded
+    return spec
+
+
+def reduction_settings(spec: ManifestSpec, source: Path) -> ReductionSettings:
+    """The manifest's ``[reduction]`` table as :class:`ReductionSettings`, errors naming ``reduction.<key>``."""
+    try:
+        return ReductionSettings.from_dict(spec.reduction, source=str(source))
+    except SchemaError as exc:
+        field = exc.field or "key 'reduction'"
+        if field.startswith("key '") and not field.startswith("key 'reduction"):
+            field = "key 'reduction." + field[len("key '") :]
+        raise SchemaError(exc.problem, source=source, field=field, expected=exc.expected) from None
 
 
 @dataclasses.dataclass
@@ -208,7 +255,13 @@ class Campaign:
 
     @property
     def reduction_settings(self) -> dict[str, Any]:
+        """The ``[reduction]`` table as written (plain data, for provenance)."""
         return dict(self.manifest.reduction)
+
+    @property
+    def reduction(self) -> ReductionSettings:
+        """The ``[reduction]`` table, validated (:class:`correlate.reduce.pipeline.ReductionSettings`)."""
+        return reduction_settings(self.manifest, self.manifest_path)
 
     def run_spec(self, run_id: str) -> RunSpec:
         for r in self.manifest.run:
@@ -298,34 +351,9 @@ class Campaign:
     def default_model(self):
         """The campaign's starting model: ``[model] base`` of the manifest, else
         None (the configuration's own baseline)."""
-        base = self.manifest.model.get("base")
+        base = self.manifest.model.base
         if base is None:
             return None
         from .sim import Model
 
         return Model.named(base)
-
-    def simulated_runs(self, model=None, *, reduce: bool = True) -> dict[str, Run]:
-        """Simulate every run with ``model`` (default :meth:`default_model`) and the
-        run's overrides, reduced with the campaign's settings like the measurements.
-
-        Returns
-        -------
-        dict
-            run id -> simulated Run (same id as the measured run).
-        """
-        from .sim import simulate
-
-        if model is None:
-            model = self.default_model()
-        settings = self.reduction_settings
-        out: dict[str, Run] = {}
-        for run_id in self.run_ids:
-            spec = self.run_spec(run_id)
-            run = simulate(self.configuration_for(run_id), model, overrides=dict(spec.overrides) or None, run_id=run_id)
-            if reduce:
-                from .reduce.pipeline import reduce_run
-
-                run = reduce_run(run, settings)
-            out[run_id] = run
-        return out

@@ -2,9 +2,9 @@
 
 Every cached function is keyed on its inputs only: the campaign folder, the
 fingerprint of its files (path, size, mtime of each, so an edited file is
-re-read) and the settings as canonical JSON.  Nothing is cached on session
-state, so two sessions with the same inputs share the work and a change of
-any input recomputes.
+re-read), the settings as canonical JSON and the ladder file's state (the
+current model).  Nothing is cached on session state, so two sessions with the
+same inputs share the work and a change of any input recomputes.
 """
 
 from __future__ import annotations
@@ -14,10 +14,12 @@ from typing import Any
 
 import streamlit as st
 
+from ..calibrate import ladder_path
 from ..campaign import Campaign
 from ..data import Run
 from ..report import content
-from ..report.analysis import CampaignAnalysis, campaign_analysis
+from ..report.analysis import StudyView
+from ..study import Study
 
 
 def key_of(camp: Campaign) -> tuple[str, tuple]:
@@ -28,13 +30,22 @@ def key_of(camp: Campaign) -> tuple[str, tuple]:
 @st.cache_data(show_spinner="Reading the lab files ...", max_entries=16)
 def measured(path: str, fingerprint: tuple) -> list[Run]:
     """The campaign's runs as read from its files."""
-    return content.measured_runs(Campaign.load(path))
+    return Campaign.load(path).measured_runs()
 
 
-@st.cache_data(show_spinner="Reducing the runs ...", max_entries=32)
+@st.cache_resource(show_spinner="Reducing the runs ...", max_entries=32)
+def study(path: str, fingerprint: tuple, settings_json: str) -> Study:
+    """The campaign's study with the given reduction settings (JSON): its runs read and reduced once.
+
+    A study's cached model views follow its ladder (:meth:`Study.model` reads it fresh, and a
+    step taken through the study drops them), so one study serves every model of the campaign.
+    """
+    return Study(Campaign.load(path), runs=measured(path, fingerprint), reduction=json.loads(settings_json))
+
+
 def reduced(path: str, fingerprint: tuple, settings_json: str) -> list[Run]:
     """The runs reduced with the given settings (JSON)."""
-    return content.reduce_runs(measured(path, fingerprint), json.loads(settings_json))
+    return list(study(path, fingerprint, settings_json).measured.values())
 
 
 @st.cache_data(show_spinner="Extracting features ...", max_entries=32)
@@ -50,14 +61,18 @@ def model_key(camp: Campaign) -> str:
     ladder step (calibrate, add effect, undo; from this page, another session or the CLI)
     recomputes the views on the next run of the page.
     """
-    return json.dumps(list(content.ladder_key(camp)))
+    path = ladder_path(camp.store_path)
+    try:
+        st_ = path.stat()
+        return json.dumps([str(path), st_.st_mtime_ns, st_.st_size])
+    except OSError:
+        return json.dumps([str(path), -1, -1])
 
 
 @st.cache_resource(show_spinner="Simulating the current model ...", max_entries=16)
-def analysis(path: str, fingerprint: tuple, settings_json: str, model_key: str = "") -> CampaignAnalysis:
-    """The campaign's analysis (current model's runs, comparisons, scores, ladder), computed lazily.
+def analysis(path: str, fingerprint: tuple, settings_json: str, model_key: str = "") -> StudyView:
+    """The views of the campaign's current model (runs, comparisons, scores, ladder), computed lazily.
 
     ``model_key`` (:func:`model_key`) changes with every ladder step, so a new step recomputes.
     """
-    camp = Campaign.load(path)
-    return campaign_analysis(camp, reduced(path, fingerprint, settings_json), settings=json.loads(settings_json))
+    return StudyView(study(path, fingerprint, settings_json).fork())

@@ -1,7 +1,7 @@
 """The calibrate / diagnose loop run from a page, with a progress bar fed by the loop's callback.
 
 Long work never freezes the page without telling: every call of the loop
-(:mod:`correlate.calibrate.workflow` through :mod:`correlate.report.content`)
+(:class:`correlate.study.Study` through :class:`correlate.report.analysis.StudyView`)
 gets a ``progress(done, total, message)`` callback that moves an
 ``st.progress`` bar.  The ladder file changes with every step, and the
 cached views are keyed on it (:func:`correlate.app.compute.model_key`), so the

@@ -85,7 +85,7 @@ def effect_candidates(model, *, exclude: Sequence[str] = ()) -> list:
     The parameters with an off value are the candidate's parameters; the others
     (shape parameters) stay at their defaults.
     """
-    from ..diagnose.candidates import EffectCandidate
+    from .candidates import EffectCandidate
 
     out = []
     for name, cls in _registry().items():

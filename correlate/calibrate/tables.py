@@ -287,9 +287,9 @@ def table_problem(table: int, *, free: list[str] | None = None, start: dict | No
         targets.append(
             ScalarTarget(rid, it["label"], it["test_si"], sigma, extract=(lambda run, it=it: _feature(run, it)))
         )
-    from ..sim.config import _read_raw, get_path
+    from ..sim.config import get_path, read_raw
 
-    raw, _ = _read_raw(preset)
+    raw, _ = read_raw(preset)
     values = dict(START)
     for key in ("orifice_area", "face_penetration"):
         values[f"config.layout.{key}"] = float(get_path(raw, f"layout.{key}"))

@@ -394,7 +394,7 @@ def toy_predictor(run_settings: Mapping[str, Mapping[str, float]], **sim_options
 
 def toy_candidates():
     """The toy's library effects as diagnosis candidates."""
-    from ..diagnose.candidates import EffectCandidate
+    from .candidates import EffectCandidate
 
     return [
         EffectCandidate(name, [toy_parameter(p, free=True) for p in params]) for name, params in TOY_EFFECTS.items()

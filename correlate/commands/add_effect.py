@@ -23,7 +23,7 @@ def add_arguments(p):
 
 
 def run(args) -> dict:
-    from correlate.calibrate.workflow import add_effect
+    from correlate.api import add_effect
     from correlate.commands._progress import StderrProgress
 
     return add_effect(

@@ -31,7 +31,7 @@ def add_arguments(p):
 
 
 def run(args) -> dict:
-    from correlate.calibrate.workflow import calibrate_campaign
+    from correlate.api import calibrate_campaign
     from correlate.commands._progress import StderrProgress
 
     return calibrate_campaign(

@@ -26,43 +26,39 @@ def add_arguments(p):
 
 
 def _pairs(path):
-    """(campaign, [(reduced measured run, current model's run)]) of every run."""
-    from correlate.api import reduce_campaign
-    from correlate.campaign import Campaign
+    """(study, [(reduced measured run, current model's run)]) of every run."""
     from correlate.errors import ComparisonError
+    from correlate.study import Study
 
-    campaign = Campaign.load(path)
-    measured = reduce_campaign(path, write=False).runs
-    by_id = current_model_runs(campaign, measured)
+    study = Study.open(path)
+    measured = list(study.measured.values())
+    by_id = current_model_runs(study, measured)
     pairs = []
     for m in measured:
         if m.id not in by_id:
             raise ComparisonError(
                 f"no simulated run for run {m.id!r}",
-                source=campaign.manifest_path,
+                source=study.campaign.manifest_path,
                 field=f"run {m.id!r}",
                 expected="a simulated run for every measured run",
             )
         pairs.append((m, by_id[m.id]))
-    return campaign, pairs
+    return study, pairs
 
 
-def current_model_runs(campaign, measured) -> dict:
-    """Run id -> the run simulated with the campaign's CURRENT model: the last step of its ladder
-    (model, fitted effect parameters and fitted configuration values), else the manifest's
-    starting model; reduced like the measurements (:func:`correlate.report.content.model_runs`)."""
+def current_model_runs(study, measured) -> dict:
+    """Run id -> the run of the study's CURRENT model (:attr:`correlate.study.Study.simulated`: the last
+    step of the campaign's ladder, else the manifest's starting model), reduced like the measurements."""
     from correlate.errors import ComparisonError
-    from correlate.report import content
 
-    for m in measured:
-        campaign.configuration_for(m.id)  # a run without configuration: the campaign's own SchemaError
-    model, overrides = content.current_model(campaign)
-    runs, errors = content.model_runs(campaign, measured, model=model, overrides=overrides)
-    if errors:
-        rid, why = next(iter(errors.items()))
+    for rid in study.run_ids:
+        study.campaign.configuration_for(rid)  # a run without configuration: the campaign's own SchemaError
+    runs = study.simulated
+    if study.sim_errors:
+        rid, why = next(iter(study.sim_errors.items()))
         raise ComparisonError(
             f"run {rid!r} cannot be simulated: {why}",
-            source=campaign.manifest_path,
+            source=study.campaign.manifest_path,
             field=f"run {rid!r}",
             expected="a configuration the simulator can run",
         )
@@ -72,8 +68,8 @@ def current_model_runs(campaign, measured) -> dict:
 def run(args) -> dict:
     from correlate.metrics import compare
 
-    campaign, pairs = _pairs(args.campaign)
-    tolerances = dict(campaign.manifest.tolerances)
+    study, pairs = _pairs(args.campaign)
+    tolerances = study.tolerances
     out = []
     for m, s in pairs:
         c = compare(m, s, tolerances, metrics=["iso"], scores=not args.no_scores)
@@ -81,7 +77,7 @@ def run(args) -> dict:
         d["text"] = c.to_text()
         d["iso_ratings"] = {ch: by["whole"].values["iso_rating"] for ch, by in c.scores.items()}
         out.append(d)
-    return {"campaign": campaign.name, "runs": out}
+    return {"campaign": study.name, "runs": out}
 
 
 def render(result: dict) -> str:

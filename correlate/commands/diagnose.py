@@ -29,7 +29,7 @@ def add_arguments(p):
 
 
 def run(args) -> dict:
-    from correlate.calibrate.workflow import diagnose_campaign
+    from correlate.api import diagnose_campaign
     from correlate.commands._progress import StderrProgress
 
     return diagnose_campaign(

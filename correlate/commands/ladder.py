@@ -20,7 +20,7 @@ def add_arguments(p):
 
 
 def run(args) -> dict:
-    from correlate.calibrate.workflow import show_ladder
+    from correlate.api import show_ladder
 
     return show_ladder(args.campaign, store=args.store, export_csv=args.export_csv, export_json=args.export_json)
 

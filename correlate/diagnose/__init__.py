@@ -1,6 +1,6 @@
 """Which physical effect is missing: score test, refits and a verdict (docs/diagnosis.md)."""
 
-from .candidates import EffectCandidate
+from ..calibrate.candidates import EffectCandidate
 from .diagnosis import NO_EFFECT, Diagnosis, Refit, diagnose, refit
 from .score_test import CandidateScore, Screen, explain, find_ties, screen
 from .signatures import SEPARATIONS, SIGNATURES, separation, signature

@@ -37,9 +37,9 @@ import math
 from collections.abc import Callable, Sequence
 
 from ..calibrate.calibration import CalibrationResult, calibrate
+from ..calibrate.candidates import EffectCandidate
 from ..calibrate.problem import FitProblem
 from ..errors import CorrelateError
-from .candidates import EffectCandidate
 from .score_test import Screen, screen
 from .signatures import separation
 

@@ -32,9 +32,9 @@ import numpy as np
 from scipy import stats
 
 from ..calibrate.calibration import CalibrationResult
+from ..calibrate.candidates import EffectCandidate
 from ..calibrate.problem import FitProblem
 from ..errors import CorrelateError
-from .candidates import EffectCandidate
 from .signatures import separation, signature
 
 #: Cosine between projected sensitivities above which two candidates are a tie.

@@ -1,128 +1,82 @@
-"""Model runs, comparisons, scores, diagnosis and ladder of a campaign, from the API.
+"""What the dashboard and the report show of a :class:`~correlate.study.Study`.
 
-A thin adapter over :mod:`correlate.sim`, :mod:`correlate.metrics`,
-:mod:`correlate.diagnose` and :mod:`correlate.calibrate`: the dashboard and
-the report call these methods and show what they return.  Each method raises
-:class:`~correlate.report.content.NotAvailable` while the package it needs is
-not in the workbench.
+:class:`StudyView` is presentation only: tables with a CSS class per cell, the
+diagnosis as ranked blocks, the ladder as rows.  Everything it shows is
+computed by the study (model runs, comparisons, scores, calibration,
+diagnosis, the ladder); where a view cannot be shown (runs without a campaign,
+no ladder step yet, no run that could be simulated) it raises
+:class:`~correlate.report.content.NotAvailable` with the reason, and the page
+or report section says so.
 """
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Mapping, Sequence
 from typing import Any
 
-from ..campaign import Campaign
+import pandas as pd
+
 from ..data import Run
 from ..errors import CorrelateError
-from .content import NotAvailable, optional
+from ..metrics import grade
+from ..study import Study
+from .content import NotAvailable, effect_library, table_from_rows
 
 
-class CampaignAnalysis:
-    """What the workbench says about a campaign's model, computed on demand.
+class StudyView:
+    """The views of a study for the dashboard and the report.
 
     Parameters
     ----------
-    campaign : Campaign, optional
-        Gives each run's configuration and overrides, the [model] and the
-        [tolerances] of the manifest.
-    reduced : sequence of Run
-        The measured runs, reduced.
-    simulated : mapping of run id to Run, optional
-        Model runs given from elsewhere (another solver's output); otherwise
-        each run's configuration is simulated with :func:`correlate.sim.simulate`.
-    settings : mapping, optional
-        Reduction settings; model runs are reduced with them too, so that
-        test and model share one time axis (time zero at first contact).
+    study : Study
     """
 
-    def __init__(
-        self,
-        campaign: Campaign | None,
-        reduced: Sequence[Run],
-        *,
-        simulated: Mapping[str, Run] | None = None,
-        settings: Mapping[str, Any] | None = None,
-    ):
-        self.campaign = campaign
-        self.reduced = list(reduced)
-        self.given_simulated = None if simulated is None else dict(simulated)
-        self.settings = (
-            dict(settings) if settings is not None else (campaign.reduction_settings if campaign is not None else {})
-        )
-        self.model_state: dict[str, Any] = {}
-        #: run id -> why it has no model run (a configuration that cannot be simulated ...)
-        self.sim_errors: dict[str, str] = {}
+    def __init__(self, study: Study):
+        self.study = study
 
-    # --- the current model: the ladder's last step ---------------------------------
-    @functools.cached_property
-    def state(self):
-        """``(model, overrides)`` of the ladder's current step (:func:`content.current_model`).
+    # --- what the study holds ---------------------------------------------------------------
+    @property
+    def campaign(self):
+        return self.study.campaign
 
-        Without a campaign (runs given directly): each configuration's baseline, no overrides.
-        """
-        if self.campaign is None:
-            return None, {}
-        from .content import current_model
-
-        return current_model(self.campaign)
+    @property
+    def reduced(self) -> list[Run]:
+        """The measured runs, reduced."""
+        return list(self.study.measured.values())
 
     @property
     def model(self):
         """The current model (None: each configuration's own baseline)."""
-        return self.state[0]
+        return self.study.model
 
     @property
-    def overrides(self) -> dict[str, dict]:
-        """Run id -> configuration overrides of the current model (fitted ``config.*`` values)."""
-        return self.state[1]
-
-    @functools.cached_property
-    def simulated(self) -> dict[str, Run]:
-        """Run id -> the current model's run, reduced like the test."""
-        if self.given_simulated is not None:
-            from .content import reduce_runs
-
-            return {rid: reduce_runs([r], self.settings)[0] for rid, r in self.given_simulated.items()}
-        from .content import model_runs
-
-        runs, errors = model_runs(
-            self.campaign, self.reduced, model=self.model, overrides=self.overrides, settings=self.settings
-        )
-        self.sim_errors.update(errors)
-        return runs
+    def sim_errors(self) -> dict[str, str]:
+        return self.study.sim_errors
 
     def pairs(self) -> dict[str, tuple[Run, Run | None]]:
         """Run id -> (test run, model run or None), every run of the campaign."""
-        sims = self.simulated
-        return {r.id: (r, sims.get(r.id)) for r in self.reduced}
+        return self.study.pairs()
 
     def _no_model_runs(self) -> NotAvailable:
         why = "; ".join(f"{k}: {v}" for k, v in self.sim_errors.items()) or "no run has a model run"
         return NotAvailable("comparison", f"no run could be simulated ({why})")
 
-    # --- comparison -----------------------------------------------------------------
-    @property
-    def tolerances(self) -> dict[str, Any]:
-        return dict(self.campaign.manifest.tolerances) if self.campaign is not None else {}
+    def _need_campaign(self, what: str):
+        if self.campaign is None:
+            raise NotAvailable(what, "the calibrate / diagnose loop works on a campaign; these runs have none")
+        return self.campaign
 
+    # --- comparison -----------------------------------------------------------------------------
     def comparisons(self) -> dict[str, Any]:
         """Run id -> :class:`correlate.metrics.Comparison` (Tables 1-4 rows and scores)."""
-        if "_comparisons" not in self.__dict__:
-            compare = optional("comparison", "correlate.metrics", "compare")
-            out = {rid: compare(m, s, self.tolerances) for rid, (m, s) in self.pairs().items() if s is not None}
-            if not out:
-                raise self._no_model_runs()
-            self.__dict__["_comparisons"] = out
-        return self.__dict__["_comparisons"]
+        out = self.study.comparisons
+        if not out:
+            raise self._no_model_runs()
+        return out
 
     @staticmethod
     def comparison_frame(cmp_):
         """The comparison table (display units) and a CSS class per cell: the
         delta cells of a row outside its tolerance are ``bad``, inside ``ok``."""
-        import pandas as pd
-
         df = cmp_.to_frame()
         show = [
             c
@@ -141,23 +95,13 @@ class CampaignAnalysis:
 
     def score_matrix(self):
         """:func:`correlate.metrics.score_matrix` of every (test, model) pair: (run, channel, phase) x metric."""
-        if "_matrix" not in self.__dict__:
-            score_matrix = optional("score matrix", "correlate.metrics", "score_matrix")
-            pairs = [(m, s) for m, s in self.pairs().values() if s is not None]
-            if not pairs:
-                raise self._no_model_runs()
-            import warnings
-
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # the skipped rows are listed in df.attrs["skipped"]
-                self.__dict__["_matrix"] = score_matrix(pairs)
-        return self.__dict__["_matrix"]
+        m = self.study.score_matrix
+        if m is None:
+            raise self._no_model_runs()
+        return m
 
     def scores_frame(self):
         """Whole-window scores per run and channel with the ISO/TS 18571 grade; grade-coloured."""
-        import pandas as pd
-
-        grade = optional("grades", "correlate.metrics", "grade")
         m = self.score_matrix()
         whole = m.xs("whole", level="phase") if "phase" in m.index.names else m
         keys = [
@@ -214,17 +158,11 @@ class CampaignAnalysis:
         """No band on a time-history residual: tolerances apply to the table's responses."""
         return None
 
-    # --- diagnosis (correlate.calibrate.workflow.diagnose_campaign) -------------------
-    def _need_campaign(self, what: str):
-        if self.campaign is None:
-            raise NotAvailable(what, "the calibrate / diagnose loop works on a campaign; these runs have none")
-        return self.campaign
-
+    # --- diagnosis ------------------------------------------------------------------------------
     def diagnosis(self, progress=None) -> dict:
-        """A fresh diagnosis of the current model: the dict of ``diagnose_campaign`` (the ladder is unchanged)."""
-        from .content import diagnose
-
-        return diagnose(self._need_campaign("diagnosis"), progress=progress)
+        """A fresh diagnosis of the current model (:meth:`Study.diagnose`; the ladder is unchanged)."""
+        self._need_campaign("diagnosis")
+        return self.study.diagnose(progress=progress).to_dict()
 
     @staticmethod
     def ranking(result: dict) -> list[dict]:
@@ -286,8 +224,6 @@ class CampaignAnalysis:
     @classmethod
     def diagnosis_blocks(cls, result: dict, *, top: int = 3) -> list[tuple]:
         """Verdict, explanation, ranking with evidence, where the top candidates help, ties, refits."""
-        from .content import table_from_rows
-
         diag = result.get("diagnosis", result)
         screen = diag.get("screen") or {}
         blocks: list[tuple] = [
@@ -407,8 +343,6 @@ class CampaignAnalysis:
         The candidate is added to the current model at its Gauss-Newton step (clipped to the
         parameter's bounds) and simulated with the current overrides.
         """
-        from .content import effect_library, model_runs
-
         if self.model is None:
             raise NotAvailable("candidate changes", "the campaign names no base model ([model] base)")
         eff = candidate["effect"]
@@ -434,13 +368,11 @@ class CampaignAnalysis:
                 model = self.model.with_effect(eff, **values)
             except CorrelateError as exc:
                 raise NotAvailable("candidate changes", exc.message) from None
-            runs = [r for r in self.reduced if r.id in {c[0] for c in cells}]
-            cache[eff] = model_runs(self.campaign, runs, model=model, overrides=self.overrides, settings=self.settings)[
-                0
-            ]
+            ids = [rid for rid in self.study.run_ids if rid in {c[0] for c in cells}]
+            cache[eff] = self.study.model_runs(model, self.study.current_overrides(), ids)[0]
         withs = cache[eff]
-        now = self.simulated
-        meas = {r.id: r for r in self.reduced}
+        now = self.study.simulated
+        meas = self.study.measured
         out = []
         for rid, ch in cells:
             if rid in meas and ch in meas[rid]:
@@ -457,9 +389,6 @@ class CampaignAnalysis:
     # --- the model, calibration and the ladder ------------------------------------------
     def available_effects(self) -> list[dict]:
         """Every library effect with whether the current model has it (``on``)."""
-        from .content import effect_library
-
-        lib = effect_library()
         model = self.model
         return [
             {
@@ -467,13 +396,11 @@ class CampaignAnalysis:
                 "on": bool(model is not None and model.has(name)),
                 "label": name + (f"  ({d['equation']})" if d.get("equation") else ""),
             }
-            for name, d in lib.items()
+            for name, d in effect_library().items()
         ]
 
     def model_parameters_table(self):
         """The current model's parameters (``Model.parameters()``) with value, unit and bounds."""
-        from .content import table_from_rows
-
         model = self.model
         if model is None:
             raise NotAvailable(
@@ -499,22 +426,19 @@ class CampaignAnalysis:
         )
 
     def calibrate(self, progress=None) -> dict:
-        """Recalibrate the current model (``calibrate_campaign``); adds a ladder step."""
-        from .content import calibrate
-
-        return calibrate(self._need_campaign("calibration"), progress=progress)
+        """Recalibrate the current model (:meth:`Study.calibrate`); adds a ladder step."""
+        self._need_campaign("calibration")
+        return self.study.calibrate(progress=progress).to_dict()
 
     def add_effect(self, effect: str, progress=None) -> dict:
-        """Add a library effect and recalibrate (``add_effect``); adds a ladder step."""
-        from .content import add_effect
-
-        return add_effect(self._need_campaign("adding an effect"), effect, progress=progress)
+        """Add a library effect and recalibrate (:meth:`Study.add_effect`); adds a ladder step."""
+        self._need_campaign("adding an effect")
+        return self.study.add_effect(effect, progress=progress).to_dict()
 
     def undo_to(self, index: int) -> int:
-        """Restore ladder step ``index`` as a new step (:func:`content.undo_to`)."""
-        from .content import undo_to
-
-        return undo_to(self._need_campaign("undo"), index)
+        """Restore ladder step ``index`` as a new step (:meth:`Study.undo`)."""
+        self._need_campaign("undo")
+        return self.study.undo(index)
 
     @staticmethod
     def step_summary(result: dict) -> str:
@@ -528,20 +452,16 @@ class CampaignAnalysis:
 
     # --- the stored ladder of models (correlate.calibrate.ladder) ---------------------
     def stored_ladder(self):
-        """The campaign's ladder file (``ladder.json`` next to its store)."""
-        Ladder = optional("ladder", "correlate.calibrate.ladder", "Ladder")
+        """The campaign's ladder of models, or NotAvailable before its first step."""
         if self.campaign is None:
             raise NotAvailable("ladder", "the ladder is kept with a campaign; these runs have none")
-        from .content import ladder_file
-
-        path = ladder_file(self.campaign)
-        if not path.exists():
+        ladder = self.study.ladder
+        if not ladder.path.exists():
             raise NotAvailable(
                 "ladder",
                 f"no ladder of models has been recorded for this campaign yet "
-                f"({path.name} next to its store); calibrate the model first",
+                f"({ladder.path.name} next to its store); calibrate the model first",
             )
-        ladder = Ladder(path, self.campaign.name)
         if not ladder.steps:
             raise NotAvailable("ladder", "the campaign's ladder has no step yet")
         return ladder
@@ -575,8 +495,6 @@ class CampaignAnalysis:
 
     def parameters_table(self):
         """Parameters of the latest ladder step with their standard errors and units."""
-        from .content import table_from_rows
-
         last = self.stored_ladder().last
         rows = [
             [
@@ -595,16 +513,6 @@ class CampaignAnalysis:
             rows,
             caption=f"step {last.index}: {last.label}",
         )
-
-
-def campaign_analysis(
-    campaign: Campaign | None,
-    reduced: Sequence[Run],
-    *,
-    simulated: Mapping[str, Run] | None = None,
-    settings: Mapping[str, Any] | None = None,
-) -> CampaignAnalysis:
-    return CampaignAnalysis(campaign, reduced, simulated=simulated, settings=settings)
 
 
 def _count(value) -> str:

@@ -26,6 +26,8 @@ from typing import Any
 from ..campaign import Campaign
 from ..data import Run
 from ..errors import InputError
+from ..io.atomic import atomic_write_bytes
+from ..study import Study
 from . import sections as _sections
 from .content import Block, NotAvailable, Section
 
@@ -84,27 +86,14 @@ def render_html(title: str, sections: Sequence[Section], *, generated: str | Non
     )
 
 
-def collect(
-    campaign: Campaign | None = None,
-    runs: Sequence[Run] | None = None,
-    *,
-    settings: Mapping[str, Any] | None = None,
-    simulated: Mapping[str, Run] | None = None,
-    diagnosis: Mapping[str, Any] | None = None,
-) -> list[Section]:
-    """Gather every section from the workbench's API (see :mod:`correlate.report.sections`)."""
-    ctx = _sections.Context(
-        campaign=campaign,
-        given_runs=None if runs is None else list(runs),
-        settings=None if settings is None else dict(settings),
-        simulated=None if simulated is None else dict(simulated),
-        diagnosis=None if diagnosis is None else dict(diagnosis),
-    )
+def collect(study: Study, *, diagnosis: Mapping[str, Any] | None = None) -> list[Section]:
+    """Gather every section of a study (see :mod:`correlate.report.sections`)."""
+    ctx = _sections.Context(study, diagnosis=None if diagnosis is None else dict(diagnosis))
     return _sections.all_sections(ctx)
 
 
 def build_report(
-    campaign: str | Path | Campaign | None = None,
+    source: str | Path | Campaign | Study | None = None,
     output: str | Path | None = None,
     *,
     runs: Sequence[Run] | None = None,
@@ -113,19 +102,20 @@ def build_report(
     title: str | None = None,
     diagnosis: Mapping[str, Any] | None = None,
 ) -> ReportResult:
-    """Build the HTML report of a campaign (or of given runs) and write it atomically.
+    """Build the HTML report of a study (a campaign, or given runs) and write it atomically.
 
     Parameters
     ----------
-    campaign : path or Campaign, optional
-        Campaign folder or manifest; its runs are read, reduced with the
-        manifest's settings (or ``settings``) and compared with the model.
+    source : Study, Campaign or path, optional
+        The study to report, or a campaign (folder, manifest or loaded) to open as one: its
+        runs are read, reduced with the manifest's settings (or ``settings``) and compared
+        with the current model.
     output : path
         The HTML file to write.  Its folder must exist.  The file appears only
         once the whole report has been rendered (temporary file, then
         ``os.replace``).
     runs : sequence of Run, optional
-        Runs to report instead of (or without) a campaign's files.
+        Runs to report instead of a campaign's files.
     settings : mapping, optional
         Reduction settings overriding the manifest's.
     simulated : mapping of run id to Run, optional
@@ -134,7 +124,7 @@ def build_report(
         ladder of models, with the step's fitted configuration values).
     title : str, optional
     diagnosis : mapping, optional
-        A diagnosis already made (the dict of ``correlate.api.diagnose_campaign``); default: the
+        A diagnosis already made (:meth:`correlate.study.DiagnosisResult.to_dict`); default: the
         current model is diagnosed afresh for the diagnosis section.
 
     Returns
@@ -157,17 +147,19 @@ def build_report(
             source=output.parent,
             expected="an existing folder (create it first)",
         )
-    camp = None
-    if campaign is not None:
-        camp = campaign if isinstance(campaign, Campaign) else Campaign.load(campaign)
-    if camp is None and not runs:
+    if isinstance(source, Study):
+        study = source
+    elif source is not None:
+        camp = source if isinstance(source, Campaign) else Campaign.load(source)
+        study = Study(camp, runs=runs, simulated=simulated, reduction=settings)
+    elif runs:
+        study = Study.from_runs(runs, simulated=simulated, reduction=settings)
+    else:
         raise InputError("nothing to report", expected="a campaign folder or some runs")
-    sections = collect(camp, runs, settings=settings, simulated=simulated, diagnosis=diagnosis)
+    sections = collect(study, diagnosis=diagnosis)
     if title is None:
-        title = f"Correlation report: {camp.name}" if camp is not None else "Correlation report"
+        title = f"Correlation report: {study.name}" if study.campaign is not None else "Correlation report"
     text = render_html(title, sections)
-    from ..io.atomic import atomic_write_bytes
-
     atomic_write_bytes(output, text.encode("utf-8"))
     return ReportResult(output, title, sections, len(text.encode("utf-8")))
 

@@ -1,18 +1,15 @@
-"""What the dashboard and the report show, gathered from the workbench's API.
+"""Building blocks the dashboard and the report share: provenance, feature rows, tables, sections.
 
-The dashboard and the HTML report show the same data because both get it from
-here, and this module only *calls* the workbench (reading, reduction,
-simulation, metrics, diagnosis, calibration); it computes nothing of its own
-beyond formatting.  Where a part of the API does not exist yet, the function
-raises :class:`NotAvailable` with a plain reason, and the page or report
-section says so instead of showing made-up numbers.
+The numbers come from a :class:`correlate.study.Study` (through
+:class:`correlate.report.analysis.StudyView`); this module formats them.  A
+view that cannot be shown for a stated reason (runs without a campaign, no
+ladder step yet) raises :class:`NotAvailable`, and the page or report section
+says so instead of showing made-up numbers.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import importlib
 import math
 import platform
 from collections.abc import Iterable, Mapping, Sequence
@@ -22,41 +19,26 @@ from typing import Any
 
 from ..campaign import Campaign
 from ..data import Run
+from ..io.assemble import sha256_file
+from ..reduce.features import drop_features
+from ..sim import EFFECTS
 
 
 class NotAvailable(Exception):
-    """A part of the workbench's API that a page or section needs is not there yet.
+    """A view a page or section shows cannot be made, for a reason the user can act on.
 
     Parameters
     ----------
     what : str
-        The feature ("comparison", "diagnosis" ...).
+        The view ("comparison", "ladder" ...).
     reason : str
-        Why, in one sentence ("correlate.metrics.compare does not exist yet").
+        Why, in one sentence ("no ladder of models has been recorded for this campaign yet").
     """
 
     def __init__(self, what: str, reason: str):
         self.what = what
         self.reason = reason
         super().__init__(f"{what}: {reason}")
-
-
-def optional(what: str, module: str, *names: str):
-    """Import ``names`` from ``module`` or raise :class:`NotAvailable`.
-
-    Returns the single object for one name, a tuple for several.
-    """
-    try:
-        mod = importlib.import_module(module)
-    except ImportError as exc:
-        raise NotAvailable(what, f"the module {module} is not available yet ({exc})") from None
-    out = []
-    for name in names:
-        obj = getattr(mod, name, None)
-        if obj is None:
-            raise NotAvailable(what, f"{module}.{name} does not exist yet")
-        out.append(obj)
-    return out[0] if len(out) == 1 else tuple(out)
 
 
 # --- provenance -----------------------------------------------------------------
@@ -76,15 +58,7 @@ def software_versions() -> dict[str, str]:
 
 
 def sha256_of(path: Path) -> str:
-    """SHA-256 of a file, through the readers' own provenance helper when present."""
-    try:
-        from ..io.assemble import sha256_file
-    except ImportError:  # the io package not there yet: the same digest by hashlib
-        h = hashlib.sha256()
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 22), b""):
-                h.update(block)
-        return h.hexdigest()
+    """SHA-256 of a file (the readers' own provenance digest)."""
     return sha256_file(path)
 
 
@@ -185,27 +159,14 @@ def provenance(campaign: Campaign | None, runs: Sequence[Run], settings: Mapping
         "runs": run_rows,
         "reduction": dict(settings or {}),
         "tolerances": dict(campaign.manifest.tolerances) if campaign is not None else {},
-        "model": dict(campaign.manifest.model) if campaign is not None else {},
+        "model": campaign.manifest.model.model_dump(exclude_defaults=True) if campaign is not None else {},
         "software": software_versions(),
     }
 
 
 # --- data -----------------------------------------------------------------------
-def measured_runs(campaign: Campaign) -> list[Run]:
-    """Every run of the campaign as read from the lab files (through :mod:`correlate.io`)."""
-    optional("reading lab files", "correlate.io", "read")
-    return campaign.measured_runs()
-
-
-def reduce_runs(runs: Iterable[Run], settings: Mapping[str, Any]) -> list[Run]:
-    """The runs reduced with ``settings`` by :func:`correlate.reduce.reduce_run`."""
-    reduce_run = optional("reduction", "correlate.reduce", "reduce_run")
-    return [reduce_run(run, dict(settings)) for run in runs]
-
-
 def features(runs: Iterable[Run]) -> dict[str, Any]:
     """Run id -> FeatureSet from :func:`correlate.reduce.drop_features`."""
-    drop_features = optional("drop-test features", "correlate.reduce", "drop_features")
     return {run.id: drop_features(run) for run in runs}
 
 
@@ -356,157 +317,10 @@ def finite(v) -> bool:
         return False
 
 
-# --- the current model and the calibrate / diagnose loop (correlate.calibrate.workflow) ----------
-#: ``progress(done, total, message)`` as the workbench's loop calls it.
-Progress = Any
-
-
-def _workflow(what: str, *names: str):
-    return optional(what, "correlate.calibrate.workflow", *names)
-
-
-def ladder_file(campaign: Campaign) -> Path:
-    """The campaign's ladder file (``ladder.json`` next to its store)."""
-    ladder_path = optional("ladder", "correlate.calibrate.ladder", "ladder_path")
-    return Path(ladder_path(campaign.store_path))
-
-
-def ladder_key(campaign: Campaign) -> tuple:
-    """``(ladder file, mtime_ns, size)``: part of every cache key that depends on the current model,
-    so that a cached view is recomputed after a ladder step."""
-    try:
-        path = ladder_file(campaign)
-    except NotAvailable:
-        return ("", -1, -1)
-    try:
-        st = path.stat()
-    except OSError:
-        return (str(path), -1, -1)
-    return (str(path), st.st_mtime_ns, st.st_size)
-
-
-def current_model(campaign: Campaign):
-    """The ladder's current model and each run's overrides (fitted ``config.*`` values included).
-
-    See :func:`correlate.calibrate.workflow.current_state`; ``(None, manifest overrides)`` when the
-    campaign has no model table and no ladder (each configuration's own baseline is simulated).
-    """
-    current_state = _workflow("current model", "current_state")
-    return current_state(campaign.root, store=campaign.store_path)
-
-
-def model_runs(
-    campaign: Campaign | None,
-    runs: Sequence[Run],
-    *,
-    model=None,
-    overrides: Mapping[str, Mapping[str, Any]] | None = None,
-    settings: Mapping[str, Any] | None = None,
-) -> tuple[dict[str, Run], dict[str, str]]:
-    """Simulate each run's configuration with ``model`` and its overrides, reduced like the test.
-
-    Returns
-    -------
-    simulated : dict
-        run id -> model run (reduced with ``settings``).
-    errors : dict
-        run id -> why it has no model run (no configuration, a solver error ...).
-    """
-    from ..errors import CorrelateError
-
-    simulate = optional("simulation", "correlate.sim", "simulate")
-    overrides = dict(overrides or {})
-    out: dict[str, Run] = {}
-    errors: dict[str, str] = {}
-    for run in runs:
-        config = run.configuration
-        if campaign is not None and run.id in campaign.run_ids:
-            config = campaign.configuration_for(run.id) or config
-        if config is None:
-            errors[run.id] = "the run names no test configuration"
-            continue
-        ov = dict(overrides.get(run.id) or {})
-        if not ov and campaign is not None and run.id in campaign.run_ids:
-            ov = dict(campaign.run_spec(run.id).overrides)
-        try:
-            sim = simulate(config, model, overrides=ov or None, run_id=run.id)
-            out[run.id] = reduce_runs(
-                [sim],
-                settings if settings is not None else (campaign.reduction_settings if campaign is not None else {}),
-            )[0]
-        except CorrelateError as exc:
-            errors[run.id] = exc.message
-    return out, errors
-
-
-def diagnose(campaign: Campaign, progress: Progress = None) -> dict:
-    """:func:`correlate.calibrate.workflow.diagnose_campaign` of the current model (the ladder is unchanged)."""
-    fn = _workflow("diagnosis", "diagnose_campaign")
-    return fn(campaign.root, store=campaign.store_path, progress=progress)
-
-
-def calibrate(campaign: Campaign, progress: Progress = None) -> dict:
-    """:func:`correlate.calibrate.workflow.calibrate_campaign`: recalibrate the current model, add a step."""
-    fn = _workflow("calibration", "calibrate_campaign")
-    return fn(campaign.root, store=campaign.store_path, progress=progress)
-
-
-def add_effect(campaign: Campaign, effect: str, progress: Progress = None) -> dict:
-    """:func:`correlate.calibrate.workflow.add_effect`: add a library effect, recalibrate, add a step."""
-    fn = _workflow("adding an effect", "add_effect")
-    return fn(campaign.root, effect, store=campaign.store_path, progress=progress)
-
-
-def ladder(campaign: Campaign) -> dict:
-    """:func:`correlate.calibrate.workflow.show_ladder`: every step of the campaign's ladder."""
-    fn = _workflow("ladder", "show_ladder")
-    return fn(campaign.root, store=campaign.store_path)
-
-
-def undo_to(campaign: Campaign, index: int) -> int:
-    """Go back to ladder step ``index`` by adding a new step that restores its model.
-
-    The ladder (:class:`correlate.calibrate.ladder.Ladder`) has no way to remove steps, and none
-    is ever deleted: the new step is a copy of step ``index`` (model, fitted values, scores,
-    label ``"undo to step N: ..."``, ``meta["restored_from"] = N``), so the next calibration
-    starts from it.  Returns the index of the new step.
-    """
-    import dataclasses
-
-    from ..errors import InputError
-
-    Ladder = optional("ladder", "correlate.calibrate.ladder", "Ladder")
-    lad = Ladder(ladder_file(campaign), campaign=campaign.name)
-    if not lad.steps:
-        raise InputError(
-            "the ladder has no step to go back to", source=lad.path, field="steps", expected="calibrate the model first"
-        )
-    if not (0 <= int(index) < len(lad.steps)):
-        raise InputError(
-            f"no ladder step {index}",
-            source=lad.path,
-            field="steps",
-            expected=f"a step between 0 and {len(lad.steps) - 1}",
-        )
-    old = lad.steps[int(index)]
-    step = dataclasses.replace(
-        old,
-        label=f"undo to step {old.index}: {old.label}",
-        effect_added=None,
-        created="",
-        meta={**old.meta, "restored_from": old.index},
-    )
-    return lad.append(step).index
-
-
 def effect_library() -> dict[str, dict[str, Any]]:
-    """Every library effect: name -> equation, source and parameters (unit, bounds, off value)."""
-    optional("effects", "correlate.sim", "EFFECTS")
-    import correlate.sim as sim
-    from correlate.sim import effects as _effects  # noqa: F401  (registers the built-in library)
-
+    """Every library effect: name -> equation, source and parameters (unit, bounds, off value, default)."""
     out = {}
-    for name, cls in sim.EFFECTS.items():
+    for name, cls in EFFECTS.items():
         out[name] = {
             "name": name,
             "equation": cls.equation,

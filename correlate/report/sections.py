@@ -22,57 +22,57 @@ from .. import plots
 from ..campaign import Campaign
 from ..data import Run
 from ..errors import CorrelateError
+from ..study import Study
 from . import content
+from .analysis import StudyView
 from .content import NotAvailable, Section, table_from_frame, table_from_rows
 
 
 @dataclasses.dataclass
 class Context:
-    """The inputs of a report and what the sections share, computed lazily."""
+    """The study a report shows, what its sections share, and the report's own options.
 
-    campaign: Campaign | None = None
-    given_runs: list[Run] | None = None
-    settings: dict[str, Any] | None = None
+    Attributes
+    ----------
+    study : Study
+    window : (float, float), optional
+        Time window [s] of the figures.
+    diagnosis : dict, optional
+        A diagnosis already made (:meth:`DiagnosisResult.to_dict`); default: diagnose the current model.
+    """
+
+    study: Study
     window: tuple[float, float] | None = None
-    simulated: dict[str, Run] | None = None
-    #: a diagnosis already made (``diagnose_campaign``'s dict); default: diagnose the current model
     diagnosis: dict | None = None
 
-    @functools.cached_property
+    @property
+    def campaign(self) -> Campaign | None:
+        return self.study.campaign
+
+    @property
     def reduction_settings(self) -> dict[str, Any]:
-        if self.settings is not None:
-            return dict(self.settings)
-        return self.campaign.reduction_settings if self.campaign is not None else {}
+        if self.campaign is not None:
+            return self.campaign.reduction_settings
+        return self.study.reduction.to_dict()
 
-    @functools.cached_property
+    @property
     def measured(self) -> list[Run]:
-        if self.given_runs is not None:
-            return list(self.given_runs)
-        return content.measured_runs(self.campaign)
+        return self.study.raw_runs
 
-    @functools.cached_property
+    @property
     def reduced(self) -> list[Run]:
-        return content.reduce_runs(self.measured, self.reduction_settings)
+        return list(self.study.measured.values())
 
     @functools.cached_property
     def features(self) -> dict[str, Any]:
         return content.features(self.reduced)
 
     @functools.cached_property
-    def analysis(self):
-        """Model runs and comparisons, from :mod:`correlate.report.analysis`."""
-        from .analysis import campaign_analysis
-
-        return campaign_analysis(
-            self.campaign, self.reduced, simulated=self.simulated, settings=self.reduction_settings
-        )
+    def analysis(self) -> StudyView:
+        return StudyView(self.study)
 
     def runs_for_display(self) -> list[Run]:
-        """The reduced runs when reduction is available, else the measured ones."""
-        try:
-            return self.reduced
-        except NotAvailable:
-            return self.measured
+        return self.reduced
 
 
 def _section(key: str, title: str, *, loop: bool = False):
@@ -120,28 +120,21 @@ def summary(ctx: Context, sec) -> None:
             facts["description"] = camp.manifest.campaign.description
         if camp.manifest.campaign.laboratory:
             facts["laboratory"] = camp.manifest.campaign.laboratory
-    try:
-        runs = ctx.measured
-        facts["runs"] = ", ".join(r.id for r in runs)
-        facts["channels"] = str(sum(len(r) for r in runs))
-    except NotAvailable as exc:
-        facts["runs"] = f"not read ({exc.reason})"
+    runs = ctx.measured
+    facts["runs"] = ", ".join(r.id for r in runs)
+    facts["channels"] = str(sum(len(r) for r in runs))
     sec.add("keyvalue", facts)
     try:
         verdict = ctx.analysis.verdict()
     except NotAvailable as exc:
-        sec.add("note", f"Verdict not available yet: {exc.reason}.")
+        sec.add("note", f"Verdict not available: {exc.reason}.")
     else:
         sec.add("verdict", verdict)
 
 
 @_section("provenance", "Configuration and data provenance")
 def provenance(ctx: Context, sec) -> None:
-    try:
-        runs = ctx.measured
-    except NotAvailable:
-        runs = []
-    prov = content.provenance(ctx.campaign, runs, ctx.reduction_settings)
+    prov = content.provenance(ctx.campaign, ctx.measured, ctx.reduction_settings)
     if prov["campaign"]:
         sec.add("keyvalue", {k: v for k, v in prov["campaign"].items() if v}, "Campaign")
     sec.add(
@@ -241,7 +234,7 @@ def comparison(ctx: Context, sec) -> None:
         "Test and analysis values of every response (display units), delta = analysis - test, "
         "and the tolerance; green within tolerance, red outside (correlate.metrics.compare).",
     )
-    if ctx.simulated is None:
+    if not ctx.study.simulated_given:
         sec.add(
             "note",
             "Analysis = the " + _current_model_text(ctx) + ", simulated with each run's overrides "
@@ -309,7 +302,7 @@ def diagnosis(ctx: Context, sec) -> None:
     sec.add(
         "text",
         "Diagnosis of the " + _current_model_text(ctx) + ", recalibrated on the fit runs "
-        "(correlate.calibrate.workflow.diagnose_campaign): score test of every library effect the model "
+        "(correlate.study.Study.diagnose): score test of every library effect the model "
         "lacks, refits of the best, verdict.",
     )
     for block in an.diagnosis_blocks(result):
@@ -340,7 +333,7 @@ def ladder(ctx: Context, sec) -> None:
     steps = an.ladder_steps()
     sec.add(
         "text",
-        "Every model tried on the campaign (correlate.calibrate.workflow; ladder.json next to the "
+        "Every model tried on the campaign (correlate.study.Study; ladder.json next to the "
         "store), oldest first; error = weighted SSE of the fit runs after the step's calibration, "
         "validation = the same for the held-out runs (role validate), predicted.",
     )

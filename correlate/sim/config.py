@@ -556,7 +556,8 @@ def describe_presets() -> list[dict[str, str]]:
     return out
 
 
-def _read_raw(path_or_name) -> tuple[dict, str]:
+def read_raw(path_or_name) -> tuple[dict, str]:
+    """``(raw TOML table, source name)`` of a configuration file, preset name or dict, before validation."""
     if isinstance(path_or_name, dict):
         return copy.deepcopy(path_or_name), str(path_or_name.get("name", "<dict>"))
     text_source = str(path_or_name)
@@ -750,7 +751,7 @@ def load_config(path_or_name, overrides: dict[str, Any] | None = None) -> Config
         raw = copy.deepcopy(path_or_name._raw)
         source = path_or_name.source or path_or_name.name
     else:
-        raw, source = _read_raw(path_or_name)
+        raw, source = read_raw(path_or_name)
     original = copy.deepcopy(raw)
     layout_over, other_over = {}, {}
     for key, value in (overrides or {}).items():

@@ -6,8 +6,8 @@ import importlib
 from pathlib import Path
 
 from correlate.app import state
-from correlate.campaign import Campaign
 from correlate.report import content
+from correlate.study import Study
 
 
 def _has(module, name):
@@ -36,10 +36,8 @@ def test_campaign_opens_bundled_by_default(app, bundled):
 
 
 def test_campaign_features_table_equals_the_api(app, bundled):
-    camp = Campaign.load(bundled / "analytic")
-    headers, rows = content.features_rows(
-        content.features(content.reduce_runs(camp.measured_runs(), camp.reduction_settings))
-    )
+    study = Study.open(bundled / "analytic")
+    headers, rows = content.features_rows(content.features(study.measured.values()))
     df = app.dataframe[-1].value
     assert list(df.columns) == headers
     assert df.iloc[:, 0].tolist() == [r[0] for r in rows]

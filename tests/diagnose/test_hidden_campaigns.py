@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from correlate.calibrate.workflow import add_effect, calibrate_campaign, diagnose_campaign, show_ladder
+from correlate.api import add_effect, calibrate_campaign, diagnose_campaign, show_ladder
 from correlate.diagnose import NO_EFFECT
 
 DATA = Path(__file__).resolve().parents[2] / "test_data"

@@ -19,7 +19,7 @@ with ui.user_errors("Model"):
     model = an.model
     st.caption(
         "The current model is the last step of the campaign's ladder of models "
-        f"({compute.content.ladder_file(camp).name} next to its store): "
+        f"({compute.ladder_path(camp.store_path).name} next to its store): "
         + (f"{model.name}" if model is not None else "each configuration's own baseline")
         + ". Every page, `correlate compare` and the report use it."
     )

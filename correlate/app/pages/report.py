@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import streamlit as st
 
-from correlate.app import state, ui
+from correlate.app import compute, state, ui
 from correlate.report import build_report
 
 st.title("Report")
@@ -17,7 +17,8 @@ title = st.text_input("title", value=f"Correlation report: {camp.name}", key="re
 if st.button("Build the report", key="build_report", type="primary"):
     with ui.user_errors(), st.status("Building the report ...", expanded=False) as status:
         out = state.workspace() / "report.html"
-        result = build_report(camp, out, settings=state.settings(), title=title)
+        path, fp = compute.key_of(camp)
+        result = build_report(compute.study(path, fp, state.settings_key()).fork(), out, title=title)
         st.session_state["report"] = {"path": str(out), "sections": result.to_dict()["sections"], "bytes": result.size}
         status.update(label="Report built", state="complete")
 

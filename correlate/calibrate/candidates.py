@@ -5,8 +5,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ..calibrate.parameters import FitParameter
 from ..errors import ParameterError
+from .parameters import FitParameter
 
 
 @dataclasses.dataclass(frozen=True)

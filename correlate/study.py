@@ -1,0 +1,746 @@
+"""The campaign loop in one object: simulate, compare, failure map, calibrate, diagnose, add an effect, undo.
+
+A :class:`Study` owns a loaded campaign, its measured runs reduced once, each
+run's test configuration parsed once, the model ladder and the current model
+(the ladder's last step).  Every caller of the loop goes through it: the CLI
+commands, :mod:`correlate.api`, the dashboard, the report.
+
+One rule makes model and measurement comparable (:meth:`Study.model_run`): a
+run's configuration is simulated with the model and the run's overrides, and the
+simulated run is reduced with the campaign's own reduction settings, exactly as
+the test was (same CFC filters, same time-zero rule; bias removal is skipped for
+simulated runs, which have no sensor offset).
+
+The HTML report of a study is :func:`correlate.report.build_report` (a layer
+above this one).
+
+>>> study = Study.open("test_data/hidden_heat_loss")          # doctest: +SKIP
+>>> print(study.diagnose())                                   # doctest: +SKIP
+>>> print(study.add_effect("heat_loss"))                      # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from .calibrate import FitParameter, FitProblem, Ladder, LadderStep, calibrate, failure_map, ladder_path
+from .calibrate.calibration import CalibrationResult
+from .calibrate.failure_map import FailureMap
+from .calibrate.scores import block_scores, summarise_scores
+from .calibrate.simulator import effect_candidates, model_parameters, simulator_problem
+from .campaign import Campaign
+from .data import Run
+from .diagnose import Diagnosis, diagnose, screen
+from .diagnose.diagnosis import _start_values
+from .errors import CorrelateError, InputError, SchemaError
+from .reduce.pipeline import ReductionSettings, reduce_run
+from .sim import Model, load_config, simulate
+from .sim.config import Config, get_path, read_raw
+
+#: ``progress(done, total, message)`` as the loop reports it.
+Progress = Callable[[int, int, str], None] | None
+
+
+class NoCampaignError(CorrelateError):
+    """A loop operation (calibrate, diagnose ...) was asked of runs that have no campaign."""
+
+
+# --- typed results -------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Validation:
+    """The held-out runs (role ``validate``) predicted with the fitted shared parameters.
+
+    Attributes
+    ----------
+    runs : list of str
+    scores : list of dict
+        :func:`correlate.calibrate.scores.block_scores` rows.
+    summary : dict
+        Weighted SSE, mean NRMSE, mean ISO/TS 18571 rating.
+    """
+
+    runs: list[str]
+    scores: list[dict]
+    summary: dict
+
+    def to_dict(self) -> dict:
+        return {"runs": list(self.runs), "summary": dict(self.summary)}
+
+    def text(self) -> str:
+        s = self.summary
+        iso = "n/a" if s["mean_iso18571"] is None else f"{s['mean_iso18571']:.3f}"
+        return (
+            f"\nHeld-out runs ({', '.join(self.runs)}, role validate, predicted with the fitted shared "
+            f"parameters): weighted SSE {s['sse']:.4g}, mean ISO/TS 18571 rating {iso}"
+        )
+
+
+@dataclasses.dataclass
+class StepResult:
+    """A calibration recorded as a ladder step (calibrate, add-effect)."""
+
+    calibration: CalibrationResult
+    step: LadderStep
+    validation: Validation | None
+    failure_map: FailureMap | None = None
+
+    @property
+    def report(self) -> str:
+        return str(self.calibration) + (self.validation.text() if self.validation else "")
+
+    def summary_line(self) -> str:
+        """One line: the ladder step and its error before and after the fit."""
+        c = self.calibration
+        return f"ladder step {self.step.index}: weighted SSE {c.cost_before:.4g} -> {c.cost_after:.4g}"
+
+    def to_dict(self) -> dict:
+        out = {
+            "calibration": self.calibration.to_dict(),
+            "report": self.report,
+            "ladder_step": self.step.index,
+            "validation": None if self.validation is None else self.validation.to_dict(),
+        }
+        if self.failure_map is not None:
+            out["failure_map"] = self.failure_map.to_dict()
+        return out
+
+    def __str__(self) -> str:
+        return self.report + f"\n\nrecorded as ladder step {self.step.index}"
+
+
+@dataclasses.dataclass
+class DiagnosisResult:
+    """A diagnosis of the current model: which library effect it lacks, with the calibration it started from."""
+
+    diagnosis: Diagnosis
+    model: str
+    free: list[str]
+    calibration: CalibrationResult
+    failure_map: FailureMap
+
+    def to_dict(self) -> dict:
+        cal = self.calibration.to_dict()
+        return {
+            "diagnosis": self.diagnosis.to_dict(),
+            "report": str(self.diagnosis),
+            "model": self.model,
+            "free": list(self.free),
+            "calibration": {"cost_after": cal.get("cost_after"), "summary": cal.get("summary")},
+            "failure_map": self.failure_map.to_dict(),
+        }
+
+    def __str__(self) -> str:
+        return str(self.diagnosis)
+
+
+@dataclasses.dataclass(frozen=True)
+class FitSetup:
+    """What one loop step fits: the problem of every run, the fit subset, the free parameters.
+
+    Attributes
+    ----------
+    model : correlate.sim.Model
+        The model fitted (the ladder's current model).
+    added : list of str
+        Effects the ladder added to the base model.
+    base : str
+        Name of the ladder's base model.
+    full : FitProblem
+        Every run with a configuration (fit and held-out).
+    fit : FitProblem
+        The runs fitted (role fit or any).
+    held : list of str
+        The held-out runs (role validate).
+    free : list of str
+        The free parameters (flat names).
+    """
+
+    model: Model
+    added: list[str]
+    base: str
+    full: FitProblem
+    fit: FitProblem
+    held: list[str]
+    free: list[str]
+
+
+# --- the study -----------------------------------------------------------------------------------
+class Study:
+    """A campaign and its loop.
+
+    Parameters
+    ----------
+    campaign : Campaign, optional
+        The campaign; None for runs given directly (:meth:`from_runs`), which
+        can be compared but not calibrated or diagnosed.
+    runs : sequence of Run, optional
+        Measured runs (default: the campaign's files).
+    simulated : mapping run id -> Run, optional
+        Model runs from elsewhere (another solver); otherwise each run's
+        configuration is simulated with the current model.
+    reduction : ReductionSettings or mapping, optional
+        Reduction settings (default: the campaign's ``[reduction]``).
+    """
+
+    def __init__(
+        self,
+        campaign: Campaign | None = None,
+        *,
+        runs: Sequence[Run] | None = None,
+        simulated: Mapping[str, Run] | None = None,
+        reduction: ReductionSettings | Mapping[str, Any] | None = None,
+    ):
+        self.campaign = campaign
+        self._given_runs = None if runs is None else list(runs)
+        self._given_simulated = None if simulated is None else dict(simulated)
+        if reduction is None:
+            self.reduction = campaign.reduction if campaign is not None else ReductionSettings()
+        else:
+            source = str(campaign.manifest_path) if campaign is not None else None
+            self.reduction = ReductionSettings.from_dict(reduction, source=source)
+        #: run id -> why it has no model run (no configuration, a solver error ...)
+        self.sim_errors: dict[str, str] = {}
+        #: run id -> why its configuration could not be read (filled with :attr:`configurations`)
+        self.config_errors: dict[str, CorrelateError] = {}
+
+    @classmethod
+    def open(cls, path: str | Path, *, store: str | Path | None = None) -> Study:
+        """The study of the campaign folder (or manifest) ``path``."""
+        return cls(Campaign.load(path, store=store))
+
+    @classmethod
+    def from_runs(
+        cls,
+        runs: Sequence[Run],
+        *,
+        simulated: Mapping[str, Run] | None = None,
+        reduction: ReductionSettings | Mapping[str, Any] | None = None,
+    ) -> Study:
+        """A study of runs without a campaign: reduction and comparison only."""
+        return cls(None, runs=runs, simulated=simulated, reduction=reduction)
+
+    def fork(self) -> Study:
+        """A study of the same data (runs read, reduced and configurations parsed once, shared)
+        whose model views start afresh: those of the ladder as it is now."""
+        new = Study(self.campaign, runs=self._given_runs, simulated=self._given_simulated, reduction=self.reduction)
+        for key in ("raw_runs", "measured", "configurations"):
+            if key in self.__dict__:
+                new.__dict__[key] = self.__dict__[key]
+        return new
+
+    # --- the data ------------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.campaign.name if self.campaign is not None else "runs"
+
+    def _campaign(self, what: str) -> Campaign:
+        if self.campaign is None:
+            raise NoCampaignError(
+                f"{what} works on a campaign; these runs have none", expected="a campaign folder with campaign.toml"
+            )
+        return self.campaign
+
+    @functools.cached_property
+    def raw_runs(self) -> list[Run]:
+        """The runs as read from the lab files (SI units, canonical names)."""
+        if self._given_runs is not None:
+            return list(self._given_runs)
+        return self._campaign("reading runs").measured_runs()
+
+    @functools.cached_property
+    def measured(self) -> dict[str, Run]:
+        """Run id -> the measured run, reduced with the campaign's settings."""
+        return {r.id: reduce_run(r, self.reduction) for r in self.raw_runs}
+
+    @property
+    def run_ids(self) -> list[str]:
+        return list(self.measured)
+
+    @property
+    def settings(self):
+        """The manifest's ``[model]`` table (:class:`correlate.campaign.ModelSpec`)."""
+        return self._campaign("the model table").manifest.model
+
+    def role(self, run_id: str) -> str:
+        return self.campaign.run_spec(run_id).role if self.campaign is not None else "any"
+
+    def configuration_source(self, run_id: str) -> str | None:
+        """The run's configuration as named: a file inside the campaign folder or a preset name."""
+        if self.campaign is not None and run_id in self.campaign.run_ids:
+            if self.campaign.run_spec(run_id).configuration:
+                return self.campaign.configuration_for(run_id)
+            return None
+        run = self.measured.get(run_id)
+        return None if run is None else run.configuration
+
+    @functools.cached_property
+    def configurations(self) -> dict[str, Config]:
+        """Run id -> its test configuration, parsed and validated once.
+
+        Runs without a configuration, or whose configuration cannot be read, are left out;
+        why is in :attr:`config_errors`.
+        """
+        out: dict[str, Config] = {}
+        parsed: dict[str, Config | CorrelateError] = {}
+        self.config_errors = {}
+        for rid in self.run_ids:
+            src = self.configuration_source(rid)
+            if src is None:
+                self.config_errors[rid] = SchemaError(
+                    f"run {rid!r} names no test configuration",
+                    source=None if self.campaign is None else self.campaign.manifest_path,
+                    field="key 'run.configuration'",
+                    expected="a preset name or a configuration file",
+                )
+                continue
+            if src not in parsed:
+                try:
+                    parsed[src] = load_config(src)
+                except CorrelateError as exc:
+                    parsed[src] = exc
+            if isinstance(parsed[src], CorrelateError):
+                self.config_errors[rid] = parsed[src]
+            else:
+                out[rid] = parsed[src]
+        return out
+
+    def manifest_overrides(self, run_id: str) -> dict[str, float]:
+        """The run's configuration overrides as the manifest gives them."""
+        if self.campaign is None or run_id not in self.campaign.run_ids:
+            return {}
+        return dict(self.campaign.run_spec(run_id).overrides)
+
+    def roles(self, run_ids: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
+        """``(runs to fit: role fit or any, runs held out: role validate)``."""
+        camp = self._campaign("calibration")
+        ids = list(run_ids if run_ids is not None else self.run_ids)
+        held = [r for r in ids if self.role(r) == "validate"]
+        fit = [r for r in ids if r not in held]
+        if not fit:
+            raise SchemaError(
+                "every run has role 'validate': nothing to fit",
+                source=camp.manifest_path,
+                field="key 'run.role'",
+                expected="at least one run with role 'fit' or 'any'",
+            )
+        return fit, held
+
+    # --- the ladder and the current model -----------------------------------------------------
+    @property
+    def ladder(self) -> Ladder:
+        """The campaign's ladder of models (``ladder.json`` next to its store), read fresh."""
+        camp = self._campaign("the ladder")
+        return Ladder(ladder_path(camp.store_path), campaign=camp.name)
+
+    def _model_of(self, step: LadderStep | None, base: str | None = None) -> tuple[Model, list[str], str]:
+        """(model, effects added, base name) of a ladder step (``base`` or the manifest's before any step)."""
+        base = base or self.settings.base
+        if step is None or "model" not in step.meta:
+            name = base or "pathfinder-baseline"
+            return Model.named(name), [], name
+        info = step.meta["model"]
+        m = Model.named(info["base"])
+        for eff in info.get("added", []):
+            m = m.with_effect(eff)
+        vals = {k: v for k, v in info.get("values", {}).items() if m.has(k.partition(".")[0])}
+        if vals:
+            m = m.with_params(**vals)
+        return m, list(info.get("added", [])), info["base"]
+
+    @property
+    def model(self) -> Model | None:
+        """The current model: the ladder's last step, else the manifest's ``[model] base``.
+
+        None when the manifest names no base model and there is no ladder yet: each
+        configuration's own baseline is then simulated.
+        """
+        if self.campaign is None:
+            return None
+        last = self.ladder.last
+        if (last is None or "model" not in last.meta) and self.settings.base is None:
+            return None
+        return self._model_of(last)[0]
+
+    def current_overrides(self) -> dict[str, dict[str, float]]:
+        """Run id -> the current model's configuration overrides.
+
+        A run's manifest overrides updated with the last ladder step's fitted
+        ``config.*`` values: shared ones for every run, per-run ones
+        (``name[run_id]``) for their run.  Held-out runs keep their own per-run
+        overrides (a prediction, not a fit).
+        """
+        overrides = {rid: self.manifest_overrides(rid) for rid in self.run_ids}
+        last = self.ladder.last if self.campaign is not None else None
+        if last is None or "model" not in last.meta:
+            return overrides
+        values = dict(last.meta["model"].get("values", {}))
+        values.update({k: d["value"] for k, d in last.parameters.items() if d.get("value") is not None})
+        for key, v in values.items():
+            if not key.startswith("config.") or v is None:
+                continue
+            name, _, rid = key.partition("[")
+            if rid:
+                rid = rid.rstrip("]")
+                if rid in overrides:
+                    overrides[rid][name] = float(v)
+            else:
+                for ov in overrides.values():
+                    ov[name] = float(v)
+        return overrides
+
+    # --- simulation: the one rule --------------------------------------------------------------
+    def reduce_like_test(self, run: Run) -> Run:
+        """A simulated run reduced exactly as the measured runs are (the campaign's reduction)."""
+        return reduce_run(run, self.reduction)
+
+    def model_run(self, run_id: str, model: Model | None = None, overrides: Mapping[str, float] | None = None) -> Run:
+        """The model's run of ``run_id``: its configuration simulated with ``model`` and ``overrides``,
+        reduced like the test.  ``model`` None: the configuration's own baseline."""
+        config = self.configurations.get(run_id)
+        if config is None:
+            raise self.config_errors[run_id]
+        run = simulate(config, model, overrides=dict(overrides or {}) or None, run_id=run_id)
+        return self.reduce_like_test(run)
+
+    def model_runs(
+        self,
+        model: Model | None = None,
+        overrides: Mapping[str, Mapping[str, float]] | None = None,
+        run_ids: Sequence[str] | None = None,
+    ) -> tuple[dict[str, Run], dict[str, str]]:
+        """Model runs of several runs; ``(run id -> Run, run id -> why it has none)``."""
+        overrides = dict(overrides or {})
+        out: dict[str, Run] = {}
+        errors: dict[str, str] = {}
+        for rid in run_ids if run_ids is not None else self.run_ids:
+            if rid not in self.configurations:
+                errors[rid] = self.config_errors[rid].message
+                continue
+            try:
+                out[rid] = self.model_run(rid, model, overrides.get(rid))
+            except CorrelateError as exc:
+                errors[rid] = exc.message
+        return out, errors
+
+    @property
+    def simulated_given(self) -> bool:
+        """Whether the model runs were given (another solver's) rather than simulated here."""
+        return self._given_simulated is not None
+
+    @functools.cached_property
+    def simulated(self) -> dict[str, Run]:
+        """Run id -> the current model's run, reduced like the test (cached: one per study)."""
+        if self._given_simulated is not None:
+            return {rid: self.reduce_like_test(r) for rid, r in self._given_simulated.items()}
+        runs, errors = self.model_runs(self.model, self.current_overrides())
+        self.sim_errors.update(errors)
+        return runs
+
+    def pairs(self) -> dict[str, tuple[Run, Run | None]]:
+        """Run id -> (test run, model run or None), every run."""
+        sims = self.simulated
+        return {rid: (run, sims.get(rid)) for rid, run in self.measured.items()}
+
+    # --- comparison ------------------------------------------------------------------------------
+    @property
+    def tolerances(self) -> dict[str, float]:
+        return dict(self.campaign.manifest.tolerances) if self.campaign is not None else {}
+
+    @functools.cached_property
+    def comparisons(self) -> dict[str, Any]:
+        """Run id -> :class:`correlate.metrics.Comparison` of test and current model (Tables 1-4 rows, scores)."""
+        from .metrics import compare
+
+        return {rid: compare(m, s, self.tolerances) for rid, (m, s) in self.pairs().items() if s is not None}
+
+    @functools.cached_property
+    def score_matrix(self):
+        """:func:`correlate.metrics.score_matrix` of every (test, model) pair: (run, channel, phase) x metric."""
+        import warnings
+
+        from .metrics import score_matrix
+
+        pairs = [(m, s) for m, s in self.pairs().values() if s is not None]
+        if not pairs:
+            return None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the skipped rows are listed in df.attrs["skipped"]
+            return score_matrix(pairs)
+
+    # --- the fit problem -------------------------------------------------------------------------
+    def _config_parameter(self, name: str, fit_ids: Sequence[str]) -> FitParameter:
+        """A configuration parameter: per run from the manifest overrides, else shared from the configuration."""
+        camp = self._campaign("calibration")
+        vals = {
+            rid: float(self.manifest_overrides(rid)[name]) for rid in fit_ids if name in self.manifest_overrides(rid)
+        }
+        if vals and len(vals) != len(fit_ids):
+            raise SchemaError(
+                f"configuration parameter {name!r} needs a starting value in every run's overrides",
+                source=camp.manifest_path,
+                field=f"key 'run.overrides.{name}'",
+            )
+        if vals:  # per run: each run's override is its starting value
+            lo = min(vals.values())
+            return FitParameter(name, vals, _config_bounds(name, lo), scale=0.1 * max(abs(lo), 1e-12), per_run=True)
+        try:  # the value as the configuration file writes it (layout keys before their expansion)
+            v = get_path(read_raw(self.configuration_source(fit_ids[0]))[0], name[len("config.") :])
+        except CorrelateError:
+            v = None
+        if not isinstance(v, (int, float)) or isinstance(v, bool):
+            raise SchemaError(
+                f"configuration parameter {name!r} has no numeric value in {self.configuration_source(fit_ids[0])}",
+                source=camp.manifest_path,
+                field=f"parameter '{name}'",
+                expected="a numeric key of the configuration, or a starting value in every run's overrides",
+            )
+        v = float(v)
+        return FitParameter(name, v, _config_bounds(name, v), scale=0.1 * abs(v) if v else 1.0)
+
+    def problem(
+        self,
+        model: Model,
+        free: Sequence[str],
+        *,
+        channels: Sequence[str] | None = None,
+        stride: int = 1,
+        run_ids: Sequence[str] | None = None,
+    ) -> FitProblem:
+        """The fit problem of ``model`` on the runs with a configuration (all, or ``run_ids``)."""
+        camp = self._campaign("calibration")
+        ids = [r for r in (run_ids if run_ids is not None else self.run_ids)]
+        missing = [r for r in ids if r not in self.configurations]
+        unreadable = [r for r in missing if self.configuration_source(r) is not None]
+        if unreadable:
+            raise self.config_errors[unreadable[0]]
+        if missing:
+            raise SchemaError(
+                "run(s) without a configuration: " + ", ".join(missing),
+                source=camp.manifest_path,
+                field="key 'run.configuration'",
+                expected="a preset name or configuration file per run",
+            )
+        effect_names = [n for n in free if "." in n and not n.startswith("config.")]
+        params = model_parameters(model, effect_names) if effect_names else []
+        params += [self._config_parameter(n, ids) for n in free if n.startswith("config.")]
+        return simulator_problem(
+            {rid: self.measured[rid] for rid in ids},
+            {rid: self.configurations[rid] for rid in ids},
+            model,
+            parameters=params,
+            channels=channels,
+            overrides={rid: self.manifest_overrides(rid) for rid in ids},
+            stride=stride,
+            window=self.settings.window,
+            postprocess=self.reduce_like_test,
+        )
+
+    def setup(
+        self,
+        *,
+        free: Sequence[str] = (),
+        channels: Sequence[str] | None = None,
+        stride: int | None = None,
+        model: str | None = None,
+    ) -> FitSetup:
+        """The current model's fit: defaults for ``free``, ``channels`` and ``stride`` from ``[model]``.
+
+        ``model`` names the base model before the first ladder step (default the
+        manifest's ``[model] base``).  The parameters of effects the ladder added
+        stay free in every later recalibration, and the fit starts where the
+        ladder's last step ended.
+        """
+        ms = self.settings
+        free = list(free) if free else list(ms.free)
+        channels = channels or ms.channels
+        stride = stride if stride not in (None, 1) else ms.stride
+        last = self.ladder.last
+        model, added, base = self._model_of(last, model)
+        for d in model.parameters():
+            if d["name"].partition(".")[0] in added and d["off_value"] is not None and d["name"] not in free:
+                free.append(d["name"])
+        full = self.problem(model, free, channels=channels, stride=stride)
+        if last is not None:
+            done = {k: d["value"] for k, d in last.parameters.items() if d.get("value") is not None}
+            start = {k: v for k, v in done.items() if k in set(full.values())}
+            if start:
+                full = full.with_values(start)
+        fit_ids, held = self.roles(list(full.measured))
+        fit = full.subset(fit_ids) if held else full
+        return FitSetup(model, added, base, full, fit, held, free)
+
+    # --- the loop ----------------------------------------------------------------------------------
+    def validation(self, full: FitProblem, calibration: CalibrationResult, held: Sequence[str]) -> Validation | None:
+        """Held-out runs predicted with the fitted shared values (per-run values stay at their starts)."""
+        if not held:
+            return None
+        test = full.subset(list(held))
+        vals = dict(test.values())
+        vals.update({k: v for k, v in calibration.values.items() if "[" not in k and k in vals})
+        rows = block_scores(test, test.simulate(vals))
+        return Validation(list(held), rows, summarise_scores(rows))
+
+    def _record(
+        self, setup: FitSetup, res: CalibrationResult, *, label: str, added: list[str], effect_added=None
+    ) -> tuple[LadderStep, Validation | None]:
+        info = {
+            "base": setup.base,
+            "added": list(added),
+            "values": {**{d["name"]: d["value"] for d in setup.model.parameters()}, **res.values},
+        }
+        val = self.validation(setup.full, res, setup.held)
+        meta: dict[str, Any] = {"model": info}
+        if val is not None:
+            meta["validation"] = val.to_dict()
+        step = self.ladder.append(
+            LadderStep.from_calibration(res, label=label, effects=list(added), effect_added=effect_added, meta=meta)
+        )
+        self._forget_model_views()
+        return step, val
+
+    def _forget_model_views(self) -> None:
+        """A new ladder step changes the current model: drop the cached model runs and comparisons."""
+        for key in ("simulated", "comparisons", "score_matrix"):
+            self.__dict__.pop(key, None)
+        self.sim_errors.clear()
+
+    def calibrate(
+        self,
+        *,
+        free: Sequence[str] = (),
+        channels: Sequence[str] | None = None,
+        stride: int | None = None,
+        model: str | None = None,
+        label: str | None = None,
+        progress: Progress = None,
+    ) -> StepResult:
+        """Calibrate the current model and record it as a ladder step.
+
+        Runs with role ``validate`` are left out of the fit and predicted with the
+        fitted shared parameters.  ``model`` names the base model of the first step.
+        """
+        setup = self.setup(free=free, channels=channels, stride=stride, model=model)
+        lad = self.ladder
+        label = label or ("baseline" if not lad.steps else f"recalibrated {setup.model.name}")
+        try:
+            res = calibrate(setup.fit, progress=progress)
+        except CorrelateError as exc:
+            lad.record_failure(label, str(exc))
+            raise
+        step, val = self._record(setup, res, label=label, added=setup.added)
+        return StepResult(res, step, val, failure_map(setup.fit, res.runs_after))
+
+    def diagnose(
+        self,
+        *,
+        free: Sequence[str] = (),
+        channels: Sequence[str] | None = None,
+        stride: int | None = None,
+        progress: Progress = None,
+    ) -> DiagnosisResult:
+        """Calibrate the current model on the fit runs and diagnose which library effect it lacks.
+
+        The ladder is not changed.
+        """
+        setup = self.setup(free=free, channels=channels, stride=stride)
+        res = calibrate(setup.fit, progress=progress)
+        d = diagnose(setup.fit.with_values(res.values), res, effect_candidates(setup.model), progress=progress)
+        return DiagnosisResult(d, setup.model.name, setup.free, res, failure_map(setup.fit, res.runs_after))
+
+    def add_effect(
+        self,
+        effect: str,
+        *,
+        free: Sequence[str] = (),
+        channels: Sequence[str] | None = None,
+        stride: int | None = None,
+        progress: Progress = None,
+    ) -> StepResult:
+        """Add a library effect to the current model, recalibrate with its parameters free, add a step.
+
+        The effect starts at the score test's Gauss-Newton step (docs/diagnosis.md, step 6),
+        which is where the linearised problem puts it; a fixed small start can end in a
+        poor local minimum.
+        """
+        setup = self.setup(free=free, channels=channels, stride=stride)
+        label = f"+ {effect}"
+        lad = self.ladder
+        try:
+            cands = {c.name: c for c in effect_candidates(setup.model)}
+            if effect not in cands:
+                raise SchemaError(
+                    f"effect {effect!r} is not a library effect the model lacks",
+                    field="effect",
+                    expected="one of " + ", ".join(cands),
+                )
+            cand = cands[effect]
+            base_res = calibrate(setup.fit, progress=progress)
+            sc = screen(setup.fit.with_values(base_res.values), base_res, [cand]).scores[0]
+            first = _start_values(cand, sc.step) if sc.admissible and sc.error is None else {}
+            start = [
+                q.replace(value=first.get(q.name, q.off_value + q.scale * 0.1), free=True) for q in cand.parameters
+            ]
+            res = calibrate(setup.fit.with_values(base_res.values).with_parameters(start), progress=progress)
+        except CorrelateError as exc:
+            lad.record_failure(label, str(exc), effect_added=effect)
+            raise
+        setup = dataclasses.replace(setup, full=setup.full.with_parameters([q.replace(free=False) for q in start]))
+        step, val = self._record(setup, res, label=label, added=[*setup.added, effect], effect_added=effect)
+        return StepResult(res, step, val)
+
+    def undo(self, index: int) -> int:
+        """Go back to ladder step ``index`` by adding a new step that restores its model.
+
+        No step is ever deleted: the new step is a copy of step ``index`` (model,
+        fitted values, scores, label ``"undo to step N: ..."``,
+        ``meta["restored_from"] = N``), so the next calibration starts from it.
+        Returns the index of the new step.
+        """
+        lad = self.ladder
+        if not lad.steps:
+            raise InputError(
+                "the ladder has no step to go back to",
+                source=lad.path,
+                field="steps",
+                expected="calibrate the model first",
+            )
+        if not (0 <= int(index) < len(lad.steps)):
+            raise InputError(
+                f"no ladder step {index}",
+                source=lad.path,
+                field="steps",
+                expected=f"a step between 0 and {len(lad.steps) - 1}",
+            )
+        old = lad.steps[int(index)]
+        step = dataclasses.replace(
+            old,
+            label=f"undo to step {old.index}: {old.label}",
+            effect_added=None,
+            created="",
+            meta={**old.meta, "restored_from": old.index},
+        )
+        new = lad.append(step).index
+        self._forget_model_views()
+        return new
+
+    def ladder_summary(self, *, export_csv=None, export_json=None) -> dict:
+        """The ladder as data and text (optionally exported to CSV / JSON)."""
+        lad = self.ladder
+        out = {"ladder": lad.to_dict(), "report": str(lad), "path": str(lad.path)}
+        if export_csv:
+            out["csv"] = str(lad.export_csv(export_csv))
+        if export_json:
+            out["json"] = str(lad.export_json(export_json))
+        return out
+
+
+def _config_bounds(name: str, value: float) -> tuple[float, float]:
+    """Plausible fit bounds of a configuration parameter: a discharge coefficient in (0, 1], else its sign."""
+    if name.rsplit(".", 1)[-1] == "cd":
+        return (0.01, 1.0)
+    return (0.0, math.inf) if value > 0 else (-math.inf, math.inf)
