@@ -19,6 +19,7 @@ import argparse
 import importlib
 import json
 import math
+import os
 import sys
 import warnings
 
@@ -126,12 +127,24 @@ def main(argv: list[str] | None = None) -> int:
         out = result if isinstance(result, dict) else {"result": result}
         if notes:
             out = {**out, "warnings": notes}
-        print(json.dumps(_jsonable(out), indent=2))
+        text = json.dumps(_jsonable(out), indent=2)
     else:
-        render = getattr(mod, "render", _default_render)
-        text = render(result)
-        if text:
-            print(text)
+        text = getattr(mod, "render", _default_render)(result)
+    return _print_output(text)
+
+
+def _print_output(text: str) -> int:
+    """Print the command's output; a reader that closed the pipe early (``| head``) is not an error."""
+    if not text:
+        return 0
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # the reader is gone: point stdout at /dev/null so that the interpreter's final flush is quiet
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
     return 0
 
 

@@ -510,23 +510,6 @@ def ladder_figure(
     return fig
 
 
-def scores_figure(scores: Mapping[str, float], *, title: str | None = None, score_name: str = "score"):
-    """A bar chart of one score per channel (0 worst, 1 best)."""
-    import plotly.graph_objects as go
-
-    names = [_text(k) for k in scores]
-    vals = [_finite_or_none(v) for v in scores.values()]
-    fig = go.Figure(go.Bar(x=names, y=vals, hovertemplate="%{x}: %{y:.4g}<extra></extra>"))
-    fig.update_layout(
-        title=_text(title) if title else None,
-        height=300,
-        margin=dict(l=60, r=20, t=40, b=60),
-        xaxis=dict(title=axis_label("channel", "-")),
-        yaxis=dict(title=axis_label(score_name, "1"), range=[0, 1]),
-    )
-    return fig
-
-
 def _finite_or_none(v):
     try:
         f = float(v)

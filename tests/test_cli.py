@@ -43,3 +43,16 @@ def test_user_error_as_json(tmp_path, capsys):
     assert main(["inspect", str(missing), "--json"]) == 2
     payload = json.loads(capsys.readouterr().out)
     assert payload["source"] == str(missing) and payload["error"]
+
+
+def test_a_closed_pipe_is_quiet():
+    # `correlate presets --json | head -0`: the reader closes the pipe before anything is written
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "correlate.cli", "presets", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 0
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err

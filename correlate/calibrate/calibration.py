@@ -122,13 +122,6 @@ def noise_effective_size(problem: FitProblem, r: np.ndarray) -> tuple[float, flo
     return n_eff, (rho_sum / rows if rows else 0.0), source
 
 
-def effective_sample_size(n: int, rho: float) -> float:
-    """n (1 - rho) / (1 + rho) for positive rho (AR(1) variance of a mean), else n."""
-    if rho <= 0:
-        return float(n)
-    return float(max(1.0, n * (1.0 - rho) / (1.0 + rho)))
-
-
 def collinearity(X: np.ndarray, names: list[str]) -> tuple[float, list[str], list[str]]:
     """Collinearity index and the parameters of its weakest direction.
 
@@ -373,7 +366,7 @@ def _fd_steps(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, scales: np.nd
     return h
 
 
-def calibrate(  # noqa: C901  (to split: issue 10)
+def calibrate(
     problem: FitProblem,
     *,
     max_nfev: int | None = None,
@@ -421,17 +414,92 @@ def calibrate(  # noqa: C901  (to split: issue 10)
     if p == 0:
         raise ParameterError("no parameter is free", field="parameters", expected="at least one free parameter")
     x0 = problem.x0
-    lower, upper, scales = (problem.parameter_set.lower, problem.parameter_set.upper, problem.parameter_set.scales)
+    ps = problem.parameter_set
     if max_nfev is None:
         max_nfev = 30 + 15 * p
-    total = max_nfev
-    state = {"nfev": 0, "best_x": x0.copy(), "best_cost": math.inf, "jac_x": None, "jac": None, "error": None}
 
-    progress(0, total, "simulating the starting point")
+    progress(0, max_nfev, "simulating the starting point")
     runs_before = problem.simulate(problem.values(x0))
     r_before = problem.residual_from_runs(runs_before)
     cost_before = float(r_before @ r_before)
-    state["best_cost"] = cost_before
+    fit = _least_squares(problem, cost_before, max_nfev, diff_step, (ftol, xtol, gtol), progress)
+    notes = list(fit.notes)
+    values = problem.values(fit.x)
+    runs_after = problem.simulate(values)
+    r = problem.residual_from_runs(runs_after)
+    cost_after = float(r @ r)
+    if fit.jac is not None and np.array_equal(fit.jac_x, fit.x):
+        X = fit.jac
+    else:
+        try:
+            X = problem.sensitivities(values, keys, _fd_steps(fit.x, ps.lower, ps.upper, ps.scales, diff_step), r0=r)
+        except CorrelateError as exc:
+            X = np.full((problem.n, p), np.nan)
+            notes.append(f"the sensitivities at the solution could not be computed: {exc}")
+    unc = _uncertainty(problem, r, X, cost_after)
+    fitted, at_bound = _fitted_parameters(problem, fit.x, fit.active, unc.sd, unc.weak)
+    notes += _trust_notes(unc, at_bound)
+    notes.extend(w for w in problem.warnings if w not in notes)
+    for w in notes:
+        if "did not converge" in w or "stopped" in w:
+            warnings.warn(w, CorrelateWarning, stacklevel=2)
+    sb = block_scores(problem, runs_before) if scores else []
+    sa = block_scores(problem, runs_after) if scores else []
+    progress(max_nfev, max_nfev, "calibration done")
+    return CalibrationResult(
+        problem=problem,
+        parameters=fitted,
+        values=values,
+        cost_before=cost_before,
+        cost_after=cost_after,
+        n=problem.n,
+        n_eff=unc.n_eff,
+        rho=unc.rho,
+        s2=unc.s2,
+        covariance=unc.cov,
+        correlation=unc.corr,
+        gamma=unc.gamma,
+        not_identifiable=unc.weak,
+        at_bound=at_bound,
+        converged=fit.converged,
+        status=fit.status,
+        n_simulations=problem.n_simulations - sims_start,
+        n_evaluations=fit.nfev,
+        elapsed=_time.perf_counter() - t_start,
+        warnings=notes,
+        jacobian=X,
+        residual=r,
+        scores_before=sb,
+        scores_after=sa,
+        runs_before=runs_before,
+        runs_after=runs_after,
+        rho_noise=unc.rho_noise,
+        n_eff_source=unc.n_eff_source,
+        structured_misfit=bool(unc.structured),
+    )
+
+
+@dataclasses.dataclass
+class _Fit:
+    """What the least-squares search returned."""
+
+    x: np.ndarray
+    converged: bool
+    status: str
+    active: np.ndarray
+    notes: list[str]
+    nfev: int
+    jac_x: np.ndarray | None
+    jac: np.ndarray | None
+
+
+def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_step: float, tols, progress) -> _Fit:
+    """``scipy.optimize.least_squares`` (trf, bounds) on the noise-weighted residuals, finite-difference
+    Jacobians; a failed simulation stops the search at the best point found."""
+    ps = problem.parameter_set
+    keys = problem.free_keys
+    x0 = problem.x0
+    state = {"nfev": 0, "best_x": x0.copy(), "best_cost": cost_before, "jac_x": None, "jac": None, "error": None}
 
     def fun(x):
         try:
@@ -443,11 +511,11 @@ def calibrate(  # noqa: C901  (to split: issue 10)
         state["nfev"] += 1
         if c < state["best_cost"]:
             state["best_cost"], state["best_x"] = c, np.array(x, dtype=float)
-        progress(min(state["nfev"], total), total, f"evaluation {state['nfev']}: weighted SSE {c:.4g}")
+        progress(min(state["nfev"], max_nfev), max_nfev, f"evaluation {state['nfev']}: weighted SSE {c:.4g}")
         return r
 
     def jac(x, *args):
-        h = _fd_steps(np.asarray(x, dtype=float), lower, upper, scales, diff_step)
+        h = _fd_steps(np.asarray(x, dtype=float), ps.lower, ps.upper, ps.scales, diff_step)
         try:
             X = problem.sensitivities(problem.values(x), keys, h)
         except CorrelateError as exc:
@@ -456,56 +524,80 @@ def calibrate(  # noqa: C901  (to split: issue 10)
         state["jac_x"], state["jac"] = np.array(x, dtype=float), X
         return -X
 
+    ftol, xtol, gtol = tols
     notes: list[str] = []
-    converged, status = False, ""
     try:
         res = least_squares(
             fun,
             x0,
             jac=jac,
-            bounds=(lower, upper),
+            bounds=(ps.lower, ps.upper),
             method="trf",
-            x_scale=scales,
+            x_scale=ps.scales,
             ftol=ftol,
             xtol=xtol,
             gtol=gtol,
             max_nfev=max_nfev,
         )
-        x_hat = np.asarray(res.x, dtype=float)
-        converged = bool(res.status > 0)
-        status = str(res.message)
-        active = np.asarray(res.active_mask)
-        if not converged:
-            notes.append(
-                f"the fit did not converge within {max_nfev} evaluations ({res.message}); the values are the "
-                "best found, not a minimum"
-            )
     except _Abort:
-        x_hat = state["best_x"]
-        active = np.zeros(p, dtype=int)
-        status = f"stopped: a simulation failed ({state['error']})"
         notes.append(f"the fit stopped because a simulation failed: {state['error']}; the values are the best found")
-    values = problem.values(x_hat)
-    runs_after = problem.simulate(values)
-    r = problem.residual_from_runs(runs_after)
-    cost_after = float(r @ r)
-    if state["jac"] is not None and np.array_equal(state["jac_x"], x_hat):
-        X = state["jac"]
-    else:
-        try:
-            X = problem.sensitivities(values, keys, _fd_steps(x_hat, lower, upper, scales, diff_step), r0=r)
-        except CorrelateError as exc:
-            X = np.full((problem.n, p), np.nan)
-            notes.append(f"the sensitivities at the solution could not be computed: {exc}")
+        return _Fit(
+            state["best_x"],
+            False,
+            f"stopped: a simulation failed ({state['error']})",
+            np.zeros(len(keys), dtype=int),
+            notes,
+            state["nfev"],
+            state["jac_x"],
+            state["jac"],
+        )
+    converged = bool(res.status > 0)
+    if not converged:
+        notes.append(
+            f"the fit did not converge within {max_nfev} evaluations ({res.message}); the values are the "
+            "best found, not a minimum"
+        )
+    return _Fit(
+        np.asarray(res.x, dtype=float),
+        converged,
+        str(res.message),
+        np.asarray(res.active_mask),
+        notes,
+        state["nfev"],
+        state["jac_x"],
+        state["jac"],
+    )
 
-    n = problem.n
+
+@dataclasses.dataclass
+class _Uncertainty:
+    """Residual statistics and the parameter covariance at the solution."""
+
+    n: int
+    s2: float
+    rho: float
+    n_eff: float
+    rho_noise: float
+    n_eff_source: str
+    inflate: float
+    structured: bool
+    cov: np.ndarray
+    sd: np.ndarray
+    corr: np.ndarray
+    gamma: float
+    weak: list[str]
+    insensitive: list[str]
+
+
+def _uncertainty(problem: FitProblem, r: np.ndarray, X: np.ndarray, cost_after: float) -> _Uncertainty:
+    """Covariance s2 (X'X)^-1 inflated by n / n_eff (noise effective sample size), collinearity."""
+    n, p = problem.n, X.shape[1]
     dof = n - p
     s2 = cost_after / dof if dof > 0 else math.nan
     rho = lag1_autocorrelation(problem, r)
     n_eff, rho_noise, n_eff_source = noise_effective_size(problem, r)
-    inflate = math.sqrt(n / n_eff)
     structured = _ar1_time(rho) > INADEQUACY_RATIO * _ar1_time(max(rho_noise, 0.0))
-    finite_X = np.all(np.isfinite(X))
+    finite_X = bool(np.all(np.isfinite(X)))
     if finite_X and math.isfinite(s2):
         cov = s2 * np.linalg.pinv(X.T @ X) * (n / n_eff)
     else:
@@ -514,16 +606,37 @@ def calibrate(  # noqa: C901  (to split: issue 10)
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sd, sd)
     corr[~np.isfinite(corr)] = np.nan
-    names = keys
-    gamma, weak, insensitive = collinearity(X, names) if finite_X else (math.nan, [], [])
+    gamma, weak, insensitive = collinearity(X, problem.free_keys) if finite_X else (math.nan, [], [])
+    return _Uncertainty(
+        n,
+        s2,
+        rho,
+        n_eff,
+        rho_noise,
+        n_eff_source,
+        math.sqrt(n / n_eff),
+        structured,
+        cov,
+        sd,
+        corr,
+        gamma,
+        weak,
+        insensitive,
+    )
 
+
+def _fitted_parameters(
+    problem: FitProblem, x_hat: np.ndarray, active: np.ndarray, sd: np.ndarray, weak: list[str]
+) -> tuple[list[FittedParameter], list[str]]:
+    """The free entries at the solution, with standard errors, and those at a bound."""
+    ps = problem.parameter_set
     fitted, at_bound = [], []
-    for i, e in enumerate(problem.parameter_set.free):
-        tol = 1e-6 * scales[i]
+    for i, e in enumerate(ps.free):
+        tol = 1e-6 * ps.scales[i]
         side = None
-        if active[i] < 0 or x_hat[i] - lower[i] <= tol:
+        if active[i] < 0 or x_hat[i] - ps.lower[i] <= tol:
             side = "lower"
-        elif active[i] > 0 or upper[i] - x_hat[i] <= tol:
+        elif active[i] > 0 or ps.upper[i] - x_hat[i] <= tol:
             side = "upper"
         if side:
             at_bound.append(e.key)
@@ -541,65 +654,34 @@ def calibrate(  # noqa: C901  (to split: issue 10)
                 e.key not in weak,
             )
         )
-    if weak:
+    return fitted, at_bound
+
+
+def _trust_notes(unc: _Uncertainty, at_bound: list[str]) -> list[str]:
+    """What limits the trust in the fitted values: identifiability, bounds, correlated residuals."""
+    notes = []
+    if unc.weak:
         notes.append(
-            f"not identifiable (collinearity index {gamma:.3g} > {GAMMA_LIMIT:g}): "
-            + ", ".join(weak)
-            + (" (no effect on the residuals)" if insensitive else "")
+            f"not identifiable (collinearity index {unc.gamma:.3g} > {GAMMA_LIMIT:g}): "
+            + ", ".join(unc.weak)
+            + (" (no effect on the residuals)" if unc.insensitive else "")
         )
     if at_bound:
         notes.append("at a bound (standard error not meaningful): " + ", ".join(at_bound))
-    if n_eff_source.startswith("residual"):
-        if rho > RHO_APPROXIMATE:
+    if unc.n_eff_source.startswith("residual"):
+        if unc.rho > RHO_APPROXIMATE:
             notes.append(
-                f"residuals are autocorrelated (lag-1 rho = {rho:.2f}) and the noise correlation is "
-                f"unknown ({n_eff_source}): standard errors are approximate, inflated by {inflate:.2f} "
-                f"for an effective sample size of {n_eff:.0f}"
+                f"residuals are autocorrelated (lag-1 rho = {unc.rho:.2f}) and the noise correlation is "
+                f"unknown ({unc.n_eff_source}): standard errors are approximate, inflated by {unc.inflate:.2f} "
+                f"for an effective sample size of {unc.n_eff:.0f}"
             )
-    elif structured:
+    elif unc.structured:
         notes.append(
-            f"the residual is much more correlated than the measurement noise (lag-1 rho {rho:.3f} "
-            f"against {rho_noise:.3f} in the pre-trigger): structured misfit, the model lacks something; "
-            f"the standard errors (noise n_eff {n_eff:.0f} of {n}) are approximate lower bounds"
+            f"the residual is much more correlated than the measurement noise (lag-1 rho {unc.rho:.3f} "
+            f"against {unc.rho_noise:.3f} in the pre-trigger): structured misfit, the model lacks something; "
+            f"the standard errors (noise n_eff {unc.n_eff:.0f} of {unc.n}) are approximate lower bounds"
         )
-    notes.extend(w for w in problem.warnings if w not in notes)
-    for w in notes:
-        if "did not converge" in w or "stopped" in w:
-            warnings.warn(w, CorrelateWarning, stacklevel=2)
-    sb = block_scores(problem, runs_before) if scores else []
-    sa = block_scores(problem, runs_after) if scores else []
-    progress(total, total, "calibration done")
-    return CalibrationResult(
-        problem=problem,
-        parameters=fitted,
-        values=values,
-        cost_before=cost_before,
-        cost_after=cost_after,
-        n=n,
-        n_eff=n_eff,
-        rho=rho,
-        s2=s2,
-        covariance=cov,
-        correlation=corr,
-        gamma=gamma,
-        not_identifiable=weak,
-        at_bound=at_bound,
-        converged=converged,
-        status=status,
-        n_simulations=problem.n_simulations - sims_start,
-        n_evaluations=state["nfev"],
-        elapsed=_time.perf_counter() - t_start,
-        warnings=notes,
-        jacobian=X,
-        residual=r,
-        scores_before=sb,
-        scores_after=sa,
-        runs_before=runs_before,
-        runs_after=runs_after,
-        rho_noise=rho_noise,
-        n_eff_source=n_eff_source,
-        structured_misfit=bool(structured),
-    )
+    return notes
 
 
 def evaluate(problem: FitProblem, values: Mapping[str, float] | None = None, *, scores: bool = True) -> dict:

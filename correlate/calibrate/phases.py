@@ -1,8 +1,9 @@
 """The phases of a drop test, split from the measured run's own events.
 
-Four phases: ``pre-impact`` (before first contact), ``compression`` (first
-contact to maximum compression), ``restitution`` (maximum compression to
-separation) and ``after separation``.  The events come from the measured run
+Four phases (:data:`correlate.metrics.phases.PHASES`, written here by their
+labels): ``pre impact`` (before first contact), ``compression`` (first contact
+to maximum compression), ``restitution`` (maximum compression to separation)
+and ``after separation``.  The events come from the measured run
 only, so that test and model errors are always binned the same way.
 
 Event detection: one rule for the whole workbench, that of
@@ -21,8 +22,12 @@ import numpy as np
 
 from ..data import Run
 from ..errors import ReductionError
+from ..metrics.phases import PHASE_LABELS, detect_phases
+from ..metrics.phases import PHASES as PHASE_KEYS
+from ..reduce.timezero import find_pulse
 
-PHASES = ("pre-impact", "compression", "restitution", "after separation")
+#: The phases as the calibration's tables and failure maps name them (labels of the one definition).
+PHASES = tuple(PHASE_LABELS[k] for k in PHASE_KEYS)
 
 #: Fraction of the peak that marks contact and separation.
 THRESHOLD = 0.05
@@ -68,8 +73,6 @@ def find_events(run: Run) -> PhaseEvents:
         When the run has no acceleration, pressure or force channel with a pulse.
     """
     from ..errors import ComparisonError
-    from ..metrics.phases import detect_phases
-    from ..reduce.timezero import find_pulse
 
     if any(c.quantity == "acceleration" and c.n > 10 for c in run):
         try:

@@ -16,16 +16,18 @@ once the pressure exceeds the inflation pressure by ``vent_opening``.  The force
 (A(0) = 0), so separation needs no event and the outputs are smooth in the
 parameters (a fixed-step RK4 at 100 kHz is enough for finite differences).
 
-Effects (all off at 0), library forms:
+Effects (all off at 0), library-like forms named as variants (``<effect>:toy``) of the library effect
+whose physics they stand for, so that a toy parameter is never mistaken for a simulator
+effect parameter, while the diagnosis still gives the effect's signature:
 
-- ``heat_loss.h`` [W/m^2/K]: Q = h 4 pi R^2 (T - T0)
-- ``porosity_leak.area`` [m^2]: mdot = A_p sqrt(2 rho (p - pa))
-- ``structural_damping.c`` [N s/m]: force c u during contact
-- ``fabric_elasticity.compliance`` [1/Pa]: V = V_g + kappa V0 (p - p0)
-- ``added_mass.mass`` [kg]: extra inertia during contact
-- ``pressure_dependent_cd.k`` [-]: vent Cd A (1 + k (p - p0) / p0)
-- ``gas_inertia.tau`` [s]: the transducer sees the pressure through a first-order lag
-- ``fabric_mass.mass`` [kg]: fabric arrested at contact (momentum shared, carried during contact)
+- ``heat_loss:toy.h`` [W/m^2/K]: Q = h 4 pi R^2 (T - T0)
+- ``porosity_leak:toy.area`` [m^2]: mdot = A_p sqrt(2 rho (p - pa))
+- ``structural_damping:toy.c`` [N s/m]: force c u during contact
+- ``fabric_elasticity:toy.compliance`` [1/Pa]: V = V_g + kappa V0 (p - p0)
+- ``added_mass:toy.mass`` [kg]: extra inertia during contact
+- ``pressure_dependent_cd:toy.k`` [-]: vent Cd A (1 + k (p - p0) / p0)
+- ``gas_inertia:toy.tau`` [s]: the transducer sees the pressure through a first-order lag
+- ``fabric_mass:toy.mass`` [kg]: fabric arrested at contact (momentum shared, carried during contact)
 
 Truth forms, used only to generate "measured" data with a hidden effect that
 differs from its library form:
@@ -65,14 +67,14 @@ TOY_PARAMETERS: dict[str, tuple[float, str, float, float, float, str]] = {
     "vent_cda": (0.02, "m^2", 0.0, 0.2, 1.0e-3, "vent discharge coefficient times area"),
     "ambient_pressure": (670.0, "Pa", 1.0, 2e5, 50.0, "ambient (test chamber) pressure"),
     "gas_temperature": (293.15, "K", 150.0, 600.0, 5.0, "gas and wall temperature before impact"),
-    "heat_loss.h": (0.0, "W/m^2/K", 0.0, 1e4, 20.0, "gas-to-fabric heat transfer coefficient"),
-    "porosity_leak.area": (0.0, "m^2", 0.0, 0.05, 1.0e-3, "effective porous leak area"),
-    "structural_damping.c": (0.0, "N s/m", 0.0, 1e5, 100.0, "contact damping coefficient"),
-    "fabric_elasticity.compliance": (0.0, "1/Pa", 0.0, 1e-4, 1e-6, "volume compliance dV/V0 per Pa"),
-    "added_mass.mass": (0.0, "kg", 0.0, 100.0, 1.0, "air added mass during contact"),
-    "pressure_dependent_cd.k": (0.0, "", -0.9, 10.0, 0.2, "vent Cd change per relative overpressure"),
-    "gas_inertia.tau": (0.0, "s", 0.0, 0.01, 2e-4, "transducer/gas lag time constant"),
-    "fabric_mass.mass": (0.0, "kg", 0.0, 50.0, 0.5, "fabric mass arrested at contact"),
+    "heat_loss:toy.h": (0.0, "W/m^2/K", 0.0, 1e4, 20.0, "gas-to-fabric heat transfer coefficient"),
+    "porosity_leak:toy.area": (0.0, "m^2", 0.0, 0.05, 1.0e-3, "effective porous leak area"),
+    "structural_damping:toy.c": (0.0, "N s/m", 0.0, 1e5, 100.0, "contact damping coefficient"),
+    "fabric_elasticity:toy.compliance": (0.0, "1/Pa", 0.0, 1e-4, 1e-6, "volume compliance dV/V0 per Pa"),
+    "added_mass:toy.mass": (0.0, "kg", 0.0, 100.0, 1.0, "air added mass during contact"),
+    "pressure_dependent_cd:toy.k": (0.0, "", -0.9, 10.0, 0.2, "vent Cd change per relative overpressure"),
+    "gas_inertia:toy.tau": (0.0, "s", 0.0, 0.01, 2e-4, "transducer/gas lag time constant"),
+    "fabric_mass:toy.mass": (0.0, "kg", 0.0, 50.0, 0.5, "fabric mass arrested at contact"),
     "truth.heat_loss_k": (0.0, "W/m^2/K^(4/3)", 0.0, 1e5, 10.0, "truth: natural-convection-like heat loss"),
     "truth.leak_k": (0.0, "kg/s/Pa", 0.0, 1.0, 1e-5, "truth: linear porous leak"),
     "vent_opening": (1.0e3, "Pa", 0.0, 1e5, 100.0, "overpressure above inflation at which the vent starts to open"),
@@ -82,14 +84,14 @@ _ORDER = list(TOY_PARAMETERS)
 
 #: Library effects of the toy and their parameters.
 TOY_EFFECTS: dict[str, list[str]] = {
-    "heat_loss": ["heat_loss.h"],
-    "porosity_leak": ["porosity_leak.area"],
-    "structural_damping": ["structural_damping.c"],
-    "fabric_elasticity": ["fabric_elasticity.compliance"],
-    "added_mass": ["added_mass.mass"],
-    "pressure_dependent_cd": ["pressure_dependent_cd.k"],
-    "gas_inertia": ["gas_inertia.tau"],
-    "fabric_mass": ["fabric_mass.mass"],
+    "heat_loss:toy": ["heat_loss:toy.h"],
+    "porosity_leak:toy": ["porosity_leak:toy.area"],
+    "structural_damping:toy": ["structural_damping:toy.c"],
+    "fabric_elasticity:toy": ["fabric_elasticity:toy.compliance"],
+    "added_mass:toy": ["added_mass:toy.mass"],
+    "pressure_dependent_cd:toy": ["pressure_dependent_cd:toy.k"],
+    "gas_inertia:toy": ["gas_inertia:toy.tau"],
+    "fabric_mass:toy": ["fabric_mass:toy.mass"],
 }
 
 

@@ -9,7 +9,7 @@ recalibrate with the effect's parameters and the given parameters free, and
 record the result as the next step of the model ladder.
 
 Example:
-  correlate add-effect test_data/hidden_heat_loss heat_loss --free config.bag.p0
+  correlate add-effect test_data/hidden_heat_loss heat_loss --free config.vents.vent.cd
 """
 
 

@@ -10,7 +10,7 @@ calibration report (values, standard errors, correlations, identifiability) and
 record the result as a step of the campaign's model ladder.
 
 Example:
-  correlate calibrate test_data/hidden_heat_loss --free config.bag.p0 --free config.vent.area
+  correlate calibrate test_data/hidden_heat_loss --free config.vents.vent.cd --free config.vents.vent.area
 """
 
 

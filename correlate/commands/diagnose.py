@@ -10,7 +10,7 @@ candidates and say which effect is missing, with its evidence and a physical
 explanation, or that no missing effect is found at this noise level.
 
 Example:
-  correlate diagnose test_data/hidden_heat_loss --free config.bag.p0
+  correlate diagnose test_data/hidden_heat_loss --free config.bags.bag.pressure
 """
 
 

@@ -43,8 +43,10 @@ from ..reduce.timezero import find_pulse
 from .scores import ChannelScores, score_aligned
 from .timebase import MIN_SAMPLES, align
 
-#: Phase names in time order.
+#: Phase names in time order: the one definition of the workbench's impact phases.
 PHASES = ("pre_impact", "compression", "restitution", "after_separation")
+#: How a phase is written for a reader (tables, failure maps, explanations).
+PHASE_LABELS = {name: name.replace("_", " ") for name in PHASES}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -100,7 +100,7 @@ class DataUncertainty:
     note: str
 
 
-def feature_data_uncertainty(run: Run, features) -> dict[str, DataUncertainty]:  # noqa: C901  (to split: issue 10)
+def feature_data_uncertainty(run: Run, features) -> dict[str, DataUncertainty]:
     """u_D [SI unit of each feature] of every feature of a measured run.
 
     Parameters
@@ -110,118 +110,157 @@ def feature_data_uncertainty(run: Run, features) -> dict[str, DataUncertainty]: 
     features : FeatureSet
         Its :func:`~correlate.reduce.features.drop_features`.
     """
-    t_c = features["contact_time"].value if "contact_time" in features else None
-    noise: dict[str, Noise | None] = {}
-
-    def nz(name: str | None) -> Noise | None:
-        if name is None or name not in run or t_c is None:
-            return None
-        if name not in noise:
-            noise[name] = channel_noise(run[name], t_c)
-        return noise[name]
-
-    acc_name = features.meta.get("detection", {}).get("channel") if hasattr(features, "meta") else None
-    acc = nz(acc_name)
-    dt_acc = run[acc_name].sample_interval if acc_name in run else None
-    out: dict[str, DataUncertainty] = {}
-    quant = 1.0 / math.sqrt(12.0)
-
-    def put(key, value, note):
-        out[key] = DataUncertainty(None if value is None else float(value), note)
-
+    ctx = _NoiseSources(run, features)
     for key, f in features.items():
         if f.channel is not None:
-            n = nz(f.channel)
-            if f.name in ("peak_time",):
-                put(key, run[f.channel].sample_interval * quant, "sampling interval / sqrt(12)")
-            elif n is None:
-                put(key, None, f"no pre-impact window on {f.channel!r} to estimate the noise")
-            elif f.name == "peak":
-                put(key, n.sigma, f"noise std of {f.channel!r}")
-            elif f.name in ("initial", "steady_state"):
-                count = int(f.meta.get("samples") or n.samples)
-                put(key, n.sigma / math.sqrt(n.n_eff(count)), f"noise std / sqrt(n_eff), n = {count}")
-            else:
-                put(key, None, "no propagation rule")
-            continue
-        name = f.name
-        if name in ("peak_time", "contact_time", "separation_time"):
-            put(key, None if dt_acc is None else dt_acc * quant, "sampling interval / sqrt(12)")
-        elif name == "contact_duration":
-            put(
-                key,
-                None if dt_acc is None else math.sqrt(2.0) * dt_acc * quant,
-                "two threshold times, each sampling interval / sqrt(12)",
-            )
-        elif name == "peak_acceleration":
-            put(
-                key,
-                None if acc is None else acc.sigma,
-                f"noise std of {acc_name!r}" if acc is not None else "no pre-impact accelerometer window",
-            )
-    # velocities and stroke depend on each other
-    u_imp = None
-    if "impact_velocity" in features:
-        s = run.scalars.get("impact_velocity")
-        method = features["impact_velocity"].meta.get("method", "")
-        if "scalar" in method and s is not None and s.uncertainty is not None:
-            u_imp = float(s.uncertainty)
-            put("impact_velocity", u_imp, "stated uncertainty of scalar 'impact_velocity'")
+            _channel_feature(ctx, key, f)
         else:
-            put("impact_velocity", None, f"impact velocity ({method or 'unknown method'}) has no stated uncertainty")
+            _timing_or_peak(ctx, key, f)
+    u_imp = _impact_velocity(ctx)
+    _rebound(ctx, u_imp)
+    _stroke(ctx)
+    for key in features:
+        if key not in ctx.out:
+            ctx.put(key, None, "no propagation rule")
+    return ctx.out
+
+
+#: Standard deviation of a uniform quantisation of one sample interval, in sample intervals.
+_QUANT = 1.0 / math.sqrt(12.0)
+
+
+class _NoiseSources:
+    """The noise of each channel of a run over its pre-impact window, and the results gathered."""
+
+    def __init__(self, run: Run, features):
+        self.run = run
+        self.features = features
+        self.t_c = features["contact_time"].value if "contact_time" in features else None
+        self._noise: dict[str, Noise | None] = {}
+        self.acc_name = features.meta.get("detection", {}).get("channel") if hasattr(features, "meta") else None
+        self.acc = self.noise(self.acc_name)
+        self.dt_acc = run[self.acc_name].sample_interval if self.acc_name in run else None
+        self.out: dict[str, DataUncertainty] = {}
+
+    def noise(self, name: str | None) -> Noise | None:
+        if name is None or name not in self.run or self.t_c is None:
+            return None
+        if name not in self._noise:
+            self._noise[name] = channel_noise(self.run[name], self.t_c)
+        return self._noise[name]
+
+    def put(self, key: str, value, note: str) -> None:
+        self.out[key] = DataUncertainty(None if value is None else float(value), note)
+
+
+def _channel_feature(ctx: _NoiseSources, key: str, f) -> None:
+    """A feature of one channel: its peak, peak time, initial or steady-state value."""
+    n = ctx.noise(f.channel)
+    if f.name in ("peak_time",):
+        ctx.put(key, ctx.run[f.channel].sample_interval * _QUANT, "sampling interval / sqrt(12)")
+    elif n is None:
+        ctx.put(key, None, f"no pre-impact window on {f.channel!r} to estimate the noise")
+    elif f.name == "peak":
+        ctx.put(key, n.sigma, f"noise std of {f.channel!r}")
+    elif f.name in ("initial", "steady_state"):
+        count = int(f.meta.get("samples") or n.samples)
+        ctx.put(key, n.sigma / math.sqrt(n.n_eff(count)), f"noise std / sqrt(n_eff), n = {count}")
+    else:
+        ctx.put(key, None, "no propagation rule")
+
+
+def _timing_or_peak(ctx: _NoiseSources, key: str, f) -> None:
+    """A run-level time (threshold crossings) or the peak acceleration."""
+    name = f.name
+    if name in ("peak_time", "contact_time", "separation_time"):
+        ctx.put(key, None if ctx.dt_acc is None else ctx.dt_acc * _QUANT, "sampling interval / sqrt(12)")
+    elif name == "contact_duration":
+        ctx.put(
+            key,
+            None if ctx.dt_acc is None else math.sqrt(2.0) * ctx.dt_acc * _QUANT,
+            "two threshold times, each sampling interval / sqrt(12)",
+        )
+    elif name == "peak_acceleration":
+        acc = ctx.acc
+        ctx.put(
+            key,
+            None if acc is None else acc.sigma,
+            f"noise std of {ctx.acc_name!r}" if acc is not None else "no pre-impact accelerometer window",
+        )
+
+
+def _impact_velocity(ctx: _NoiseSources) -> float | None:
+    """The light gate's stated uncertainty, when the impact velocity came from it."""
+    features = ctx.features
+    if "impact_velocity" not in features:
+        return None
+    s = ctx.run.scalars.get("impact_velocity")
+    method = features["impact_velocity"].meta.get("method", "")
+    if "scalar" in method and s is not None and s.uncertainty is not None:
+        ctx.put("impact_velocity", float(s.uncertainty), "stated uncertainty of scalar 'impact_velocity'")
+        return float(s.uncertainty)
+    ctx.put("impact_velocity", None, f"impact velocity ({method or 'unknown method'}) has no stated uncertainty")
+    return None
+
+
+def _rebound(ctx: _NoiseSources, u_imp: float | None) -> None:
+    """Velocity change (integrated accelerometer noise), rebound velocity and restitution."""
+    features, acc, t_c = ctx.features, ctx.acc, ctx.t_c
     u_dv = None
     if "velocity_change" in features and acc is not None and t_c is not None and "separation_time" in features:
         n_c = max(1, int(round((features["separation_time"].value - t_c) / acc.dt)))
         u_dv = acc.sigma * acc.dt * math.sqrt(n_c * acc.var_factor())
-        put("velocity_change", u_dv, f"accelerometer noise integrated over {n_c} contact samples")
+        ctx.put("velocity_change", u_dv, f"accelerometer noise integrated over {n_c} contact samples")
     if "rebound_velocity" in features:
         if u_dv is None:
-            put("rebound_velocity", None, "no accelerometer noise estimate")
+            ctx.put("rebound_velocity", None, "no accelerometer noise estimate")
         else:
             note = "velocity change and impact velocity uncertainties combined"
             if u_imp is None:
                 note = "velocity change only (impact velocity uncertainty unknown)"
-            put("rebound_velocity", math.hypot(u_dv, u_imp or 0.0), note)
+            ctx.put("rebound_velocity", math.hypot(u_dv, u_imp or 0.0), note)
     if "restitution" in features and "rebound_velocity" in features and "impact_velocity" in features:
-        ur = out["rebound_velocity"].value
+        ur = ctx.out["rebound_velocity"].value
         if ur is None:
-            put("restitution", None, "rebound velocity uncertainty unknown")
+            ctx.put("restitution", None, "rebound velocity uncertainty unknown")
         else:
             e = features["restitution"].value
             vr, vi = features["rebound_velocity"].value, features["impact_velocity"].value
             rel = (ur / vr) ** 2 if vr else 0.0
             rel += (u_imp / vi) ** 2 if (u_imp and vi) else 0.0
-            put("restitution", abs(e) * math.sqrt(rel), "propagated from rebound and impact velocity")
-    if "stroke" in features:
-        f = features["stroke"]
-        method = f.meta.get("method", "")
-        src = None
-        if "'stroke'" in method:
-            src = "stroke"
-        else:
-            for c in run.names:
-                if c.startswith("disp_") and repr(c) in method:
-                    src = c
-        if src is not None:
-            n = nz(src)
-            put(
-                "stroke",
-                None if n is None else n.sigma,
-                f"noise std of {src!r}" if n is not None else f"no pre-impact window on {src!r}",
-            )
-        elif acc is not None and f.time is not None and t_c is not None:
-            n = max(1, int(round((f.time - t_c) / acc.dt)))
-            put(
-                "stroke",
-                acc.sigma * acc.dt**2 * math.sqrt(n**3 / 3.0 * acc.var_factor()),
-                f"accelerometer noise integrated twice over {n} samples",
-            )
-        else:
-            put("stroke", None, "no noise estimate for the stroke source")
-    for key in features:
-        if key not in out:
-            put(key, None, "no propagation rule")
-    return out
+            ctx.put("restitution", abs(e) * math.sqrt(rel), "propagated from rebound and impact velocity")
+
+
+def _stroke(ctx: _NoiseSources) -> None:
+    """The stroke: noise of its displacement channel, else the accelerometer noise integrated twice."""
+    if "stroke" not in ctx.features:
+        return
+    f = ctx.features["stroke"]
+    method = f.meta.get("method", "")
+    src = None
+    if "'stroke'" in method:
+        src = "stroke"
+    else:
+        for c in ctx.run.names:
+            if c.startswith("disp_") and repr(c) in method:
+                src = c
+    acc, t_c = ctx.acc, ctx.t_c
+    if src is not None:
+        n = ctx.noise(src)
+        ctx.put(
+            "stroke",
+            None if n is None else n.sigma,
+            f"noise std of {src!r}" if n is not None else f"no pre-impact window on {src!r}",
+        )
+    elif acc is not None and f.time is not None and t_c is not None:
+        n = max(1, int(round((f.time - t_c) / acc.dt)))
+        ctx.put(
+            "stroke",
+            acc.sigma * acc.dt**2 * math.sqrt(n**3 / 3.0 * acc.var_factor()),
+            f"accelerometer noise integrated twice over {n} samples",
+        )
+    else:
+        ctx.put("stroke", None, "no noise estimate for the stroke source")
 
 
 def combine_input(spec) -> float:

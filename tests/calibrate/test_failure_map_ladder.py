@@ -85,15 +85,15 @@ def test_ladder_survives_restart_and_failed_steps(tmp_path, calibrated):
     lad = Ladder(path, campaign="toy")
     s0 = lad.append(LadderStep.from_calibration(res, label="baseline", effects=[]))
     s1 = lad.append(
-        LadderStep.from_calibration(res, label="+ heat loss", effects=["heat_loss"], effect_added="heat_loss")
+        LadderStep.from_calibration(res, label="+ heat loss", effects=["heat_loss:toy"], effect_added="heat_loss:toy")
     )
     assert (s0.index, s1.index) == (0, 1)
-    lad.record_failure("+ leak", "SolverError: diverged", effect_added="porosity_leak")
+    lad.record_failure("+ leak", "SolverError: diverged", effect_added="porosity_leak:toy")
     again = Ladder(path)
     assert [s.label for s in again.steps] == ["baseline", "+ heat loss"]
-    assert again.steps[1].effect_added == "heat_loss"
+    assert again.steps[1].effect_added == "heat_loss:toy"
     assert again.steps[0].summary["sse"] == pytest.approx(res.cost_after)
-    assert again.attempts[0]["effect_added"] == "porosity_leak"
+    assert again.attempts[0]["effect_added"] == "porosity_leak:toy"
     # a step that cannot be written leaves the ladder as it was
     bad = LadderStep.from_calibration(res, label="bad", effects=[])
     bad.meta["x"] = object()  # _clean turns unknown objects into strings: still writable

@@ -8,8 +8,6 @@ import math
 
 import pytest
 
-pytest.importorskip("correlate.sim")
-
 from correlate.calibrate.tables import (
     FREE,
     HELD,

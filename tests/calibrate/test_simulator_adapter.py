@@ -1,8 +1,8 @@
-"""Adapters to correlate.sim (skipped where the simulator is not yet runnable)."""
+"""Adapters to correlate.sim."""
 
 import pytest
 
-sim = pytest.importorskip("correlate.sim")
+from correlate import sim
 
 
 def test_effect_candidates_are_the_library_effects_the_model_lacks():
@@ -29,7 +29,6 @@ def test_missing_configuration_is_a_clear_error():
         simulator_problem({"d1": run}, {}, sim.Model.named("core"), parameters=[])
 
 
-@pytest.mark.skipif(not sim.list_presets(), reason="the simulator has no presets yet")
 def test_simulator_problem_calibrates_a_cheap_configuration():
     from correlate.calibrate import calibrate
     from correlate.calibrate.simulator import model_parameters, simulator_problem

@@ -38,7 +38,7 @@ def test_score_test_ranks_hidden_heat_loss_first(heat_case):
     prob, res = heat_case
     scr = screen(prob, res, toy_candidates())
     top = scr.scores[0]
-    assert top.name == "heat_loss" and top.admissible
+    assert top.name == "heat_loss:toy" and top.admissible
     assert top.p_value < 1e-6
     # one simulation per run and effect parameter
     assert scr.n_simulations == len(toy_candidates()) * len(prob.run_ids)
@@ -52,20 +52,20 @@ def test_score_test_ranks_hidden_heat_loss_first(heat_case):
 def test_diagnosis_accepts_heat_loss_and_recovers_a_plausible_coefficient(heat_case):
     prob, res = heat_case
     d = diagnose(prob, res, toy_candidates())
-    assert d.accepted == "heat_loss", str(d)
+    assert d.accepted == "heat_loss:toy", str(d)
     best = d.best
     assert best.drop_fraction > 0.5
     # the truth k |dT|^(4/3) with |dT| ~ 10-30 K corresponds to a linear h = k |dT|^(1/3) of about 40-60 W/m^2/K
-    assert 25 < best.fitted["heat_loss.h"] < 100
-    assert "heat_loss" in d.verdict and "Why" in str(d)
+    assert 25 < best.fitted["heat_loss:toy.h"] < 100
+    assert "heat_loss:toy" in d.verdict and "Why" in str(d)
 
 
 def test_diagnosis_finds_hidden_leak(leak_case):
     prob, res = leak_case
     d = diagnose(prob, res, toy_candidates())
-    assert d.accepted == "porosity_leak", str(d)
+    assert d.accepted == "porosity_leak:toy", str(d)
     assert d.best.drop_fraction > 0.3
-    heat = d.screen.score("heat_loss")
+    heat = d.screen.score("heat_loss:toy")
     assert not heat.admissible  # a leak asks for a negative heat loss (the pressure recovers less)
 
 
@@ -88,7 +88,7 @@ def test_projection_matters():
     steps = [1e-2 * p.scale for p in prob.parameters]
     X = prob.sensitivities(x, prob.free_keys, steps, r0=r0)
     at_start = types.SimpleNamespace(residual=r0, jacobian=X, values=x, n_eff=float(prob.n))
-    leak = [c for c in toy_candidates() if c.name == "porosity_leak"]
+    leak = [c for c in toy_candidates() if c.name == "porosity_leak:toy"]
     raw = screen(prob, at_start, leak, project=False).scores[0]
     proj = screen(prob, at_start, leak, project=True).scores[0]
     assert raw.predicted_fraction > 0.2
@@ -101,11 +101,11 @@ def test_projection_matters():
 
 def test_identical_candidates_are_a_tie_with_a_separation(leak_case):
     prob, res = leak_case
-    leak = toy_parameter("porosity_leak.area")
-    cands = [EffectCandidate("porosity_leak", [leak]), EffectCandidate("vent_discharge", [leak])]
+    leak = toy_parameter("porosity_leak:toy.area")
+    cands = [EffectCandidate("porosity_leak:toy", [leak]), EffectCandidate("vent_discharge", [leak])]
     d = diagnose(prob, res, cands, refit_top=2)
     assert d.screen.ties and d.screen.ties[0]["cosine"] == pytest.approx(1.0, abs=1e-9)
-    assert d.accepted in ("porosity_leak", "vent_discharge") and d.tie
+    assert d.accepted in ("porosity_leak:toy", "vent_discharge") and d.tie
     assert " or " in d.verdict
     assert "vent opens" in d.explanation  # the recorded separation of vent discharge and leakage
 

@@ -6,7 +6,9 @@ from __future__ import annotations
 import time
 import warnings
 
+import dtwalign
 import numpy as np
+import objective_rating_metrics.rating as orm
 import pytest
 
 from correlate.errors import ParameterError
@@ -16,8 +18,6 @@ from correlate.metrics.shift import pick_best
 from correlate.synthetic import AnalyticDrop
 
 from .conftest import MODEL_PARAMS, TEST_PARAMS
-
-orm = pytest.importorskip("objective_rating_metrics.rating")
 
 
 def reference(t, test, model):
@@ -210,7 +210,6 @@ def test_band_convention():
 def test_dtw_matches_dtwalign_path_and_tie_order():
     """The compiled kernel returns the sums over the same path as dtwalign with the
     package's step pattern, including ties on integer-valued curves."""
-    dtwalign = pytest.importorskip("dtwalign")
     from dtwalign.step_pattern import UserStepPattern
     from dtwalign.window import SakoechibaWindow
     from scipy.spatial.distance import cdist

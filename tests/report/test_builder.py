@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 import re
@@ -15,21 +14,11 @@ from report_html import array, figures, scan
 from correlate.campaign import Campaign
 from correlate.cli import main
 from correlate.errors import InputError
+from correlate.reduce import drop_features, reduce_run
 from correlate.report import build_report
 from correlate.report import sections as report_sections
 
 URL = re.compile(r"(?:https?:)?//[A-Za-z0-9.-]+\.[A-Za-z]{2,}", re.I)
-
-
-def needs(module: str, name: str):
-    """Skip (with the reason) while another engineer's API is not in the tree yet."""
-    try:
-        mod = importlib.import_module(module)
-    except ImportError:
-        pytest.skip(f"{module} is not in the workbench yet")
-    if not hasattr(mod, name):
-        pytest.skip(f"{module}.{name} is not in the workbench yet")
-    return getattr(mod, name)
 
 
 @pytest.fixture
@@ -144,7 +133,6 @@ def test_channel_numbers_equal_the_api(tmp_path, hostile_run):
     table = _table(doc, "channels", f"Run {hostile_run.id}")
     col = {h: i for i, h in enumerate(table["headers"])}
     # the channels table shows the reduced runs (default settings: no campaign)
-    reduce_run = needs("correlate.reduce", "reduce_run")
     runs = [reduce_run(hostile_run, {})]
     expected = {c["name"]: c for c in runs[0].summary()}
     assert [r[0]["text"] for r in table["rows"]] == list(expected)
@@ -161,8 +149,6 @@ def test_channel_numbers_equal_the_api(tmp_path, hostile_run):
 
 
 def test_feature_numbers_equal_the_api(tmp_path, campaign_dir):
-    needs("correlate.reduce", "reduce_run")
-    drop_features = needs("correlate.reduce", "drop_features")
     from correlate.reduce import reduce_run
     from correlate.units import to_display
 
@@ -265,7 +251,6 @@ def test_and_model():
 
 
 def test_comparison_numbers_equal_the_api(tmp_path, test_and_model):
-    needs("correlate.metrics", "compare")
     from correlate.metrics import compare
     from correlate.reduce import reduce_run
 
@@ -292,7 +277,6 @@ def test_comparison_numbers_equal_the_api(tmp_path, test_and_model):
 
 
 def test_scores_and_failure_map_equal_the_api(tmp_path, test_and_model):
-    needs("correlate.metrics", "score_matrix")
     from correlate.metrics import grade, score_matrix
     from correlate.reduce import reduce_run
 
@@ -324,7 +308,6 @@ def test_scores_and_failure_map_equal_the_api(tmp_path, test_and_model):
 
 
 def test_ladder_and_parameters_equal_the_stored_ladder(tmp_path, campaign_dir):
-    needs("correlate.calibrate.ladder", "Ladder")
     from correlate.calibrate.ladder import Ladder, LadderStep, ladder_path
 
     camp = Campaign.load(campaign_dir)
