@@ -1,16 +1,19 @@
 """Turn a validated configuration and a model into kernel arrays.
 
 ``assemble(config, model)`` returns a :class:`Problem`: the kernel data ``K``
-(namedtuple of arrays, see the field list below), a fresh workspace ``S``, the
-initial state ``y0``, absolute tolerances, the effect parameter vector ``P``
-and the index maps needed to turn output rows into named channels.
+(a namedtuple of arrays with the fields of :data:`correlate.sim.structs.KD_SPEC`,
+and its numba structure ``Kr``), the initial state ``y0``, absolute
+tolerances, the effect parameter vector ``P`` and the index maps needed to turn
+output rows into named channels (``Problem.workspace()`` gives a fresh
+workspace ``S``).  Each part of the configuration is turned into its kernel
+fields by one function below (bodies, markers, chambers, surfaces, contact
+pairs, tendons, gas network, effects), in that order.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections import namedtuple
 
 import numpy as np
 
@@ -19,170 +22,7 @@ from . import kernel as kn
 from .config import Config
 from .geometry import lens
 from .model import BUILTIN_ORDER, Model
-from .structs import KD_SPEC, WS_SPEC, make_kernel_data, make_workspace
-
-KD_FIELDS = (
-    # bodies (index 0 is the fixed world frame)
-    "b_mass",
-    "b_inertia",
-    "b_mode",
-    "b_axis",
-    # markers and lobes
-    "mk_body",
-    "mk_local",
-    "lb_body",
-    "lb_local",
-    "lb_R",
-    "lb_chamber",
-    # surfaces and lobe-surface contact candidates
-    "sf_kind",
-    "sf_body",
-    "sf_point",
-    "sf_normal",
-    "sf_R",
-    "sf_mu",
-    "sf_wrap_h",
-    "sf_wrap_k",
-    "cs_lobe",
-    "cs_surf",
-    "cs_event",
-    # lobe-lobe pairs of different bags
-    "cl_i",
-    "cl_j",
-    # chambers
-    "ch_V0",
-    "ch_wall_area",
-    "ch_pref",
-    "ch_compliance",
-    "ch_sigma",
-    "ch_length",
-    # deploying bags
-    "dp_chamber",
-    "dp_base",
-    "dp_front",
-    "dp_axis",
-    "dp_depth",
-    "dp_Vdesign",
-    "dp_Vfold",
-    "dp_damping",
-    "dp_tether",
-    # tendons
-    "td_m1",
-    "td_m2",
-    "td_k",
-    "td_T0",
-    "td_l0",
-    "td_c",
-    "td_meff",
-    # orifices, vents, inflators
-    "or_a",
-    "or_b",
-    "or_cda",
-    "vt_chamber",
-    "vt_cda",
-    "vt_popen",
-    "vt_topen0",
-    "vt_ramp",
-    "if_chamber",
-    "if_off",
-    "if_n",
-    "if_t",
-    "if_mdot",
-    "if_T",
-    # global
-    "gas",
-    "amb",
-    "grav",
-    # effects (library order)
-    "eff_active",
-    "eff_poff",
-    "eff_soff",
-    # rock fields: per surface the downhill direction and its block of rocks (world centres, radii,
-    # sorted by the downhill coordinate rk_u), the largest radius and top height; per (lobe, rock
-    # surface) a block of rb_M contact slots starting at cs index rb_cs0
-    "sf_dir",
-    "rk_c",
-    "rk_R",
-    "rk_u",
-    "sf_rk_off",
-    "sf_rk_n",
-    "sf_rk_Rmax",
-    "sf_rk_top",
-    "rb_lobe",
-    "rb_surf",
-    "rb_cs0",
-    "rb_M",
-)
-KernelData = namedtuple("KernelData", KD_FIELDS)
-
-WS_FIELDS = (
-    "R",
-    "xb",
-    "vb",
-    "wb",
-    "F",
-    "Tq",
-    "acc",
-    "mk_x",
-    "mk_v",
-    "lb_x",
-    "lb_v",
-    "sf_x",
-    "sf_v",
-    "sf_n",
-    "sf_F",
-    "p",
-    "T",
-    "m",
-    "U",
-    "V",
-    "Vg",
-    "dVg",
-    "C",
-    "rho",
-    "mdot",
-    "edot",
-    "pf",
-    "dp",
-    "cs_h",
-    "cs_hdot",
-    "cs_A",
-    "cs_Adot",
-    "cs_dVdh",
-    "cs_n",
-    "cs_pt",
-    "cs_vt",
-    "cs_Fn",
-    "cl_a2",
-    "cl_d",
-    "cl_ddot",
-    "cl_u",
-    "cl_pt",
-    "cl_dx1",
-    "cl_Fn",
-    "td_l",
-    "td_ldot",
-    "td_u",
-    "td_kf",
-    "td_c",
-    "td_T",
-    "or_cdf",
-    "or_mdot",
-    "vt_cdf",
-    "vt_mdot",
-    "vt_topen",
-    "if_mdot",
-    "dp_s",
-    "dp_sdot",
-    "dp_dVds",
-    "gap",
-    "flag",
-    "rb_n",
-    "cs_rock",
-)
-Workspace = namedtuple("Workspace", WS_FIELDS)
-assert tuple(n for n, _ in KD_SPEC) == KD_FIELDS and tuple(n for n, _ in WS_SPEC) == WS_FIELDS
-
+from .structs import KernelData, make_kernel_data, make_workspace, workspace_arrays
 
 _trapz = getattr(np, "trapezoid", None) or np.trapz
 
@@ -218,89 +58,8 @@ def rotmat(q) -> np.ndarray:
 
 def workspace(K: KernelData):
     """A fresh workspace: (namedtuple of the numpy arrays, numba structure sharing them)."""
-    S = _workspace_arrays(K)
+    S = workspace_arrays(K)
     return S, make_workspace(*S)
-
-
-def _workspace_arrays(K: KernelData) -> Workspace:
-    nb = K.b_mass.shape[0]
-    nm = K.mk_body.shape[0]
-    nl = K.lb_body.shape[0]
-    ns = K.sf_body.shape[0]
-    nc = K.ch_V0.shape[0]
-    ncs = K.cs_lobe.shape[0]
-    ncl = K.cl_i.shape[0]
-    nt = K.td_k.shape[0]
-    no = K.or_a.shape[0]
-    nv = K.vt_chamber.shape[0]
-    ni = K.if_chamber.shape[0]
-    nd = K.dp_chamber.shape[0]
-    z = np.zeros
-    return Workspace(
-        R=z((nb, 3, 3)),
-        xb=z((nb, 3)),
-        vb=z((nb, 3)),
-        wb=z((nb, 3)),
-        F=z((nb, 3)),
-        Tq=z((nb, 3)),
-        acc=z((nb, 3)),
-        mk_x=z((nm, 3)),
-        mk_v=z((nm, 3)),
-        lb_x=z((nl, 3)),
-        lb_v=z((nl, 3)),
-        sf_x=z((ns, 3)),
-        sf_v=z((ns, 3)),
-        sf_n=z((ns, 3)),
-        sf_F=z((ns, 3)),
-        p=z(nc),
-        T=z(nc),
-        m=z(nc),
-        U=z(nc),
-        V=z(nc),
-        Vg=z(nc),
-        dVg=z(nc),
-        C=z(nc),
-        rho=z(nc),
-        mdot=z(nc),
-        edot=z(nc),
-        pf=z(nc),
-        dp=z(nc),
-        cs_h=z(ncs),
-        cs_hdot=z(ncs),
-        cs_A=z(ncs),
-        cs_Adot=z(ncs),
-        cs_dVdh=z(ncs),
-        cs_n=z((ncs, 3)),
-        cs_pt=z((ncs, 3)),
-        cs_vt=z((ncs, 3)),
-        cs_Fn=z(ncs),
-        cl_a2=z(ncl),
-        cl_d=z(ncl),
-        cl_ddot=z(ncl),
-        cl_u=z((ncl, 3)),
-        cl_pt=z((ncl, 3)),
-        cl_dx1=z(ncl),
-        cl_Fn=z(ncl),
-        td_l=z(nt),
-        td_ldot=z(nt),
-        td_u=z((nt, 3)),
-        td_kf=np.ones(nt),
-        td_c=z(nt),
-        td_T=z(nt),
-        or_cdf=np.ones(no),
-        or_mdot=z(no),
-        vt_cdf=np.ones(nv),
-        vt_mdot=z(nv),
-        vt_topen=K.vt_topen0.copy(),
-        if_mdot=z(ni),
-        dp_s=z(nd),
-        dp_sdot=z(nd),
-        dp_dVds=z(nd),
-        gap=z(1),
-        flag=np.zeros(1, dtype=np.int64),
-        rb_n=np.zeros(K.rb_lobe.shape[0], dtype=np.int64),
-        cs_rock=np.full(ncs, -1, dtype=np.int64),
-    )
 
 
 @dataclasses.dataclass
@@ -332,9 +91,9 @@ def obs_layout(nb, nc, nt, ns, nv, no, ni) -> tuple[dict, int]:
     off = {}
     j = 0
     off["body"] = j
-    j += 13 * nb
+    j += kn.OBS_BODY * nb
     off["chamber"] = j
-    j += 4 * nc
+    j += kn.OBS_CHAMBER * nc
     off["tendon"] = j
     j += nt
     off["surface"] = j
@@ -387,29 +146,24 @@ def _placement(cfg, s, point, n, rel, rocks, body_index, lb_body, lb_bag, lb_R, 
     return best
 
 
-def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901  (to split: issue 10)
-    from . import effects as _effects  # noqa: F401
+@dataclasses.dataclass
+class _Bodies:
+    """Rigid bodies in kernel order (index 0: the fixed world frame) and their initial state."""
 
-    library = (
-        tuple(library)
-        if library is not None
-        else tuple(BUILTIN_ORDER) + tuple(c for c, _ in model.effects if c not in BUILTIN_ORDER)
-    )
-    cp, cv, Rg, gam = cfg.gas.properties()
-    pamb, Tamb = cfg.ambient.pressure, cfg.ambient.temperature
+    index: dict
+    masses: list
+    inertias: list
+    modes: list
+    axes: list
+    pos: list
+    vel: list
+    quats: list
+    omegas: list
+    Rs: list
 
-    # ---- bodies -------------------------------------------------------
-    body_index = {"world": 0}
-    masses, inertias, modes, axes, pos, vel, quats, omegas = (
-        [1.0],
-        [(1.0, 1.0, 1.0)],
-        [1],
-        [(0, 0, 1.0)],
-        [(0, 0, 0.0)],
-        [(0, 0, 0.0)],
-        [(1.0, 0, 0, 0)],
-        [(0, 0, 0.0)],
-    )
+
+def _front_masses(cfg: Config) -> dict[str, float]:
+    """Mass [kg] of each deploying bag's front body: its share of the fabric."""
     front_mass = {}
     for bag in cfg.bags:
         if bag.deploy is not None and bag.fabric is not None:
@@ -423,102 +177,155 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
             front_mass[bag.deploy.front] = (
                 bag.deploy.front_mass_fraction * bag.fabric.density * bag.fabric.thickness * bag.wall_area
             )
-    for b in cfg.bodies:
-        body_index[b.name] = len(masses)
-        masses.append(front_mass.get(b.name, b.mass))
-        inertias.append(b.inertia if b.inertia is not None else (1.0, 1.0, 1.0))
-        modes.append({"free": 0, "fixed": 1, "axis": 2}[b.motion])
-        ax = np.asarray(b.axis if b.axis is not None else (0, 0, 1.0), dtype=float)
-        axes.append(ax / np.linalg.norm(ax))
-        pos.append(b.position)
-        v = np.asarray(b.velocity, dtype=float)
-        if cfg.impact is not None and cfg.impact.body == b.name and cfg.impact.speed is not None:
-            d = np.asarray(cfg.impact.direction, dtype=float)
-            v = cfg.impact.speed * d / np.linalg.norm(d)
-        if b.motion == "fixed":
-            v = np.zeros(3)
-        elif b.motion == "axis":
-            v = (v @ axes[-1]) * axes[-1]
-        vel.append(v)
-        quats.append(quat_from(b))
-        omegas.append(b.angular_velocity if b.motion == "free" else (0.0, 0.0, 0.0))
-    nb = len(masses)
-    Rs = [rotmat(q) for q in quats]
+    return front_mass
 
-    # ---- markers --------------------------------------------------------
+
+def _initial_velocity(cfg: Config, b, axis) -> np.ndarray:
+    """Initial velocity [m/s] of body ``b``: the impact speed overrides it; constraints project it."""
+    v = np.asarray(b.velocity, dtype=float)
+    if cfg.impact is not None and cfg.impact.body == b.name and cfg.impact.speed is not None:
+        d = np.asarray(cfg.impact.direction, dtype=float)
+        v = cfg.impact.speed * d / np.linalg.norm(d)
+    if b.motion == "fixed":
+        v = np.zeros(3)
+    elif b.motion == "axis":
+        v = (v @ axis) * axis
+    return v
+
+
+def _bodies(cfg: Config) -> _Bodies:
+    bodies = _Bodies(
+        index={"world": 0},
+        masses=[1.0],
+        inertias=[(1.0, 1.0, 1.0)],
+        modes=[1],
+        axes=[(0, 0, 1.0)],
+        pos=[(0, 0, 0.0)],
+        vel=[(0, 0, 0.0)],
+        quats=[(1.0, 0, 0, 0)],
+        omegas=[(0, 0, 0.0)],
+        Rs=[],
+    )
+    front_mass = _front_masses(cfg)
+    for b in cfg.bodies:
+        bodies.index[b.name] = len(bodies.masses)
+        bodies.masses.append(front_mass.get(b.name, b.mass))
+        bodies.inertias.append(b.inertia if b.inertia is not None else (1.0, 1.0, 1.0))
+        bodies.modes.append({"free": 0, "fixed": 1, "axis": 2}[b.motion])
+        ax = np.asarray(b.axis if b.axis is not None else (0, 0, 1.0), dtype=float)
+        bodies.axes.append(ax / np.linalg.norm(ax))
+        bodies.pos.append(b.position)
+        bodies.vel.append(_initial_velocity(cfg, b, bodies.axes[-1]))
+        bodies.quats.append(quat_from(b))
+        bodies.omegas.append(b.angular_velocity if b.motion == "free" else (0.0, 0.0, 0.0))
+    bodies.Rs = [rotmat(q) for q in bodies.quats]
+    return bodies
+
+
+def _body_fields(bodies: _Bodies) -> dict:
+    nb = len(bodies.masses)
+    return {
+        "b_mass": _f(bodies.masses),
+        "b_inertia": _f(bodies.inertias, (nb, 3)),
+        "b_mode": _i(bodies.modes),
+        "b_axis": _f(bodies.axes, (nb, 3)),
+    }
+
+
+def _markers(cfg: Config, bodies: _Bodies) -> tuple[dict, dict]:
+    """(marker index by "body.marker", kernel fields)."""
     marker_index, mk_body, mk_local = {}, [], []
     for b in cfg.bodies:
         for m in b.markers:
             marker_index[f"{b.name}.{m.name}"] = len(mk_body)
-            mk_body.append(body_index[b.name])
+            mk_body.append(bodies.index[b.name])
             mk_local.append(m.position)
+    return marker_index, {"mk_body": _i(mk_body), "mk_local": _f(mk_local, (len(mk_body), 3))}
 
-    # ---- chambers and lobes -------------------------------------------
+
+def _lobe_union(bag) -> tuple[float, float]:
+    """Volume [m^3] and surface area [m^2] of the union of a bag's lobe spheres (pairwise lenses removed)."""
+    radii = [lobe.radius for lobe in bag.lobes]
+    V_l = sum(4.0 / 3.0 * math.pi * r**3 for r in radii)
+    A_l = sum(4.0 * math.pi * r**2 for r in radii)
+    centres = [np.asarray(lobe.center, dtype=float) for lobe in bag.lobes]
+    for i in range(len(centres)):
+        for j in range(i + 1, len(centres)):
+            d = float(np.linalg.norm(centres[i] - centres[j]))
+            h1, h2, a2, _x1, _dx1 = lens(d, radii[i], radii[j])
+            if a2 > 0:
+                V_l -= math.pi * h1**2 * (3 * radii[i] - h1) / 3 + math.pi * h2**2 * (3 * radii[j] - h2) / 3
+                A_l -= 2 * math.pi * radii[i] * h1 + 2 * math.pi * radii[j] * h2
+    return V_l, A_l
+
+
+def _deploying_chamber(cfg: Config, bag, c: int, bodies: _Bodies, dp: dict) -> tuple[float, float, float, float, float]:
+    """Append a deploying bag's deployment law to ``dp``; (V0, nominal volume, wall area, effective radius, length)."""
+    d = bag.deploy
+    Vnom = d.volume_design
+    wall = bag.wall_area if bag.wall_area is not None else 2.0 * math.pi * (3 * Vnom / (4 * math.pi)) ** (2 / 3)
+    r_eff = math.sqrt(wall / (2 * math.pi))
+    dp["chamber"].append(c)
+    dp["base"].append(bodies.index[d.base])
+    dp["front"].append(bodies.index[d.front])
+    ax = np.asarray(d.axis, dtype=float)
+    dp["axis"].append(ax / np.linalg.norm(ax))
+    dp["depth"].append(d.depth)
+    dp["Vd"].append(d.volume_design)
+    dp["Vf"].append(d.volume_folded)
+    dp["damp"].append(d.damping)
+    if d.tether_stiffness is not None:
+        dp["tether"].append(d.tether_stiffness)
+    elif bag.fabric is not None:
+        # axial stretch of the side wall: E t (circumference) / depth
+        dp["tether"].append(bag.fabric.E * bag.fabric.thickness * 2 * math.pi * r_eff / d.depth)
+    else:
+        _err(
+            cfg,
+            f"bags.{bag.name}.deploy.tether_stiffness",
+            "a deploying bag needs a fabric table or a tether stiffness",
+            "tether_stiffness [N/m]",
+        )
+    return 0.0, Vnom, wall, r_eff, d.depth
+
+
+def _fixed_chamber(bag) -> tuple[float, float, float, float, float]:
+    """(V0, nominal volume, wall area, effective radius, length) of a bag of fixed nominal volume."""
+    radii = [lobe.radius for lobe in bag.lobes]
+    centres = [np.asarray(lobe.center, dtype=float) for lobe in bag.lobes]
+    V_l, A_l = _lobe_union(bag)
+    V0 = bag.volume if bag.volume is not None else V_l
+    wall = (
+        bag.wall_area
+        if bag.wall_area is not None
+        else (A_l if radii else 4 * math.pi * (3 * V0 / (4 * math.pi)) ** (2 / 3))
+    )
+    r_eff = float(np.mean(radii)) if radii else (3 * V0 / (4 * math.pi)) ** (1 / 3)
+    if radii and len(centres) > 1:
+        span = max(float(np.linalg.norm(a - b)) for a in centres for b in centres)
+        length = span + 2 * max(radii)
+    else:
+        length = 2 * r_eff
+    return V0, V0, wall, r_eff, length
+
+
+def _chambers(cfg: Config, bodies: _Bodies) -> tuple[dict, list, list, dict]:
+    """(bag index, lobe bag of each lobe, initial gas temperature of each chamber, kernel fields)."""
     bag_index = {bag.name: i for i, bag in enumerate(cfg.bags)}
     lb_body, lb_local, lb_R, lb_ch, lb_bag = [], [], [], [], []
     ch_V0, ch_wall, ch_pref, ch_comp, ch_sigma, ch_len, ch_T0 = [], [], [], [], [], [], []
     dp = {k: [] for k in ("chamber", "base", "front", "axis", "depth", "Vd", "Vf", "damp", "tether")}
     for c, bag in enumerate(cfg.bags):
-        radii = [lobe.radius for lobe in bag.lobes]
         for lobe in bag.lobes:
-            lb_body.append(body_index[bag.body])
+            lb_body.append(bodies.index[bag.body])
             lb_local.append(lobe.center)
             lb_R.append(lobe.radius)
             lb_ch.append(c)
             lb_bag.append(c)
-        # nominal volume and wall area of merged lobes: spheres minus pairwise lenses
-        V_l = sum(4.0 / 3.0 * math.pi * r**3 for r in radii)
-        A_l = sum(4.0 * math.pi * r**2 for r in radii)
-        centres = [np.asarray(lobe.center, dtype=float) for lobe in bag.lobes]
-        for i in range(len(centres)):
-            for j in range(i + 1, len(centres)):
-                d = float(np.linalg.norm(centres[i] - centres[j]))
-                h1, h2, a2, _x1, _dx1 = lens(d, radii[i], radii[j])
-                if a2 > 0:
-                    V_l -= math.pi * h1**2 * (3 * radii[i] - h1) / 3 + math.pi * h2**2 * (3 * radii[j] - h2) / 3
-                    A_l -= 2 * math.pi * radii[i] * h1 + 2 * math.pi * radii[j] * h2
         if bag.deploy is not None:
-            V0 = 0.0
-            Vnom = bag.deploy.volume_design
-            wall = bag.wall_area if bag.wall_area is not None else 2.0 * math.pi * (3 * Vnom / (4 * math.pi)) ** (2 / 3)
-            r_eff = math.sqrt(wall / (2 * math.pi))
-            length = bag.deploy.depth
-            d = bag.deploy
-            dp["chamber"].append(c)
-            dp["base"].append(body_index[d.base])
-            dp["front"].append(body_index[d.front])
-            ax = np.asarray(d.axis, dtype=float)
-            dp["axis"].append(ax / np.linalg.norm(ax))
-            dp["depth"].append(d.depth)
-            dp["Vd"].append(d.volume_design)
-            dp["Vf"].append(d.volume_folded)
-            dp["damp"].append(d.damping)
-            if d.tether_stiffness is not None:
-                dp["tether"].append(d.tether_stiffness)
-            elif bag.fabric is not None:
-                # axial stretch of the side wall: E t (circumference) / depth
-                dp["tether"].append(bag.fabric.E * bag.fabric.thickness * 2 * math.pi * r_eff / d.depth)
-            else:
-                _err(
-                    cfg,
-                    f"bags.{bag.name}.deploy.tether_stiffness",
-                    "a deploying bag needs a fabric table or a tether stiffness",
-                    "tether_stiffness [N/m]",
-                )
+            V0, Vnom, wall, r_eff, length = _deploying_chamber(cfg, bag, c, bodies, dp)
         else:
-            V0 = bag.volume if bag.volume is not None else V_l
-            Vnom = V0
-            wall = (
-                bag.wall_area
-                if bag.wall_area is not None
-                else (A_l if radii else 4 * math.pi * (3 * V0 / (4 * math.pi)) ** (2 / 3))
-            )
-            r_eff = float(np.mean(radii)) if radii else (3 * V0 / (4 * math.pi)) ** (1 / 3)
-            if radii and len(centres) > 1:
-                span = max(float(np.linalg.norm(a - b)) for a in centres for b in centres)
-                length = span + 2 * max(radii)
-            else:
-                length = 2 * r_eff
+            V0, Vnom, wall, r_eff, length = _fixed_chamber(bag)
         ch_V0.append(V0)
         ch_wall.append(wall)
         ch_pref.append(bag.pressure)
@@ -531,9 +338,34 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
             ch_comp.append(0.0)
             ch_sigma.append(0.0)
         ch_len.append(length)
-    nc = len(cfg.bags)
+    fields = {
+        "lb_body": _i(lb_body),
+        "lb_local": _f(lb_local, (len(lb_body), 3)),
+        "lb_R": _f(lb_R),
+        "lb_chamber": _i(lb_ch),
+        "ch_V0": _f(ch_V0),
+        "ch_wall_area": _f(ch_wall),
+        "ch_pref": _f(ch_pref),
+        "ch_compliance": _f(ch_comp),
+        "ch_sigma": _f(ch_sigma),
+        "ch_length": _f(ch_len),
+        "dp_chamber": _i(dp["chamber"]),
+        "dp_base": _i(dp["base"]),
+        "dp_front": _i(dp["front"]),
+        "dp_axis": _f(dp["axis"], (len(dp["chamber"]), 3)),
+        "dp_depth": _f(dp["depth"]),
+        "dp_Vdesign": _f(dp["Vd"]),
+        "dp_Vfold": _f(dp["Vf"]),
+        "dp_damping": _f(dp["damp"]),
+        "dp_tether": _f(dp["tether"]),
+    }
+    return bag_index, lb_bag, ch_T0, fields
 
-    # ---- surfaces and contact candidates --------------------------------
+
+def _surfaces(cfg: Config, bodies: _Bodies, bag_index: dict, lobes: dict, lb_bag: list) -> tuple[dict, dict]:
+    """(surface index, kernel fields of the surfaces and their rock fields)."""
+    lb_body, lb_local, lb_R = list(lobes["lb_body"]), list(lobes["lb_local"]), list(lobes["lb_R"])
+    pos, Rs = bodies.pos, bodies.Rs
     surface_index = {s.name: i for i, s in enumerate(cfg.surfaces)}
     sf_kind, sf_body, sf_point, sf_normal, sf_R, sf_mu, sf_wh, sf_wk = [], [], [], [], [], [], [], []
     sf_dir, rk_c, rk_R, rk_u, sf_rk_off, sf_rk_n, sf_rk_Rmax, sf_rk_top = [], [], [], [], [], [], [], []
@@ -542,7 +374,7 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
     ]
     for s in cfg.surfaces:
         sf_kind.append(0 if s.kind == "plane" else 1)
-        sf_body.append(body_index[s.body])
+        sf_body.append(bodies.index[s.body])
         point = np.asarray(s.point, dtype=float)
         sf_R.append(s.radius or 0.0)
         sf_mu.append(s.friction)
@@ -568,10 +400,10 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
         ).reshape(-1, 3)
         if s.clearance is not None:
             point = point + _placement(
-                cfg, s, point, n, rel, rocks, body_index, lb_body, lb_bag, lb_R, lobe_world, bag_index, Rs, pos
+                cfg, s, point, n, rel, rocks, bodies.index, lb_body, lb_bag, lb_R, lobe_world, bag_index, Rs, pos
             ) * np.array([0.0, 0.0, 1.0])
         sf_point.append(point)
-        b = body_index[s.body]
+        b = bodies.index[s.body]
         order = np.argsort([x for x, _, _, _ in rocks], kind="stable")
         sf_rk_off.append(len(rk_R))
         sf_rk_n.append(len(rocks))
@@ -582,6 +414,30 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
             rk_u.append(x)
         sf_rk_Rmax.append(max((r for _, _, r, _ in rocks), default=0.0))
         sf_rk_top.append(max((top for _, _, _, top in rocks), default=0.0))
+    fields = {
+        "sf_kind": _i(sf_kind),
+        "sf_body": _i(sf_body),
+        "sf_point": _f(sf_point, (len(sf_kind), 3)),
+        "sf_normal": _f(sf_normal, (len(sf_kind), 3)),
+        "sf_R": _f(sf_R),
+        "sf_mu": _f(sf_mu),
+        "sf_wrap_h": _f(sf_wh),
+        "sf_wrap_k": _f(sf_wk),
+        "sf_dir": _f(sf_dir, (len(sf_kind), 3)),
+        "rk_c": _f(rk_c, (len(rk_R), 3)),
+        "rk_R": _f(rk_R),
+        "rk_u": _f(rk_u),
+        "sf_rk_off": _i(sf_rk_off),
+        "sf_rk_n": _i(sf_rk_n),
+        "sf_rk_Rmax": _f(sf_rk_Rmax),
+        "sf_rk_top": _f(sf_rk_top),
+    }
+    return surface_index, fields
+
+
+def _contact_pairs(cfg: Config, bag_index: dict, surface_index: dict, lb_body, lb_bag, sf_body) -> dict:
+    """Lobe-surface contact candidates, rock contact slots and lobe-lobe pairs (kernel fields)."""
+    nc = len(cfg.bags)
     cs_lobe, cs_surf, cs_event = [], [], []
     imp_bag = bag_index[cfg.impact.bag] if cfg.impact is not None else -1
     imp_surf = surface_index[cfg.impact.surface] if cfg.impact is not None else -1
@@ -617,8 +473,23 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
                 if lb_bag[i] != lb_bag[j] and lb_body[i] != lb_body[j]:
                     cl_i.append(i)
                     cl_j.append(j)
+    return {
+        "cs_lobe": _i(cs_lobe),
+        "cs_surf": _i(cs_surf),
+        "cs_event": _i(cs_event),
+        "cl_i": _i(cl_i),
+        "cl_j": _i(cl_j),
+        "rb_lobe": _i(rb_lobe),
+        "rb_surf": _i(rb_surf),
+        "rb_cs0": _i(rb_cs0),
+        "rb_M": _i(rb_M),
+    }
 
-    # ---- tendons ---------------------------------------------------------
+
+def _tendons(cfg: Config, bodies: _Bodies, marker_index: dict, markers: dict) -> tuple[dict, dict]:
+    """(tendon index, kernel fields): stiffness, initial tension and length, damping, effective mass."""
+    mk_body, mk_local = markers["mk_body"], markers["mk_local"]
+    pos, Rs = bodies.pos, bodies.Rs
     tendon_index = {t.name: i for i, t in enumerate(cfg.tendons)}
     td = {k: [] for k in ("m1", "m2", "k", "T0", "l0", "c", "meff")}
 
@@ -650,10 +521,14 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
         td["T0"].append(k * (L - l0))
         td["l0"].append(L)  # reference length: tension = T0 + k (l - L_init)
         td["c"].append(t.damping)
-        ms = [masses[mk_body[m]] for m in (m1, m2) if modes[mk_body[m]] != 1]
+        ms = [bodies.masses[mk_body[m]] for m in (m1, m2) if bodies.modes[mk_body[m]] != 1]
         td["meff"].append(min(ms) if ms else 1.0)
+    fields = {f"td_{k}": (_i(v) if k in ("m1", "m2") else _f(v)) for k, v in td.items()}
+    return tendon_index, fields
 
-    # ---- gas network -------------------------------------------------------
+
+def _gas_network(cfg: Config, bag_index: dict) -> tuple[dict, dict, dict, dict]:
+    """(orifice, vent, inflator indices, kernel fields of orifices, vents and inflators)."""
     orifice_index = {o.name: i for i, o in enumerate(cfg.orifices)}
     or_a = [bag_index[o.between[0]] for o in cfg.orifices]
     or_b = [bag_index[o.between[1]] for o in cfg.orifices]
@@ -681,8 +556,34 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
         if_md.extend(f.mass_flow)
         temps = f.temperature if isinstance(f.temperature, list) else [f.temperature] * len(f.time)
         if_T.extend(temps)
+    fields = {
+        "or_a": _i(or_a),
+        "or_b": _i(or_b),
+        "or_cda": _f(or_cda),
+        "vt_chamber": _i(vt_ch),
+        "vt_cda": _f(vt_cda),
+        "vt_popen": _f(vt_po),
+        "vt_topen0": _f(vt_to),
+        "vt_ramp": _f(vt_ramp),
+        "if_chamber": _i(if_ch),
+        "if_off": _i(if_off),
+        "if_n": _i(if_n),
+        "if_t": _f(if_t),
+        "if_mdot": _f(if_md),
+        "if_T": _f(if_T),
+    }
+    return orifice_index, vent_index, inflator_index, fields
 
-    # ---- effects -------------------------------------------------------------
+
+def effect_library(model: Model, library=None) -> tuple:
+    """The effect classes a kernel is generated for: the built-ins, then the model's user effects."""
+    if library is not None:
+        return tuple(library)
+    return tuple(BUILTIN_ORDER) + tuple(c for c, _ in model.effects if c not in BUILTIN_ORDER)
+
+
+def _effect_parameters(model: Model, library: tuple) -> tuple[dict, np.ndarray]:
+    """(kernel fields of the effect switches and offsets, parameter vector P)."""
     active = {cls: vals for cls, vals in model.effects}
     eff_active, eff_poff, P = [], [], []
     for cls in library:
@@ -693,102 +594,33 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
             vals = [p.off_value if p.off_value is not None else p.default for p in cls.parameters]
         P.extend(vals)
     P.append(0.0)  # never empty
+    fields = {"eff_active": _i(eff_active), "eff_poff": _i(eff_poff), "eff_soff": _i(np.zeros(len(library)))}
+    return fields, _f(P)
 
-    K = KernelData(
-        b_mass=_f(masses),
-        b_inertia=_f(inertias, (nb, 3)),
-        b_mode=_i(modes),
-        b_axis=_f(axes, (nb, 3)),
-        mk_body=_i(mk_body),
-        mk_local=_f(mk_local, (len(mk_body), 3)),
-        lb_body=_i(lb_body),
-        lb_local=_f(lb_local, (len(lb_body), 3)),
-        lb_R=_f(lb_R),
-        lb_chamber=_i(lb_ch),
-        sf_kind=_i(sf_kind),
-        sf_body=_i(sf_body),
-        sf_point=_f(sf_point, (len(sf_kind), 3)),
-        sf_normal=_f(sf_normal, (len(sf_kind), 3)),
-        sf_R=_f(sf_R),
-        sf_mu=_f(sf_mu),
-        sf_wrap_h=_f(sf_wh),
-        sf_wrap_k=_f(sf_wk),
-        cs_lobe=_i(cs_lobe),
-        cs_surf=_i(cs_surf),
-        cs_event=_i(cs_event),
-        cl_i=_i(cl_i),
-        cl_j=_i(cl_j),
-        ch_V0=_f(ch_V0),
-        ch_wall_area=_f(ch_wall),
-        ch_pref=_f(ch_pref),
-        ch_compliance=_f(ch_comp),
-        ch_sigma=_f(ch_sigma),
-        ch_length=_f(ch_len),
-        dp_chamber=_i(dp["chamber"]),
-        dp_base=_i(dp["base"]),
-        dp_front=_i(dp["front"]),
-        dp_axis=_f(dp["axis"], (len(dp["chamber"]), 3)),
-        dp_depth=_f(dp["depth"]),
-        dp_Vdesign=_f(dp["Vd"]),
-        dp_Vfold=_f(dp["Vf"]),
-        dp_damping=_f(dp["damp"]),
-        dp_tether=_f(dp["tether"]),
-        td_m1=_i(td["m1"]),
-        td_m2=_i(td["m2"]),
-        td_k=_f(td["k"]),
-        td_T0=_f(td["T0"]),
-        td_l0=_f(td["l0"]),
-        td_c=_f(td["c"]),
-        td_meff=_f(td["meff"]),
-        or_a=_i(or_a),
-        or_b=_i(or_b),
-        or_cda=_f(or_cda),
-        vt_chamber=_i(vt_ch),
-        vt_cda=_f(vt_cda),
-        vt_popen=_f(vt_po),
-        vt_topen0=_f(vt_to),
-        vt_ramp=_f(vt_ramp),
-        if_chamber=_i(if_ch),
-        if_off=_i(if_off),
-        if_n=_i(if_n),
-        if_t=_f(if_t),
-        if_mdot=_f(if_md),
-        if_T=_f(if_T),
-        gas=_f([cp, cv, Rg, gam]),
-        amb=_f([pamb, Tamb, pamb / (Rg * Tamb)]),
-        grav=_f(cfg.gravity),
-        eff_active=_i(eff_active),
-        eff_poff=_i(eff_poff),
-        eff_soff=_i(np.zeros(len(library))),
-        sf_dir=_f(sf_dir, (len(sf_kind), 3)),
-        rk_c=_f(rk_c, (len(rk_R), 3)),
-        rk_R=_f(rk_R),
-        rk_u=_f(rk_u),
-        sf_rk_off=_i(sf_rk_off),
-        sf_rk_n=_i(sf_rk_n),
-        sf_rk_Rmax=_f(sf_rk_Rmax),
-        sf_rk_top=_f(sf_rk_top),
-        rb_lobe=_i(rb_lobe),
-        rb_surf=_i(rb_surf),
-        rb_cs0=_i(rb_cs0),
-        rb_M=_i(rb_M),
-    )
 
-    # ---- initial state: bodies, then gas from the initial geometric volume ----
-    ybody = np.zeros(13 * nb)
+def _body_states(bodies: _Bodies) -> np.ndarray:
+    nb = len(bodies.masses)
+    ybody = np.zeros(kn.NB_STATE * nb)
     for b in range(nb):
-        o = 13 * b
-        ybody[o : o + 3] = pos[b]
-        ybody[o + 3 : o + 7] = quats[b]
-        ybody[o + 7 : o + 10] = vel[b]
-        ybody[o + 10 : o + 13] = omegas[b]
+        o = kn.NB_STATE * b
+        ybody[o + kn.BODY_X : o + kn.BODY_X + 3] = bodies.pos[b]
+        ybody[o + kn.BODY_Q : o + kn.BODY_Q + 4] = bodies.quats[b]
+        ybody[o + kn.BODY_V : o + kn.BODY_V + 3] = bodies.vel[b]
+        ybody[o + kn.BODY_W : o + kn.BODY_W + 3] = bodies.omegas[b]
+    return ybody
+
+
+def _gas_states(cfg: Config, K: KernelData, ybody: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(per chamber [m, U] from the initial geometric volume, gas-mass scale [kg] of each chamber)."""
+    _cp, cv, Rg, _gamma = cfg.gas.properties()
+    nc = len(cfg.bags)
     S, Sr = workspace(K)
     Kr0 = make_kernel_data(*K)
-    ytmp = np.concatenate([ybody, np.ones(2 * nc)])
+    ytmp = np.concatenate([ybody, np.ones(kn.NC_STATE * nc)])
     kn.stage_kinematics(0.0, ytmp, Kr0, Sr)
     kn.stage_geometry(0.0, ytmp, Kr0, Sr)
     Vg0 = S.Vg.copy()
-    ygas = np.zeros(2 * nc)
+    ygas = np.zeros(kn.NC_STATE * nc)
     mref = np.zeros(nc)
     for c, bag in enumerate(cfg.bags):
         if not Vg0[c] > 0:
@@ -799,18 +631,21 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
                 "lobes that do not overlap the surfaces so deeply that no volume is left",
             )
         m0 = bag.pressure * Vg0[c] / (Rg * bag.temperature)
-        ygas[2 * c] = m0
-        ygas[2 * c + 1] = m0 * cv * bag.temperature
+        ygas[kn.NC_STATE * c + kn.CH_M] = m0
+        ygas[kn.NC_STATE * c + kn.CH_U] = m0 * cv * bag.temperature
         added = 0.0
         for f in cfg.inflators:
             if f.bag == bag.name:
                 added += float(_trapz(f.mass_flow, f.time))
         mref[c] = max(m0, added)
-    # effect states
-    soff = []
-    yeff, aeff = [], []
-    base = 13 * nb + 2 * nc
-    y_partial = np.concatenate([ybody, ygas])
+    return ygas, mref
+
+
+def _effect_states(model: Model, library: tuple, K: KernelData, y_partial: np.ndarray) -> tuple[list, list, list]:
+    """(state offset of each library effect, initial states and absolute tolerances of the active ones)."""
+    active = {cls: vals for cls, vals in model.effects}
+    soff, yeff, aeff = [], [], []
+    base = y_partial.shape[0]
     for cls in library:
         soff.append(base + sum(len(a) for a in yeff))
         if cls in active:
@@ -818,25 +653,91 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
             if n:
                 yeff.append(np.asarray(cls.initial_states(K, np.asarray(active[cls]), y_partial), dtype=float))
                 aeff.append(np.asarray(cls.state_atol(K, y_partial), dtype=float))
-    K = K._replace(eff_soff=_i(soff))
-    y0 = np.concatenate([ybody, ygas, *yeff]) if yeff else np.concatenate([ybody, ygas])
+    return soff, yeff, aeff
 
-    # absolute tolerances: 1 um, 1e-7 attitude, 10 um/s, 1e-5 rad/s; gas to 1e-7 of its scale
+
+def _tolerances(cfg: Config, y0: np.ndarray, nb: int, mref, ch_T0, aeff) -> np.ndarray:
+    """Absolute tolerances: 1 um, 1e-7 attitude, 10 um/s, 1e-5 rad/s; gas to 1e-7 of its scale."""
+    cv = cfg.gas.properties()[1]
     atol = np.empty_like(y0)
     for b in range(nb):
-        o = 13 * b
-        atol[o : o + 3] = 1e-6
-        atol[o + 3 : o + 7] = 1e-7
-        atol[o + 7 : o + 10] = 1e-5
-        atol[o + 10 : o + 13] = 1e-5
-    for c in range(nc):
-        atol[13 * nb + 2 * c] = 1e-7 * mref[c]
-        atol[13 * nb + 2 * c + 1] = 1e-7 * mref[c] * cv * max(ch_T0[c], 300.0)
+        o = kn.NB_STATE * b
+        atol[o + kn.BODY_X : o + kn.BODY_X + 3] = 1e-6
+        atol[o + kn.BODY_Q : o + kn.BODY_Q + 4] = 1e-7
+        atol[o + kn.BODY_V : o + kn.BODY_V + 3] = 1e-5
+        atol[o + kn.BODY_W : o + kn.BODY_W + 3] = 1e-5
+    for c in range(len(cfg.bags)):
+        o = kn.NB_STATE * nb + kn.NC_STATE * c
+        atol[o + kn.CH_M] = 1e-7 * mref[c]
+        atol[o + kn.CH_U] = 1e-7 * mref[c] * cv * max(ch_T0[c], 300.0)
+    base = kn.NB_STATE * nb + kn.NC_STATE * len(cfg.bags)
     if aeff:
         atol[base:] = np.concatenate(aeff)
+    return atol
+
+
+def _global_fields(cfg: Config) -> dict:
+    cp, cv, Rg, gam = cfg.gas.properties()
+    pamb, Tamb = cfg.ambient.pressure, cfg.ambient.temperature
+    return {
+        "gas": _f([cp, cv, Rg, gam]),
+        "amb": _f([pamb, Tamb, pamb / (Rg * Tamb)]),
+        "grav": _f(cfg.gravity),
+    }
+
+
+def assemble(cfg: Config, model: Model, library=None) -> Problem:
+    """Kernel data, initial state and tolerances of a validated configuration and a model.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated configuration.
+    model : Model
+        The effects and their parameter values.
+    library : sequence of Effect classes, optional
+        The effect library of the kernel (default: :func:`effect_library`).
+
+    Raises
+    ------
+    SchemaError
+        A configuration that validates but cannot be built (coincident tendon ends, a preload that
+        needs a negative rest length, a chamber with no volume left at the start ...).
+    """
+    from . import effects as _effects  # noqa: F401
+
+    library = effect_library(model, library)
+    bodies = _bodies(cfg)
+    nb = len(bodies.masses)
+    marker_index, markers = _markers(cfg, bodies)
+    bag_index, lb_bag, ch_T0, chambers = _chambers(cfg, bodies)
+    surface_index, surfaces = _surfaces(cfg, bodies, bag_index, chambers, lb_bag)
+    pairs = _contact_pairs(cfg, bag_index, surface_index, chambers["lb_body"], lb_bag, surfaces["sf_body"])
+    tendon_index, tendons = _tendons(cfg, bodies, marker_index, markers)
+    orifice_index, vent_index, inflator_index, gas_network = _gas_network(cfg, bag_index)
+    effects, P = _effect_parameters(model, library)
+    K = KernelData(
+        **_body_fields(bodies),
+        **markers,
+        **chambers,
+        **surfaces,
+        **pairs,
+        **tendons,
+        **gas_network,
+        **_global_fields(cfg),
+        **effects,
+    )
+
+    # initial state: bodies, then gas from the initial geometric volume, then effect states
+    ybody = _body_states(bodies)
+    ygas, mref = _gas_states(cfg, K, ybody)
+    soff, yeff, aeff = _effect_states(model, library, K, np.concatenate([ybody, ygas]))
+    K = K._replace(eff_soff=_i(soff))
+    y0 = np.concatenate([ybody, ygas, *yeff]) if yeff else np.concatenate([ybody, ygas])
+    atol = _tolerances(cfg, y0, nb, mref, ch_T0, aeff)
 
     obs_off, n_obs = obs_layout(
-        nb, nc, len(cfg.tendons), len(cfg.surfaces), len(cfg.vents), len(cfg.orifices), len(cfg.inflators)
+        nb, len(cfg.bags), len(cfg.tendons), len(cfg.surfaces), len(cfg.vents), len(cfg.orifices), len(cfg.inflators)
     )
     return Problem(
         cfg,
@@ -846,8 +747,8 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:  # noqa: C901 
         make_kernel_data(*K),
         y0,
         atol,
-        _f(P),
-        body_index,
+        P,
+        bodies.index,
         bag_index,
         tendon_index,
         surface_index,

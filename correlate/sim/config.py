@@ -438,90 +438,17 @@ class Config(_Strict):
     _raw: dict | None = PrivateAttr(default=None)  # raw dict before overrides and expansion
 
     @model_validator(mode="after")
-    def _references(self):  # noqa: C901  (to split: issue 10)
-        bodies = {"world"}
-        for kind, items in (
-            ("bodies", self.bodies),
-            ("bags", self.bags),
-            ("tendons", self.tendons),
-            ("orifices", self.orifices),
-            ("vents", self.vents),
-            ("inflators", self.inflators),
-            ("surfaces", self.surfaces),
-            ("channels", self.channels),
-        ):
-            seen = set()
-            for it in items:
-                if it.name in seen:
-                    raise ValueError(f"{kind}: two entries named {it.name!r}")
-                seen.add(it.name)
-        markers = {}
-        for b in self.bodies:
-            if b.name == "world":
-                raise ValueError("bodies: 'world' is reserved for the fixed frame")
-            bodies.add(b.name)
-            markers[b.name] = {m.name for m in b.markers}
+    def _references(self):
+        """Names are unique per list and every reference names an existing entry."""
+        _unique_names(self)
+        bodies, markers = _body_names(self)
         bags = {b.name for b in self.bags}
-        for b in self.bags:
-            if b.body is not None and b.body not in bodies:
-                raise ValueError(f"bags.{b.name}.body: no body named {b.body!r}")
-            if b.deploy is not None:
-                for key in ("base", "front"):
-                    if getattr(b.deploy, key) not in bodies:
-                        raise ValueError(f"bags.{b.name}.deploy.{key}: no body named {getattr(b.deploy, key)!r}")
-        for t in self.tendons:
-            for key in ("start", "end"):
-                ref = getattr(t, key)
-                body, _, mk = ref.partition(".")
-                if body not in markers or mk not in markers[body]:
-                    raise ValueError(f"tendons.{t.name}.{key}: no marker {ref!r} (expected 'body.marker')")
-        for o in self.orifices:
-            for ref in o.between:
-                if ref not in bags:
-                    raise ValueError(f"orifices.{o.name}.between: no bag named {ref!r}")
-            if o.between[0] == o.between[1]:
-                raise ValueError(f"orifices.{o.name}.between: an orifice joins two different bags")
-        for v in (*self.vents, *self.inflators):
-            if v.bag not in bags:
-                raise ValueError(f"{v.name}.bag: no bag named {v.bag!r}")
-        for s in self.surfaces:
-            if s.body not in bodies:
-                raise ValueError(f"surfaces.{s.name}.body: no body named {s.body!r}")
-            for b in s.bags or ():
-                if b not in bags:
-                    raise ValueError(f"surfaces.{s.name}.bags: no bag named {b!r}")
-        if self.impact is not None:
-            imp = self.impact
-            if imp.body not in bodies:
-                raise ValueError(f"impact.body: no body named {imp.body!r}")
-            if imp.surface not in {s.name for s in self.surfaces}:
-                raise ValueError(f"impact.surface: no surface named {imp.surface!r}")
-            if imp.bag not in bags:
-                raise ValueError(f"impact.bag: no bag named {imp.bag!r}")
-            if imp.payload is not None and imp.payload not in bodies:
-                raise ValueError(f"impact.payload: no body named {imp.payload!r}")
-        tendons = {t.name for t in self.tendons}
-        surfaces = {s.name for s in self.surfaces}
-        vents = {v.name for v in self.vents}
-        for c in self.channels:
-            need = {
-                "specific_force": ("body", bodies),
-                "velocity": ("body", bodies),
-                "displacement": ("body", bodies),
-                "pressure": ("bag", bags),
-                "temperature": ("bag", bags),
-                "volume": ("bag", bags),
-                "gas_mass": ("bag", bags),
-                "tendon_force": ("tendon", tendons),
-                "surface_force": ("surface", surfaces),
-                "vent_mass_flow": ("vent", vents),
-            }.get(c.kind)
-            if need is not None:
-                key, names = need
-                if getattr(c, key) not in names:
-                    raise ValueError(f"channels.{c.name}.{key}: {getattr(c, key)!r} is not a known {key}")
-            if c.kind == "stroke" and self.impact is None:
-                raise ValueError(f"channels.{c.name}: a stroke channel needs an [impact] table")
+        _check_bag_bodies(self, bodies)
+        _check_tendon_markers(self, markers)
+        _check_gas_network(self, bags)
+        _check_surfaces(self, bodies, bags)
+        _check_impact(self, bodies, bags)
+        _check_channels(self, bodies, bags)
         return self
 
     # convenient look-ups
@@ -530,6 +457,116 @@ class Config(_Strict):
 
     def body(self, name: str) -> Body:
         return next(b for b in self.bodies if b.name == name)
+
+
+def _unique_names(cfg: Config) -> None:
+    for kind, items in (
+        ("bodies", cfg.bodies),
+        ("bags", cfg.bags),
+        ("tendons", cfg.tendons),
+        ("orifices", cfg.orifices),
+        ("vents", cfg.vents),
+        ("inflators", cfg.inflators),
+        ("surfaces", cfg.surfaces),
+        ("channels", cfg.channels),
+    ):
+        seen = set()
+        for it in items:
+            if it.name in seen:
+                raise ValueError(f"{kind}: two entries named {it.name!r}")
+            seen.add(it.name)
+
+
+def _body_names(cfg: Config) -> tuple[set, dict]:
+    """(body names with "world", marker names of each body)."""
+    bodies = {"world"}
+    markers = {}
+    for b in cfg.bodies:
+        if b.name == "world":
+            raise ValueError("bodies: 'world' is reserved for the fixed frame")
+        bodies.add(b.name)
+        markers[b.name] = {m.name for m in b.markers}
+    return bodies, markers
+
+
+def _check_bag_bodies(cfg: Config, bodies: set) -> None:
+    for b in cfg.bags:
+        if b.body is not None and b.body not in bodies:
+            raise ValueError(f"bags.{b.name}.body: no body named {b.body!r}")
+        if b.deploy is not None:
+            for key in ("base", "front"):
+                if getattr(b.deploy, key) not in bodies:
+                    raise ValueError(f"bags.{b.name}.deploy.{key}: no body named {getattr(b.deploy, key)!r}")
+
+
+def _check_tendon_markers(cfg: Config, markers: dict) -> None:
+    for t in cfg.tendons:
+        for key in ("start", "end"):
+            ref = getattr(t, key)
+            body, _, mk = ref.partition(".")
+            if body not in markers or mk not in markers[body]:
+                raise ValueError(f"tendons.{t.name}.{key}: no marker {ref!r} (expected 'body.marker')")
+
+
+def _check_gas_network(cfg: Config, bags: set) -> None:
+    for o in cfg.orifices:
+        for ref in o.between:
+            if ref not in bags:
+                raise ValueError(f"orifices.{o.name}.between: no bag named {ref!r}")
+        if o.between[0] == o.between[1]:
+            raise ValueError(f"orifices.{o.name}.between: an orifice joins two different bags")
+    for v in (*cfg.vents, *cfg.inflators):
+        if v.bag not in bags:
+            raise ValueError(f"{v.name}.bag: no bag named {v.bag!r}")
+
+
+def _check_surfaces(cfg: Config, bodies: set, bags: set) -> None:
+    for s in cfg.surfaces:
+        if s.body not in bodies:
+            raise ValueError(f"surfaces.{s.name}.body: no body named {s.body!r}")
+        for b in s.bags or ():
+            if b not in bags:
+                raise ValueError(f"surfaces.{s.name}.bags: no bag named {b!r}")
+
+
+def _check_impact(cfg: Config, bodies: set, bags: set) -> None:
+    imp = cfg.impact
+    if imp is None:
+        return
+    if imp.body not in bodies:
+        raise ValueError(f"impact.body: no body named {imp.body!r}")
+    if imp.surface not in {s.name for s in cfg.surfaces}:
+        raise ValueError(f"impact.surface: no surface named {imp.surface!r}")
+    if imp.bag not in bags:
+        raise ValueError(f"impact.bag: no bag named {imp.bag!r}")
+    if imp.payload is not None and imp.payload not in bodies:
+        raise ValueError(f"impact.payload: no body named {imp.payload!r}")
+
+
+def _check_channels(cfg: Config, bodies: set, bags: set) -> None:
+    tendons = {t.name for t in cfg.tendons}
+    surfaces = {s.name for s in cfg.surfaces}
+    vents = {v.name for v in cfg.vents}
+    need_of_kind = {
+        "specific_force": ("body", bodies),
+        "velocity": ("body", bodies),
+        "displacement": ("body", bodies),
+        "pressure": ("bag", bags),
+        "temperature": ("bag", bags),
+        "volume": ("bag", bags),
+        "gas_mass": ("bag", bags),
+        "tendon_force": ("tendon", tendons),
+        "surface_force": ("surface", surfaces),
+        "vent_mass_flow": ("vent", vents),
+    }
+    for c in cfg.channels:
+        need = need_of_kind.get(c.kind)
+        if need is not None:
+            key, names = need
+            if getattr(c, key) not in names:
+                raise ValueError(f"channels.{c.name}.{key}: {getattr(c, key)!r} is not a known {key}")
+        if c.kind == "stroke" and cfg.impact is None:
+            raise ValueError(f"channels.{c.name}: a stroke channel needs an [impact] table")
 
 
 # --------------------------------------------------------------------------

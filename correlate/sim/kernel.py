@@ -8,16 +8,22 @@ model's effects::
       -> [effect gas hooks] -> flows -> forces -> [effect force hooks]
       -> dynamics -> (record)
 
-Every stage reads the kernel data ``K`` (a namedtuple of arrays built from the
-configuration, :mod:`correlate.sim.assemble`) and reads/writes the shared
-workspace ``S`` (a namedtuple of arrays: pressures, contact areas, forces ...).
-Effects communicate with the core only through ``S``; they never call each
-other.
+Every stage reads the kernel data ``K`` (a numba structure of arrays built from
+the configuration by :mod:`correlate.sim.assemble`; its fields are listed once,
+in :data:`correlate.sim.structs.KD_SPEC`) and reads/writes the shared
+workspace ``S`` (a numba structure of arrays: pressures, contact areas,
+forces ...; :data:`correlate.sim.structs.WS_SPEC`).  Both are structrefs,
+passed by reference; the pure-Python reference (:mod:`correlate.sim.reference`)
+runs the same stages on namedtuples of the same arrays.  Effects communicate
+with the core only through ``S``; they never call each other.
 
-State vector ``y`` (SI units): per body ``[x(3), q(4), v(3), w_body(3)]``
-(position, attitude quaternion w-x-y-z, velocity, body-frame angular velocity),
-then per chamber ``[m, U]`` (gas mass [kg], internal energy U = m cv T [J]),
-then the states of effects that have any.
+State vector ``y`` (SI units): per body ``b`` a block of :data:`NB_STATE` states
+starting at :func:`body_offset` ``(b)``: position at ``+BODY_X`` (3),
+attitude quaternion w-x-y-z at ``+BODY_Q`` (4), velocity at ``+BODY_V`` (3),
+body-frame angular velocity at ``+BODY_W`` (3); then per chamber ``c`` a block
+of :data:`NC_STATE` at :func:`chamber_offset` ``(nb, c)``: gas mass [kg] at
+``+CH_M``, internal energy U = m cv T [J] at ``+CH_U``; then the states of
+effects that have any (``K.eff_soff``).
 
 Chamber volume law: ``V = Vg + C (p - p_ref)`` with ``Vg`` the geometric volume
 (nominal volume minus cap and lens losses, or the deployment law) and ``C``
@@ -38,7 +44,15 @@ from .gasflow import orifice_mdot
 from .geometry import PI, cap_area, cap_volume, lens
 
 NB_STATE = 13  # states per rigid body
+BODY_X, BODY_Q, BODY_V, BODY_W = 0, 3, 7, 10  # position, quaternion, velocity, body angular velocity
 NC_STATE = 2  # states per chamber
+CH_M, CH_U = 0, 1  # gas mass, internal energy
+
+# one output row (stage_record): per body a block of OBS_BODY values, per chamber OBS_CHAMBER
+OBS_BODY = 13
+OBS_SF, OBS_V, OBS_X, OBS_Q = 0, 3, 6, 9  # specific force, velocity, position, quaternion
+OBS_CHAMBER = 4
+OBS_P, OBS_T, OBS_VOL, OBS_M = 0, 1, 2, 3  # pressure, temperature, volume, gas mass
 
 # status codes returned by the integrator
 ST_TEND = 0  # reached t_end
@@ -52,6 +66,18 @@ ST_CONTACTS = -4  # more rocks touch one lobe than it has contact slots
 # indices into the event array ``ev``
 EV_HAD, EV_IN, EV_TC, EV_TS, EV_NFEV, EV_NREJ, EV_TSTOP = 0, 1, 2, 3, 4, 5, 6
 EV_SIZE = 8
+
+
+@njit(cache=True)
+def body_offset(b):
+    """Index of body ``b``'s first state in ``y``."""
+    return NB_STATE * b
+
+
+@njit(cache=True)
+def chamber_offset(nb, c):
+    """Index of chamber ``c``'s first state in ``y`` (after the ``nb`` body blocks)."""
+    return NB_STATE * nb + NC_STATE * c
 
 
 @njit(cache=True)
@@ -134,15 +160,17 @@ def apply_contact_force(K, S, k, Fn):
 def stage_kinematics(t, y, K, S):
     nb = K.b_mass.shape[0]
     for b in range(nb):
-        o = NB_STATE * b
-        quat_to_R(y[o + 3], y[o + 4], y[o + 5], y[o + 6], S.R[b])
+        o = body_offset(b)
+        q = o + BODY_Q
+        quat_to_R(y[q], y[q + 1], y[q + 2], y[q + 3], S.R[b])
         R = S.R[b]
         for i in range(3):
-            S.xb[b, i] = y[o + i]
-            S.vb[b, i] = y[o + 7 + i]
+            S.xb[b, i] = y[o + BODY_X + i]
+            S.vb[b, i] = y[o + BODY_V + i]
         # world angular velocity w = R w_body
+        w = o + BODY_W
         for i in range(3):
-            S.wb[b, i] = R[i, 0] * y[o + 10] + R[i, 1] * y[o + 11] + R[i, 2] * y[o + 12]
+            S.wb[b, i] = R[i, 0] * y[w] + R[i, 1] * y[w + 1] + R[i, 2] * y[w + 2]
             S.F[b, i] = 0.0
             S.Tq[b, i] = 0.0
     for m in range(K.mk_body.shape[0]):
@@ -261,14 +289,12 @@ def stage_rocks(K, S, gap):
 
 
 @njit(cache=True)
-def stage_geometry(t, y, K, S):  # noqa: C901  (to split: issue 10)
-    """Contact geometry, geometric chamber volumes Vg and their rates dVg/dt."""
-    nc = K.ch_V0.shape[0]
-    for c in range(nc):
+def _reset_geometry(K, S):
+    """Nominal volumes, zero rates and compliances, unit factors (effects change them every evaluation)."""
+    for c in range(K.ch_V0.shape[0]):
         S.Vg[c] = K.ch_V0[c]
         S.dVg[c] = 0.0
         S.C[c] = 0.0
-    # factors effects may change (reset every evaluation)
     for i in range(K.or_a.shape[0]):
         S.or_cdf[i] = 1.0
     for i in range(K.vt_chamber.shape[0]):
@@ -276,95 +302,118 @@ def stage_geometry(t, y, K, S):  # noqa: C901  (to split: issue 10)
     for i in range(K.td_k.shape[0]):
         S.td_kf[i] = 1.0
         S.td_c[i] = K.td_c[i]
-    vrel = np.empty(3)
-    gap = 1e300
-    # lobe against surface (plane or rigid sphere); rock contact slots follow the fixed pairs
+
+
+@njit(cache=True)
+def _contact_plane(K, S, k, l, s, gap):
+    """Lobe ``l`` against plane ``s`` (contact ``k``): cap geometry, volume loss, slip.  Returns the event gap [m]."""
+    R = K.lb_R[l]
+    c = K.lb_chamber[l]
+    # distance of the lobe centre along the surface normal
+    d = 0.0
+    dd = 0.0
+    for i in range(3):
+        d += (S.lb_x[l, i] - S.sf_x[s, i]) * S.sf_n[s, i]
+    for i in range(3):
+        S.cs_n[k, i] = S.sf_n[s, i]
+        S.cs_pt[k, i] = S.lb_x[l, i] - d * S.sf_n[s, i]
+    # rate of d: lobe velocity minus velocity of the plane's material point under the lobe
+    point_velocity(S, K.sf_body[s], S.cs_pt[k], S.cs_vt[k])
+    for i in range(3):
+        dd += (S.lb_v[l, i] - S.cs_vt[k, i]) * S.sf_n[s, i]
+    h = R - d
+    if K.cs_event[k] and h > -gap:
+        gap = -h
+    if h > 0.0:
+        A = cap_area(h, R)
+        S.Vg[c] -= cap_volume(h, R)
+        S.dVg[c] -= A * (-dd)
+        S.cs_h[k] = h
+        S.cs_hdot[k] = -dd
+        S.cs_A[k] = A
+        S.cs_Adot[k] = 2.0 * PI * (R - h) * (-dd)
+        S.cs_dVdh[k] = A
+    # tangential relative velocity at the contact point
+    vn = 0.0
+    for i in range(3):
+        S.cs_vt[k, i] = S.lb_v[l, i] - S.cs_vt[k, i]
+    for i in range(3):
+        vn += S.cs_vt[k, i] * S.sf_n[s, i]
+    for i in range(3):
+        S.cs_vt[k, i] -= vn * S.sf_n[s, i]
+    return gap
+
+
+@njit(cache=True)
+def _contact_sphere(K, S, k, l, s, gap):
+    """Lobe ``l`` against rigid sphere ``s`` (contact ``k``): lens geometry, volume loss, slip.  Returns the gap [m]."""
+    R = K.lb_R[l]
+    c = K.lb_chamber[l]
+    Rs = K.sf_R[s]
+    dx = S.lb_x[l, 0] - S.sf_x[s, 0]
+    dy = S.lb_x[l, 1] - S.sf_x[s, 1]
+    dz = S.lb_x[l, 2] - S.sf_x[s, 2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if d < 1e-12:
+        d = 1e-12
+    S.cs_n[k, 0] = dx / d
+    S.cs_n[k, 1] = dy / d
+    S.cs_n[k, 2] = dz / d
+    vr0 = S.lb_v[l, 0] - S.sf_v[s, 0]
+    vr1 = S.lb_v[l, 1] - S.sf_v[s, 1]
+    vr2 = S.lb_v[l, 2] - S.sf_v[s, 2]
+    dd = (vr0 * dx + vr1 * dy + vr2 * dz) / d
+    if K.cs_event[k] and (R + Rs - d) > -gap:
+        gap = d - R - Rs
+    h1, h2, a2, x1, dx1 = lens(d, R, Rs)
+    for i in range(3):
+        S.cs_pt[k, i] = S.lb_x[l, i] - x1 * S.cs_n[k, i]
+    if a2 > 0.0 and d < R + Rs:
+        A = PI * a2
+        S.Vg[c] -= cap_volume(h1, R) + cap_volume(h2, Rs)
+        S.dVg[c] -= A * (-dd)
+        S.cs_h[k] = R + Rs - d
+        S.cs_hdot[k] = -dd
+        S.cs_A[k] = A
+        # d(pi a^2)/dt with a^2 = R^2 - x1^2
+        S.cs_Adot[k] = -2.0 * PI * x1 * dx1 * dd
+        S.cs_dVdh[k] = A
+    point_velocity(S, K.sf_body[s], S.cs_pt[k], S.cs_vt[k])
+    vn = 0.0
+    for i in range(3):
+        S.cs_vt[k, i] = S.lb_v[l, i] - S.cs_vt[k, i]
+        vn += S.cs_vt[k, i] * S.cs_n[k, i]
+    for i in range(3):
+        S.cs_vt[k, i] -= vn * S.cs_n[k, i]
+    return gap
+
+
+@njit(cache=True)
+def stage_lobe_surfaces(K, S, gap):
+    """Fixed lobe-surface pairs (planes and rigid spheres; the rock slots after them are stage_rocks').
+
+    Returns the event gap [m]: the smallest clearance of an event contact (negative in contact).
+    """
     ncs = K.cs_lobe.shape[0] if K.rb_lobe.shape[0] == 0 else K.rb_cs0[0]
     for k in range(ncs):
         l = K.cs_lobe[k]
         s = K.cs_surf[k]
-        R = K.lb_R[l]
-        c = K.lb_chamber[l]
         S.cs_A[k] = 0.0
         S.cs_h[k] = 0.0
         S.cs_hdot[k] = 0.0
-        for i in range(3):
-            vrel[i] = S.lb_v[l, i] - S.sf_v[s, i]
         if K.sf_kind[s] == 0:
-            # plane: distance of the lobe centre along the surface normal
-            d = 0.0
-            dd = 0.0
-            for i in range(3):
-                d += (S.lb_x[l, i] - S.sf_x[s, i]) * S.sf_n[s, i]
-            for i in range(3):
-                S.cs_n[k, i] = S.sf_n[s, i]
-                S.cs_pt[k, i] = S.lb_x[l, i] - d * S.sf_n[s, i]
-            # rate of d: lobe velocity minus velocity of the plane's material point under the lobe
-            point_velocity(S, K.sf_body[s], S.cs_pt[k], S.cs_vt[k])
-            for i in range(3):
-                dd += (S.lb_v[l, i] - S.cs_vt[k, i]) * S.sf_n[s, i]
-            h = R - d
-            if K.cs_event[k] and h > -gap:
-                gap = -h
-            if h > 0.0:
-                A = cap_area(h, R)
-                S.Vg[c] -= cap_volume(h, R)
-                S.dVg[c] -= A * (-dd)
-                S.cs_h[k] = h
-                S.cs_hdot[k] = -dd
-                S.cs_A[k] = A
-                S.cs_Adot[k] = 2.0 * PI * (R - h) * (-dd)
-                S.cs_dVdh[k] = A
-            # tangential relative velocity at the contact point
-            vn = 0.0
-            for i in range(3):
-                S.cs_vt[k, i] = S.lb_v[l, i] - S.cs_vt[k, i]
-            for i in range(3):
-                vn += S.cs_vt[k, i] * S.sf_n[s, i]
-            for i in range(3):
-                S.cs_vt[k, i] -= vn * S.sf_n[s, i]
+            gap = _contact_plane(K, S, k, l, s, gap)
         else:
-            # rigid sphere: lens intersection with the lobe
-            Rs = K.sf_R[s]
-            dx = S.lb_x[l, 0] - S.sf_x[s, 0]
-            dy = S.lb_x[l, 1] - S.sf_x[s, 1]
-            dz = S.lb_x[l, 2] - S.sf_x[s, 2]
-            d = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if d < 1e-12:
-                d = 1e-12
-            S.cs_n[k, 0] = dx / d
-            S.cs_n[k, 1] = dy / d
-            S.cs_n[k, 2] = dz / d
-            dd = (vrel[0] * dx + vrel[1] * dy + vrel[2] * dz) / d
-            if K.cs_event[k] and (R + Rs - d) > -gap:
-                gap = d - R - Rs
-            h1, h2, a2, x1, dx1 = lens(d, R, Rs)
-            for i in range(3):
-                S.cs_pt[k, i] = S.lb_x[l, i] - x1 * S.cs_n[k, i]
-            if a2 > 0.0 and d < R + Rs:
-                A = PI * a2
-                S.Vg[c] -= cap_volume(h1, R) + cap_volume(h2, Rs)
-                S.dVg[c] -= A * (-dd)
-                S.cs_h[k] = R + Rs - d
-                S.cs_hdot[k] = -dd
-                S.cs_A[k] = A
-                # d(pi a^2)/dt with a^2 = R^2 - x1^2
-                S.cs_Adot[k] = -2.0 * PI * x1 * dx1 * dd
-                S.cs_dVdh[k] = A
-            point_velocity(S, K.sf_body[s], S.cs_pt[k], S.cs_vt[k])
-            vn = 0.0
-            for i in range(3):
-                S.cs_vt[k, i] = S.lb_v[l, i] - S.cs_vt[k, i]
-                vn += S.cs_vt[k, i] * S.cs_n[k, i]
-            for i in range(3):
-                S.cs_vt[k, i] -= vn * S.cs_n[k, i]
+            gap = _contact_sphere(K, S, k, l, s, gap)
         if S.cs_A[k] == 0.0:
             S.cs_Adot[k] = 0.0
             S.cs_dVdh[k] = 0.0
-    if K.rb_lobe.shape[0] > 0:
-        gap = stage_rocks(K, S, gap)
-    S.gap[0] = gap
-    # lobe against lobe of another bag
+    return gap
+
+
+@njit(cache=True)
+def stage_lobe_lobe(K, S):
+    """Lobes of different bags: each loses its cap beyond the intersection plane."""
     for k in range(K.cl_i.shape[0]):
         i1 = K.cl_i[k]
         i2 = K.cl_j[k]
@@ -402,7 +451,11 @@ def stage_geometry(t, y, K, S):  # noqa: C901  (to split: issue 10)
         S.Vg[c2] -= cap_volume(h2, R2)
         S.dVg[c1] += A * dx1 * dd
         S.dVg[c2] += A * (1.0 - dx1) * dd
-    # deploying bags: volume follows the distance of the front from the base
+
+
+@njit(cache=True)
+def stage_deployment(K, S):
+    """Deploying bags: the volume follows the distance of the front from the base."""
     for j in range(K.dp_chamber.shape[0]):
         c = K.dp_chamber[j]
         bf = K.dp_front[j]
@@ -423,6 +476,22 @@ def stage_geometry(t, y, K, S):  # noqa: C901  (to split: issue 10)
 
 
 @njit(cache=True)
+def stage_geometry(t, y, K, S):
+    """Contact geometry, geometric chamber volumes Vg and their rates dVg/dt.
+
+    Order: reset, lobe-surface pairs, rock slots, lobe-lobe pairs, deployment (the volume
+    losses are summed in this order).
+    """
+    _reset_geometry(K, S)
+    gap = stage_lobe_surfaces(K, S, 1e300)
+    if K.rb_lobe.shape[0] > 0:
+        gap = stage_rocks(K, S, gap)
+    S.gap[0] = gap
+    stage_lobe_lobe(K, S)
+    stage_deployment(K, S)
+
+
+@njit(cache=True)
 def stage_gas_state(t, y, K, S):
     """Pressure and temperature from gas mass, internal energy and volume law."""
     nb = K.b_mass.shape[0]
@@ -431,9 +500,9 @@ def stage_gas_state(t, y, K, S):
     Rg = K.gas[2]
     ok = True
     for c in range(K.ch_V0.shape[0]):
-        o = NB_STATE * nb + NC_STATE * c
-        m = y[o]
-        U = y[o + 1]
+        o = chamber_offset(nb, c)
+        m = y[o + CH_M]
+        U = y[o + CH_U]
         S.m[c] = m
         S.U[c] = U
         if not (m > 0.0 and U > 0.0):
@@ -517,15 +586,15 @@ def stage_flows(t, y, dy, K, S):
         S.mdot[c] += md
         S.edot[c] += cp * Tin * md
     for c in range(K.ch_V0.shape[0]):
-        o = NB_STATE * nb + NC_STATE * c
+        o = chamber_offset(nb, c)
         p = S.p[c]
         H = S.edot[c]
         C = S.C[c]
         dp = ((g - 1.0) * H - g * p * S.dVg[c]) / (S.V[c] + g * p * C)
         dV = S.dVg[c] + C * dp
         S.dp[c] = dp
-        dy[o] = S.mdot[c]
-        dy[o + 1] = H - p * dV
+        dy[o + CH_M] = S.mdot[c]
+        dy[o + CH_U] = H - p * dV
 
 
 @njit(cache=True)
@@ -617,8 +686,8 @@ def stage_dynamics(t, y, dy, K, S):
     nb = K.b_mass.shape[0]
     g = K.grav
     for b in range(nb):
-        o = NB_STATE * b
-        for i in range(13):
+        o = body_offset(b)
+        for i in range(NB_STATE):
             dy[o + i] = 0.0
         mode = K.b_mode[b]
         if mode == 1:  # fixed
@@ -627,18 +696,18 @@ def stage_dynamics(t, y, dy, K, S):
             continue
         m = K.b_mass[b]
         for i in range(3):
-            dy[o + i] = y[o + 7 + i]
+            dy[o + BODY_X + i] = y[o + BODY_V + i]
         if mode == 2:  # translation along one world axis only
             ax = K.b_axis[b]
             fa = (S.F[b, 0] / m + g[0]) * ax[0] + (S.F[b, 1] / m + g[1]) * ax[1] + (S.F[b, 2] / m + g[2]) * ax[2]
             for i in range(3):
                 S.acc[b, i] = fa * ax[i]
-                dy[o + 7 + i] = fa * ax[i]
+                dy[o + BODY_V + i] = fa * ax[i]
             continue
         for i in range(3):
             a = S.F[b, i] / m + g[i]
             S.acc[b, i] = a
-            dy[o + 7 + i] = a
+            dy[o + BODY_V + i] = a
         R = S.R[b]
         # body-frame torque and Euler's equations with principal inertia
         tb0 = R[0, 0] * S.Tq[b, 0] + R[1, 0] * S.Tq[b, 1] + R[2, 0] * S.Tq[b, 2]
@@ -647,20 +716,22 @@ def stage_dynamics(t, y, dy, K, S):
         I0 = K.b_inertia[b, 0]
         I1 = K.b_inertia[b, 1]
         I2 = K.b_inertia[b, 2]
-        w0 = y[o + 10]
-        w1 = y[o + 11]
-        w2 = y[o + 12]
-        dy[o + 10] = (tb0 - (I2 - I1) * w1 * w2) / I0
-        dy[o + 11] = (tb1 - (I0 - I2) * w2 * w0) / I1
-        dy[o + 12] = (tb2 - (I1 - I0) * w0 * w1) / I2
-        q0 = y[o + 3]
-        q1 = y[o + 4]
-        q2 = y[o + 5]
-        q3 = y[o + 6]
-        dy[o + 3] = 0.5 * (-q1 * w0 - q2 * w1 - q3 * w2)
-        dy[o + 4] = 0.5 * (q0 * w0 + q2 * w2 - q3 * w1)
-        dy[o + 5] = 0.5 * (q0 * w1 + q3 * w0 - q1 * w2)
-        dy[o + 6] = 0.5 * (q0 * w2 + q1 * w1 - q2 * w0)
+        ow = o + BODY_W
+        w0 = y[ow]
+        w1 = y[ow + 1]
+        w2 = y[ow + 2]
+        dy[ow] = (tb0 - (I2 - I1) * w1 * w2) / I0
+        dy[ow + 1] = (tb1 - (I0 - I2) * w2 * w0) / I1
+        dy[ow + 2] = (tb2 - (I1 - I0) * w0 * w1) / I2
+        oq = o + BODY_Q
+        q0 = y[oq]
+        q1 = y[oq + 1]
+        q2 = y[oq + 2]
+        q3 = y[oq + 3]
+        dy[oq] = 0.5 * (-q1 * w0 - q2 * w1 - q3 * w2)
+        dy[oq + 1] = 0.5 * (q0 * w0 + q2 * w2 - q3 * w1)
+        dy[oq + 2] = 0.5 * (q0 * w1 + q3 * w0 - q1 * w2)
+        dy[oq + 3] = 0.5 * (q0 * w2 + q1 * w1 - q2 * w0)
 
 
 @njit(cache=True)
@@ -669,20 +740,20 @@ def stage_record(t, y, K, S, row):
     nb = K.b_mass.shape[0]
     j = 0
     for b in range(nb):
-        o = NB_STATE * b
+        o = body_offset(b)
         for i in range(3):
-            row[j + i] = S.acc[b, i] - K.grav[i]  # specific force (what an accelerometer reads)
-            row[j + 3 + i] = y[o + 7 + i]
-            row[j + 6 + i] = y[o + i]
+            row[j + OBS_SF + i] = S.acc[b, i] - K.grav[i]  # specific force (what an accelerometer reads)
+            row[j + OBS_V + i] = y[o + BODY_V + i]
+            row[j + OBS_X + i] = y[o + BODY_X + i]
         for i in range(4):
-            row[j + 9 + i] = y[o + 3 + i]
-        j += 13
+            row[j + OBS_Q + i] = y[o + BODY_Q + i]
+        j += OBS_BODY
     for c in range(K.ch_V0.shape[0]):
-        row[j] = S.p[c]
-        row[j + 1] = S.T[c]
-        row[j + 2] = S.V[c]
-        row[j + 3] = S.m[c]
-        j += 4
+        row[j + OBS_P] = S.p[c]
+        row[j + OBS_T] = S.T[c]
+        row[j + OBS_VOL] = S.V[c]
+        row[j + OBS_M] = S.m[c]
+        j += OBS_CHAMBER
     for k in range(K.td_k.shape[0]):
         row[j] = S.td_T[k]
         j += 1
@@ -702,216 +773,16 @@ def stage_record(t, y, K, S, row):
     row[j] = S.gap[0]
 
 
-# Dormand-Prince 5(4) with FSAL, max-norm error control (so that a state whose
-# error is identically zero never changes the step sequence), cubic Hermite
-# dense output at the sample times, and event location of first contact and
-# separation by bisection on the dense output.  Pasted into each generated
-# kernel module after its ``rhs`` (so that numba compiles them together).
-INTEGRATOR_SOURCE = '''
-_A21 = 1.0 / 5.0
-_A31, _A32 = 3.0 / 40.0, 9.0 / 40.0
-_A41, _A42, _A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
-_A51, _A52, _A53, _A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
-_A61, _A62, _A63, _A64, _A65 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
-_B1, _B3, _B4, _B5, _B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
-_E1 = 71.0 / 57600.0
-_E3 = -71.0 / 16695.0
-_E4 = 71.0 / 1920.0
-_E5 = -17253.0 / 339200.0
-_E6 = 22.0 / 525.0
-_E7 = -1.0 / 40.0
+@njit(cache=True)
+def rhs_core(t, y, dy, K, S, P):
+    """Right-hand side of the core equations, without effect hooks (the stages in their order).
 
-
-@njit(cache=_CACHE)
-def _hermite(y0, f0, y1, f1, h, th, out):
-    h00 = 2.0 * th ** 3 - 3.0 * th ** 2 + 1.0
-    h10 = th ** 3 - 2.0 * th ** 2 + th
-    h01 = -2.0 * th ** 3 + 3.0 * th ** 2
-    h11 = th ** 3 - th ** 2
-    for i in range(y0.shape[0]):
-        out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
-
-
-@njit(cache=_CACHE)
-def _gap_at(t0, h, th, y0, f0, y1, f1, K, S, P, yt, ft):
-    _hermite(y0, f0, y1, f1, h, th, yt)
-    rhs(t0 + th * h, yt, ft, K, S, P)
-    return S.gap[0]
-
-
-@njit(cache=_CACHE)
-def _locate(t0, h, y0, f0, y1, f1, K, S, P, yt, ft, want_negative):
-    lo = 0.0
-    hi = 1.0
-    for it in range(40):
-        mid = 0.5 * (lo + hi)
-        gm = _gap_at(t0, h, mid, y0, f0, y1, f1, K, S, P, yt, ft)
-        if (gm < 0.0) == want_negative:
-            hi = mid
-        else:
-            lo = mid
-    _hermite(y0, f0, y1, f1, h, hi, yt)
-    return t0 + hi * h
-
-
-@njit(cache=_CACHE)
-def integrate(y, f, t, t_end, h, K, S, P, rtol, atol, hmax, max_steps,
-              ts_out, obs, iout, ev, y_events, post, stop_on_rebound, eb, ep, eax):
-    """Advance from t to t_end (or the end of the rebound).  Returns
-    (status, t, h, iout, nsteps)."""
-    n = y.shape[0]
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    k5 = np.empty(n)
-    k6 = np.empty(n)
-    k7 = np.empty(n)
-    yt = np.empty(n)
-    ft = np.empty(n)
-    y1 = np.empty(n)
-    ytmp = np.empty(n)
-    row = np.empty(obs.shape[1])
-    nv = K.vt_chamber.shape[0]
-    pprev = np.empty(K.ch_V0.shape[0])
-    nsteps = 0
-    hmin = 1e-14 * max(1.0, abs(t_end))
-    if ev[EV_NFEV] == 0.0:
-        S.flag[0] = 0
-        rhs(t, y, f, K, S, P)
-        ev[EV_NFEV] = 1.0
-        if S.flag[0] == 2:
-            return ST_CONTACTS, t, h, iout, nsteps
-        if S.flag[0] != 0:
-            return ST_VOLUME, t, h, iout, nsteps
-        # samples at or before the start
-        while iout < ts_out.shape[0] and ts_out[iout] <= t:
-            stage_record(t, y, K, S, row)
-            for i in range(row.shape[0]):
-                obs[iout, i] = row[i]
-            iout += 1
-        ev[EV_IN] = 1.0 if S.gap[0] < 0.0 else 0.0
-        ev[EV_HAD] = ev[EV_IN]
-        if ev[EV_HAD] > 0.0:
-            ev[EV_TC] = t
-            for i in range(n):
-                y_events[0, i] = y[i]
-    for c in range(pprev.shape[0]):
-        pprev[c] = S.p[c]
-    tstop = t_end
-    if ev[EV_TSTOP] > 0.0 and ev[EV_TSTOP] < tstop:
-        tstop = ev[EV_TSTOP]
-    while nsteps < max_steps:
-        if t >= tstop * (1.0 - 1e-15):
-            if ev[EV_TSTOP] > 0.0 and tstop == ev[EV_TSTOP]:
-                return ST_REBOUND, t, h, iout, nsteps
-            return ST_TEND, t, h, iout, nsteps
-        if h > hmax:
-            h = hmax
-        if t + h > tstop:
-            h = tstop - t
-        if h < hmin:
-            return ST_HMIN, t, h, iout, nsteps
-        S.flag[0] = 0
-        for i in range(n):
-            ytmp[i] = y[i] + h * _A21 * f[i]
-        rhs(t + h / 5.0, ytmp, k2, K, S, P)
-        for i in range(n):
-            ytmp[i] = y[i] + h * (_A31 * f[i] + _A32 * k2[i])
-        rhs(t + 3.0 * h / 10.0, ytmp, k3, K, S, P)
-        for i in range(n):
-            ytmp[i] = y[i] + h * (_A41 * f[i] + _A42 * k2[i] + _A43 * k3[i])
-        rhs(t + 4.0 * h / 5.0, ytmp, k4, K, S, P)
-        for i in range(n):
-            ytmp[i] = y[i] + h * (_A51 * f[i] + _A52 * k2[i] + _A53 * k3[i] + _A54 * k4[i])
-        rhs(t + 8.0 * h / 9.0, ytmp, k5, K, S, P)
-        for i in range(n):
-            ytmp[i] = y[i] + h * (_A61 * f[i] + _A62 * k2[i] + _A63 * k3[i] + _A64 * k4[i] + _A65 * k5[i])
-        rhs(t + h, ytmp, k6, K, S, P)
-        for i in range(n):
-            y1[i] = y[i] + h * (_B1 * f[i] + _B3 * k3[i] + _B4 * k4[i] + _B5 * k5[i] + _B6 * k6[i])
-        rhs(t + h, y1, k7, K, S, P)
-        ev[EV_NFEV] += 6.0
-        err = 0.0
-        finite = True
-        for i in range(n):
-            e = h * (_E1 * f[i] + _E3 * k3[i] + _E4 * k4[i] + _E5 * k5[i] + _E6 * k6[i] + _E7 * k7[i])
-            if not (math.isfinite(y1[i]) and math.isfinite(k7[i])):
-                finite = False
-                break
-            sc = atol[i] + rtol * max(abs(y[i]), abs(y1[i]))
-            r = abs(e) / sc
-            if r > err:
-                err = r
-        if S.flag[0] == 2:
-            return ST_CONTACTS, t, h, iout, nsteps
-        if (not finite) or S.flag[0] != 0:
-            h *= 0.25
-            ev[EV_NREJ] += 1.0
-            if h < hmin:
-                return ST_NAN if not finite else ST_VOLUME, t, h, iout, nsteps
-            continue
-        if err > 1.0:
-            fac = 0.9 * err ** (-0.2)
-            if fac < 0.2:
-                fac = 0.2
-            h *= fac
-            ev[EV_NREJ] += 1.0
-            continue
-        # accepted step [t, t + h]; S holds the state at t + h (FSAL stage)
-        nsteps += 1
-        gap1 = S.gap[0]
-        tn = t + h
-        for iv in range(nv):
-            po = K.vt_popen[iv]
-            if S.vt_topen[iv] == np.inf and po > 0.0:
-                c = K.vt_chamber[iv]
-                if S.p[c] >= po:
-                    dpp = S.p[c] - pprev[c]
-                    frac = 1.0 if dpp <= 0.0 else (po - pprev[c]) / dpp
-                    S.vt_topen[iv] = t + min(max(frac, 0.0), 1.0) * h
-        for c in range(pprev.shape[0]):
-            pprev[c] = S.p[c]
-        # events: first contact, then separation (rebound)
-        if ev[EV_HAD] == 0.0 and gap1 < 0.0:
-            tc = _locate(t, h, y, f, y1, k7, K, S, P, yt, ft, True)
-            ev[EV_HAD] = 1.0
-            ev[EV_IN] = 1.0
-            ev[EV_TC] = tc
-            for i in range(n):
-                y_events[0, i] = yt[i]
-        elif ev[EV_IN] > 0.0 and gap1 > 0.0:
-            tsep = _locate(t, h, y, f, y1, k7, K, S, P, yt, ft, False)
-            ev[EV_IN] = 0.0
-            # a separation counts as the rebound only when the impactor moves away
-            vrel = 0.0
-            for i in range(3):
-                vrel += (yt[13 * eb + 7 + i] - yt[13 * ep + 7 + i]) * eax[i]
-            if vrel < 0.0:
-                ev[EV_TS] = tsep
-                for i in range(n):
-                    y_events[1, i] = yt[i]
-                if stop_on_rebound:
-                    ev[EV_TSTOP] = tsep + post
-                    if ev[EV_TSTOP] < tstop:
-                        tstop = ev[EV_TSTOP]
-        elif ev[EV_HAD] > 0.0 and ev[EV_IN] == 0.0 and gap1 < 0.0 and ev[EV_TS] == 0.0:
-            ev[EV_IN] = 1.0  # contact again after a bounce of the bag
-        # samples inside the step
-        while iout < ts_out.shape[0] and ts_out[iout] <= tn * (1.0 + 1e-15) and ts_out[iout] <= tstop:
-            th = (ts_out[iout] - t) / h
-            _hermite(y, f, y1, k7, h, th, yt)
-            rhs(ts_out[iout], yt, ft, K, S, P)
-            stage_record(ts_out[iout], yt, K, S, row)
-            for i in range(row.shape[0]):
-                obs[iout, i] = row[i]
-            iout += 1
-        for i in range(n):
-            y[i] = y1[i]
-            f[i] = k7[i]
-        t = tn
-        fac = 0.9 * err ** (-0.2) if err > 0.0 else 5.0
-        if fac > 5.0:
-            fac = 5.0
-        h *= fac
-    return ST_CHUNK, t, h, iout, nsteps
-'''
+    Each generated kernel module (:mod:`correlate.sim.codegen`) has its own ``rhs``: these stages with
+    the effect library's hooks between them.
+    """
+    stage_kinematics(t, y, K, S)
+    stage_geometry(t, y, K, S)
+    stage_gas_state(t, y, K, S)
+    stage_flows(t, y, dy, K, S)
+    stage_forces(t, y, K, S)
+    stage_dynamics(t, y, dy, K, S)

@@ -85,6 +85,11 @@ def python_rhs(prob: Problem):
     return rhs, S
 
 
+def _body_velocity(y, b):
+    o = kn.NB_STATE * b + kn.BODY_V
+    return y[o : o + 3]
+
+
 def solve_reference(prob: Problem, *, t_end: float | None = None, rtol: float = 1e-8, method: str = "DOP853"):
     """Integrate with solve_ivp.
 
@@ -134,7 +139,7 @@ def solve_reference(prob: Problem, *, t_end: float | None = None, rtol: float = 
 
         def ev2(t, y):
             g = gap(t, y)
-            vrel = (y[13 * eb + 7 : 13 * eb + 10] - y[13 * ep + 7 : 13 * ep + 10]) @ ax
+            vrel = (_body_velocity(y, eb) - _body_velocity(y, ep)) @ ax
             return g if vrel < 0 else min(g, -1e-12)
 
         ev2.terminal, ev2.direction = True, 1

@@ -195,8 +195,19 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
 
 def _body_cols(prob, obs, name):
     b = prob.body_index[name]
-    o = prob.obs_offsets["body"] + 13 * b
-    return obs[:, o : o + 3], obs[:, o + 3 : o + 6], obs[:, o + 6 : o + 9], obs[:, o + 9 : o + 13]
+    o = prob.obs_offsets["body"] + kn.OBS_BODY * b
+    return (
+        obs[:, o + kn.OBS_SF : o + kn.OBS_SF + 3],
+        obs[:, o + kn.OBS_V : o + kn.OBS_V + 3],
+        obs[:, o + kn.OBS_X : o + kn.OBS_X + 3],
+        obs[:, o + kn.OBS_Q : o + kn.OBS_Q + 4],
+    )
+
+
+def _state_block(y, b, offset, n=3):
+    """States ``offset .. offset + n`` of body ``b``'s block of a state vector (kernel.BODY_*)."""
+    o = kn.NB_STATE * b + offset
+    return y[o : o + n]
 
 
 def _to_body_frame(vec, quats):
@@ -248,7 +259,7 @@ def stroke_series(prob, obs, y_contact) -> np.ndarray:
     if y_contact is None or not np.all(np.isfinite(y_contact)):
         return np.zeros(obs.shape[0])
     bi, bp = prob.body_index[imp.body], prob.body_index[payload]
-    sep0 = (y_contact[13 * bp : 13 * bp + 3] - y_contact[13 * bi : 13 * bi + 3]) @ ax
+    sep0 = (_state_block(y_contact, bp, kn.BODY_X) - _state_block(y_contact, bi, kn.BODY_X)) @ ax
     s = sep0 - sep
     return s
 
@@ -274,8 +285,8 @@ def build_channels(prob: Problem, ts, obs, ev, yev) -> list[Channel]:
             c = prob.bag_index[spec.bag]
             col = (
                 prob.obs_offsets["chamber"]
-                + 4 * c
-                + {"pressure": 0, "temperature": 1, "volume": 2, "gas_mass": 3}[kind]
+                + kn.OBS_CHAMBER * c
+                + {"pressure": kn.OBS_P, "temperature": kn.OBS_T, "volume": kn.OBS_VOL, "gas_mass": kn.OBS_M}[kind]
             )
             vals = obs[:, col].copy()
             quantity = {"pressure": "pressure", "temperature": "temperature", "volume": "volume", "gas_mass": "mass"}[
@@ -362,7 +373,7 @@ def headline(prob: Problem, ts, obs, ev, yev, channels) -> dict[str, Any]:
         bp = prob.body_index[payload]
 
         def rel_v(yv):
-            return (yv[13 * b + 7 : 13 * b + 10] - yv[13 * bp + 7 : 13 * bp + 10]) @ ax
+            return (_state_block(yv, b, kn.BODY_V) - _state_block(yv, bp, kn.BODY_V)) @ ax
 
         if had:
             out["t_contact_s"] = float(ev[kn.EV_TC])

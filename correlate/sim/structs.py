@@ -1,17 +1,34 @@
-"""Numba structure types of the kernel data ``K`` and the workspace ``S``.
+"""Numba structure types of the kernel data ``K`` and the workspace ``S``, from one field spec each.
 
 Structrefs (passed by reference) instead of namedtuples: numba compiles a
 function taking a 60-field namedtuple in seconds, one taking a structref in
-a tenth of that, and both are cached on disk.  ``make_kernel_data`` and
-``make_workspace`` build them from the Python namedtuples of
-:mod:`correlate.sim.assemble`; the field lists here and there must match
-(checked on import).
+a tenth of that, and both are cached on disk.
 
-Generated field by field (do not reorder without updating assemble.py).
+:data:`KD_SPEC` and :data:`WS_SPEC` are the only field lists.  Everything else
+is generated from them: the field-name tuples :data:`KD_FIELDS` and
+:data:`WS_FIELDS`, the Python namedtuples :class:`KernelData` and
+:class:`Workspace` (used by :mod:`correlate.sim.assemble` and the pure-Python
+reference), the numba structure types and their jitted constructors
+:func:`make_kernel_data` and :func:`make_workspace` (source generated from the
+spec, written next to the generated kernels and compiled with ``cache=True``),
+and the arrays of a fresh workspace (:func:`workspace_arrays`, from each
+field's shape and fill value).
 """
 
-from numba import njit, types
+from __future__ import annotations
+
+import inspect
+import sys
+from collections import namedtuple
+
+import numpy as np
+from numba import types
 from numba.experimental import structref
+
+F1 = types.float64[::1]
+F2 = types.float64[:, ::1]
+F3 = types.float64[:, :, ::1]
+I1 = types.int64[::1]
 
 
 @structref.register
@@ -36,443 +53,266 @@ class WorkspaceRef(structref.StructRefProxy):
 
 structref.define_boxing(KernelDataType, KernelDataRef)
 structref.define_boxing(WorkspaceType, WorkspaceRef)
+
+#: Kernel data: (field, numba type, meaning).  Read only in the kernel; index 0 of the bodies is the
+#: fixed world frame.
 KD_SPEC = (
-    ("b_mass", types.float64[::1]),
-    ("b_inertia", types.float64[:, ::1]),
-    ("b_mode", types.int64[::1]),
-    ("b_axis", types.float64[:, ::1]),
-    ("mk_body", types.int64[::1]),
-    ("mk_local", types.float64[:, ::1]),
-    ("lb_body", types.int64[::1]),
-    ("lb_local", types.float64[:, ::1]),
-    ("lb_R", types.float64[::1]),
-    ("lb_chamber", types.int64[::1]),
-    ("sf_kind", types.int64[::1]),
-    ("sf_body", types.int64[::1]),
-    ("sf_point", types.float64[:, ::1]),
-    ("sf_normal", types.float64[:, ::1]),
-    ("sf_R", types.float64[::1]),
-    ("sf_mu", types.float64[::1]),
-    ("sf_wrap_h", types.float64[::1]),
-    ("sf_wrap_k", types.float64[::1]),
-    ("cs_lobe", types.int64[::1]),
-    ("cs_surf", types.int64[::1]),
-    ("cs_event", types.int64[::1]),
-    ("cl_i", types.int64[::1]),
-    ("cl_j", types.int64[::1]),
-    ("ch_V0", types.float64[::1]),
-    ("ch_wall_area", types.float64[::1]),
-    ("ch_pref", types.float64[::1]),
-    ("ch_compliance", types.float64[::1]),
-    ("ch_sigma", types.float64[::1]),
-    ("ch_length", types.float64[::1]),
-    ("dp_chamber", types.int64[::1]),
-    ("dp_base", types.int64[::1]),
-    ("dp_front", types.int64[::1]),
-    ("dp_axis", types.float64[:, ::1]),
-    ("dp_depth", types.float64[::1]),
-    ("dp_Vdesign", types.float64[::1]),
-    ("dp_Vfold", types.float64[::1]),
-    ("dp_damping", types.float64[::1]),
-    ("dp_tether", types.float64[::1]),
-    ("td_m1", types.int64[::1]),
-    ("td_m2", types.int64[::1]),
-    ("td_k", types.float64[::1]),
-    ("td_T0", types.float64[::1]),
-    ("td_l0", types.float64[::1]),
-    ("td_c", types.float64[::1]),
-    ("td_meff", types.float64[::1]),
-    ("or_a", types.int64[::1]),
-    ("or_b", types.int64[::1]),
-    ("or_cda", types.float64[::1]),
-    ("vt_chamber", types.int64[::1]),
-    ("vt_cda", types.float64[::1]),
-    ("vt_popen", types.float64[::1]),
-    ("vt_topen0", types.float64[::1]),
-    ("vt_ramp", types.float64[::1]),
-    ("if_chamber", types.int64[::1]),
-    ("if_off", types.int64[::1]),
-    ("if_n", types.int64[::1]),
-    ("if_t", types.float64[::1]),
-    ("if_mdot", types.float64[::1]),
-    ("if_T", types.float64[::1]),
-    ("gas", types.float64[::1]),
-    ("amb", types.float64[::1]),
-    ("grav", types.float64[::1]),
-    ("eff_active", types.int64[::1]),
-    ("eff_poff", types.int64[::1]),
-    ("eff_soff", types.int64[::1]),
-    ("sf_dir", types.float64[:, ::1]),
-    ("rk_c", types.float64[:, ::1]),
-    ("rk_R", types.float64[::1]),
-    ("rk_u", types.float64[::1]),
-    ("sf_rk_off", types.int64[::1]),
-    ("sf_rk_n", types.int64[::1]),
-    ("sf_rk_Rmax", types.float64[::1]),
-    ("sf_rk_top", types.float64[::1]),
-    ("rb_lobe", types.int64[::1]),
-    ("rb_surf", types.int64[::1]),
-    ("rb_cs0", types.int64[::1]),
-    ("rb_M", types.int64[::1]),
+    # bodies
+    ("b_mass", F1, "mass [kg]"),
+    ("b_inertia", F2, "principal moments of inertia, body frame [kg m^2]"),
+    ("b_mode", I1, "0 free, 1 fixed, 2 on one axis"),
+    ("b_axis", F2, "world direction of an axis-constrained body"),
+    # markers and lobes
+    ("mk_body", I1, "body of each marker"),
+    ("mk_local", F2, "marker position, body frame [m]"),
+    ("lb_body", I1, "body of each lobe"),
+    ("lb_local", F2, "lobe centre, body frame [m]"),
+    ("lb_R", F1, "lobe radius [m]"),
+    ("lb_chamber", I1, "chamber of each lobe"),
+    # surfaces and lobe-surface contact candidates
+    ("sf_kind", I1, "0 plane, 1 rigid sphere"),
+    ("sf_body", I1, "body of each surface"),
+    ("sf_point", F2, "plane point or sphere centre, body frame [m]"),
+    ("sf_normal", F2, "plane normal, body frame"),
+    ("sf_R", F1, "sphere radius [m]"),
+    ("sf_mu", F1, "Coulomb friction coefficient"),
+    ("sf_wrap_h", F1, "penetration beyond which the wrapped skin carries the load [m]"),
+    ("sf_wrap_k", F1, "stiffness of the wrapped skin [N/m]"),
+    ("cs_lobe", I1, "lobe of each lobe-surface contact"),
+    ("cs_surf", I1, "surface of each lobe-surface contact"),
+    ("cs_event", I1, "1 where the contact counts for the impact events"),
+    # lobe-lobe pairs of different bags
+    ("cl_i", I1, "first lobe of each pair"),
+    ("cl_j", I1, "second lobe of each pair"),
+    # chambers
+    ("ch_V0", F1, "nominal volume [m^3] (0 for a deploying bag)"),
+    ("ch_wall_area", F1, "wall area [m^2]"),
+    ("ch_pref", F1, "reference pressure of the compliance law [Pa]"),
+    ("ch_compliance", F1, "membrane compliance scale [m^3/Pa]"),
+    ("ch_sigma", F1, "fabric areal density [kg/m^2]"),
+    ("ch_length", F1, "length of the chamber [m]"),
+    # deploying bags
+    ("dp_chamber", I1, "chamber"),
+    ("dp_base", I1, "base body"),
+    ("dp_front", I1, "front body"),
+    ("dp_axis", F2, "deployment direction (world)"),
+    ("dp_depth", F1, "design depth [m]"),
+    ("dp_Vdesign", F1, "design volume [m^3]"),
+    ("dp_Vfold", F1, "folded volume [m^3]"),
+    ("dp_damping", F1, "mass-weighted damping [1/s]"),
+    ("dp_tether", F1, "tether stiffness [N/m]"),
+    # tendons
+    ("td_m1", I1, "start marker"),
+    ("td_m2", I1, "end marker"),
+    ("td_k", F1, "stiffness [N/m]"),
+    ("td_T0", F1, "initial tension [N]"),
+    ("td_l0", F1, "initial length [m]"),
+    ("td_c", F1, "damping [N s/m]"),
+    ("td_meff", F1, "effective mass for damping ratios [kg]"),
+    # orifices, vents, inflators
+    ("or_a", I1, "first chamber"),
+    ("or_b", I1, "second chamber"),
+    ("or_cda", F1, "discharge coefficient x area [m^2]"),
+    ("vt_chamber", I1, "chamber"),
+    ("vt_cda", F1, "discharge coefficient x area [m^2]"),
+    ("vt_popen", F1, "opening pressure [Pa] (0: by time)"),
+    ("vt_topen0", F1, "opening time [s] (inf: by pressure, -inf: always open)"),
+    ("vt_ramp", F1, "opening time of the ramp [s]"),
+    ("if_chamber", I1, "chamber"),
+    ("if_off", I1, "offset of the table in if_t, if_mdot, if_T"),
+    ("if_n", I1, "table length"),
+    ("if_t", F1, "table times [s]"),
+    ("if_mdot", F1, "table mass flows [kg/s]"),
+    ("if_T", F1, "table gas temperatures [K]"),
+    # global
+    ("gas", F1, "[cp, cv, R, gamma]"),
+    ("amb", F1, "[p [Pa], T [K], rho [kg/m^3]] of the ambient"),
+    ("grav", F1, "gravity [m/s^2]"),
+    # effects (library order)
+    ("eff_active", I1, "1 where the model has the effect"),
+    ("eff_poff", I1, "offset of the effect's parameters in P"),
+    ("eff_soff", I1, "offset of the effect's states in y"),
+    # rock fields: per surface the downhill direction and its block of rocks (world centres, radii,
+    # sorted by the downhill coordinate rk_u), the largest radius and top height; per (lobe, rock
+    # surface) a block of rb_M contact slots starting at cs index rb_cs0
+    ("sf_dir", F2, "downhill direction of a plane (world)"),
+    ("rk_c", F2, "rock centres (world) [m]"),
+    ("rk_R", F1, "rock radii [m]"),
+    ("rk_u", F1, "downhill coordinate of each rock [m] (sorted per surface)"),
+    ("sf_rk_off", I1, "first rock of each surface"),
+    ("sf_rk_n", I1, "number of rocks of each surface"),
+    ("sf_rk_Rmax", F1, "largest rock radius of each surface [m]"),
+    ("sf_rk_top", F1, "highest rock top of each surface [m]"),
+    ("rb_lobe", I1, "lobe of each rock-contact block"),
+    ("rb_surf", I1, "surface of each rock-contact block"),
+    ("rb_cs0", I1, "first contact slot of each block"),
+    ("rb_M", I1, "slots of each block"),
 )
+
+#: Workspace: (field, numba type, shape in counts of the kernel data, fill).  The counts are named in
+#: :func:`_counts`; a fill given as a string copies that kernel-data field.
 WS_SPEC = (
-    ("R", types.float64[:, :, ::1]),
-    ("xb", types.float64[:, ::1]),
-    ("vb", types.float64[:, ::1]),
-    ("wb", types.float64[:, ::1]),
-    ("F", types.float64[:, ::1]),
-    ("Tq", types.float64[:, ::1]),
-    ("acc", types.float64[:, ::1]),
-    ("mk_x", types.float64[:, ::1]),
-    ("mk_v", types.float64[:, ::1]),
-    ("lb_x", types.float64[:, ::1]),
-    ("lb_v", types.float64[:, ::1]),
-    ("sf_x", types.float64[:, ::1]),
-    ("sf_v", types.float64[:, ::1]),
-    ("sf_n", types.float64[:, ::1]),
-    ("sf_F", types.float64[:, ::1]),
-    ("p", types.float64[::1]),
-    ("T", types.float64[::1]),
-    ("m", types.float64[::1]),
-    ("U", types.float64[::1]),
-    ("V", types.float64[::1]),
-    ("Vg", types.float64[::1]),
-    ("dVg", types.float64[::1]),
-    ("C", types.float64[::1]),
-    ("rho", types.float64[::1]),
-    ("mdot", types.float64[::1]),
-    ("edot", types.float64[::1]),
-    ("pf", types.float64[::1]),
-    ("dp", types.float64[::1]),
-    ("cs_h", types.float64[::1]),
-    ("cs_hdot", types.float64[::1]),
-    ("cs_A", types.float64[::1]),
-    ("cs_Adot", types.float64[::1]),
-    ("cs_dVdh", types.float64[::1]),
-    ("cs_n", types.float64[:, ::1]),
-    ("cs_pt", types.float64[:, ::1]),
-    ("cs_vt", types.float64[:, ::1]),
-    ("cs_Fn", types.float64[::1]),
-    ("cl_a2", types.float64[::1]),
-    ("cl_d", types.float64[::1]),
-    ("cl_ddot", types.float64[::1]),
-    ("cl_u", types.float64[:, ::1]),
-    ("cl_pt", types.float64[:, ::1]),
-    ("cl_dx1", types.float64[::1]),
-    ("cl_Fn", types.float64[::1]),
-    ("td_l", types.float64[::1]),
-    ("td_ldot", types.float64[::1]),
-    ("td_u", types.float64[:, ::1]),
-    ("td_kf", types.float64[::1]),
-    ("td_c", types.float64[::1]),
-    ("td_T", types.float64[::1]),
-    ("or_cdf", types.float64[::1]),
-    ("or_mdot", types.float64[::1]),
-    ("vt_cdf", types.float64[::1]),
-    ("vt_mdot", types.float64[::1]),
-    ("vt_topen", types.float64[::1]),
-    ("if_mdot", types.float64[::1]),
-    ("dp_s", types.float64[::1]),
-    ("dp_sdot", types.float64[::1]),
-    ("dp_dVds", types.float64[::1]),
-    ("gap", types.float64[::1]),
-    ("flag", types.int64[::1]),
-    ("rb_n", types.int64[::1]),
-    ("cs_rock", types.int64[::1]),
+    # bodies: rotation matrix, position, velocity, world angular velocity, force, torque, acceleration
+    ("R", F3, ("nb", 3, 3), 0.0),
+    ("xb", F2, ("nb", 3), 0.0),
+    ("vb", F2, ("nb", 3), 0.0),
+    ("wb", F2, ("nb", 3), 0.0),
+    ("F", F2, ("nb", 3), 0.0),
+    ("Tq", F2, ("nb", 3), 0.0),
+    ("acc", F2, ("nb", 3), 0.0),
+    # markers, lobes, surfaces: world position, velocity (surface normal, reaction force)
+    ("mk_x", F2, ("nm", 3), 0.0),
+    ("mk_v", F2, ("nm", 3), 0.0),
+    ("lb_x", F2, ("nl", 3), 0.0),
+    ("lb_v", F2, ("nl", 3), 0.0),
+    ("sf_x", F2, ("ns", 3), 0.0),
+    ("sf_v", F2, ("ns", 3), 0.0),
+    ("sf_n", F2, ("ns", 3), 0.0),
+    ("sf_F", F2, ("ns", 3), 0.0),
+    # chambers
+    ("p", F1, ("nc",), 0.0),
+    ("T", F1, ("nc",), 0.0),
+    ("m", F1, ("nc",), 0.0),
+    ("U", F1, ("nc",), 0.0),
+    ("V", F1, ("nc",), 0.0),
+    ("Vg", F1, ("nc",), 0.0),
+    ("dVg", F1, ("nc",), 0.0),
+    ("C", F1, ("nc",), 0.0),
+    ("rho", F1, ("nc",), 0.0),
+    ("mdot", F1, ("nc",), 0.0),
+    ("edot", F1, ("nc",), 0.0),
+    ("pf", F1, ("nc",), 0.0),
+    ("dp", F1, ("nc",), 0.0),
+    # lobe-surface contacts
+    ("cs_h", F1, ("ncs",), 0.0),
+    ("cs_hdot", F1, ("ncs",), 0.0),
+    ("cs_A", F1, ("ncs",), 0.0),
+    ("cs_Adot", F1, ("ncs",), 0.0),
+    ("cs_dVdh", F1, ("ncs",), 0.0),
+    ("cs_n", F2, ("ncs", 3), 0.0),
+    ("cs_pt", F2, ("ncs", 3), 0.0),
+    ("cs_vt", F2, ("ncs", 3), 0.0),
+    ("cs_Fn", F1, ("ncs",), 0.0),
+    # lobe-lobe contacts
+    ("cl_a2", F1, ("ncl",), 0.0),
+    ("cl_d", F1, ("ncl",), 0.0),
+    ("cl_ddot", F1, ("ncl",), 0.0),
+    ("cl_u", F2, ("ncl", 3), 0.0),
+    ("cl_pt", F2, ("ncl", 3), 0.0),
+    ("cl_dx1", F1, ("ncl",), 0.0),
+    ("cl_Fn", F1, ("ncl",), 0.0),
+    # tendons
+    ("td_l", F1, ("nt",), 0.0),
+    ("td_ldot", F1, ("nt",), 0.0),
+    ("td_u", F2, ("nt", 3), 0.0),
+    ("td_kf", F1, ("nt",), 1.0),
+    ("td_c", F1, ("nt",), 0.0),
+    ("td_T", F1, ("nt",), 0.0),
+    # orifices, vents, inflators
+    ("or_cdf", F1, ("no",), 1.0),
+    ("or_mdot", F1, ("no",), 0.0),
+    ("vt_cdf", F1, ("nv",), 1.0),
+    ("vt_mdot", F1, ("nv",), 0.0),
+    ("vt_topen", F1, ("nv",), "vt_topen0"),
+    ("if_mdot", F1, ("ni",), 0.0),
+    # deploying bags
+    ("dp_s", F1, ("nd",), 0.0),
+    ("dp_sdot", F1, ("nd",), 0.0),
+    ("dp_dVds", F1, ("nd",), 0.0),
+    # event gap [m], status flag (1 collapsed volume, 2 too many rock contacts), rock contacts per block
+    ("gap", F1, ("one",), 0.0),
+    ("flag", I1, ("one",), 0),
+    ("rb_n", I1, ("nrb",), 0),
+    ("cs_rock", I1, ("ncs",), -1),
 )
-kernel_data_type = KernelDataType(list(KD_SPEC))
-workspace_type = WorkspaceType(list(WS_SPEC))
+
+KD_FIELDS = tuple(f[0] for f in KD_SPEC)
+WS_FIELDS = tuple(f[0] for f in WS_SPEC)
+KernelData = namedtuple("KernelData", KD_FIELDS)
+Workspace = namedtuple("Workspace", WS_FIELDS)
+kernel_data_type = KernelDataType([(f[0], f[1]) for f in KD_SPEC])
+workspace_type = WorkspaceType([(f[0], f[1]) for f in WS_SPEC])
 
 
-@njit(cache=True)
-def make_kernel_data(
-    b_mass,
-    b_inertia,
-    b_mode,
-    b_axis,
-    mk_body,
-    mk_local,
-    lb_body,
-    lb_local,
-    lb_R,
-    lb_chamber,
-    sf_kind,
-    sf_body,
-    sf_point,
-    sf_normal,
-    sf_R,
-    sf_mu,
-    sf_wrap_h,
-    sf_wrap_k,
-    cs_lobe,
-    cs_surf,
-    cs_event,
-    cl_i,
-    cl_j,
-    ch_V0,
-    ch_wall_area,
-    ch_pref,
-    ch_compliance,
-    ch_sigma,
-    ch_length,
-    dp_chamber,
-    dp_base,
-    dp_front,
-    dp_axis,
-    dp_depth,
-    dp_Vdesign,
-    dp_Vfold,
-    dp_damping,
-    dp_tether,
-    td_m1,
-    td_m2,
-    td_k,
-    td_T0,
-    td_l0,
-    td_c,
-    td_meff,
-    or_a,
-    or_b,
-    or_cda,
-    vt_chamber,
-    vt_cda,
-    vt_popen,
-    vt_topen0,
-    vt_ramp,
-    if_chamber,
-    if_off,
-    if_n,
-    if_t,
-    if_mdot,
-    if_T,
-    gas,
-    amb,
-    grav,
-    eff_active,
-    eff_poff,
-    eff_soff,
-    sf_dir,
-    rk_c,
-    rk_R,
-    rk_u,
-    sf_rk_off,
-    sf_rk_n,
-    sf_rk_Rmax,
-    sf_rk_top,
-    rb_lobe,
-    rb_surf,
-    rb_cs0,
-    rb_M,
-):
-    st = structref.new(kernel_data_type)
-    st.b_mass = b_mass
-    st.b_inertia = b_inertia
-    st.b_mode = b_mode
-    st.b_axis = b_axis
-    st.mk_body = mk_body
-    st.mk_local = mk_local
-    st.lb_body = lb_body
-    st.lb_local = lb_local
-    st.lb_R = lb_R
-    st.lb_chamber = lb_chamber
-    st.sf_kind = sf_kind
-    st.sf_body = sf_body
-    st.sf_point = sf_point
-    st.sf_normal = sf_normal
-    st.sf_R = sf_R
-    st.sf_mu = sf_mu
-    st.sf_wrap_h = sf_wrap_h
-    st.sf_wrap_k = sf_wrap_k
-    st.cs_lobe = cs_lobe
-    st.cs_surf = cs_surf
-    st.cs_event = cs_event
-    st.cl_i = cl_i
-    st.cl_j = cl_j
-    st.ch_V0 = ch_V0
-    st.ch_wall_area = ch_wall_area
-    st.ch_pref = ch_pref
-    st.ch_compliance = ch_compliance
-    st.ch_sigma = ch_sigma
-    st.ch_length = ch_length
-    st.dp_chamber = dp_chamber
-    st.dp_base = dp_base
-    st.dp_front = dp_front
-    st.dp_axis = dp_axis
-    st.dp_depth = dp_depth
-    st.dp_Vdesign = dp_Vdesign
-    st.dp_Vfold = dp_Vfold
-    st.dp_damping = dp_damping
-    st.dp_tether = dp_tether
-    st.td_m1 = td_m1
-    st.td_m2 = td_m2
-    st.td_k = td_k
-    st.td_T0 = td_T0
-    st.td_l0 = td_l0
-    st.td_c = td_c
-    st.td_meff = td_meff
-    st.or_a = or_a
-    st.or_b = or_b
-    st.or_cda = or_cda
-    st.vt_chamber = vt_chamber
-    st.vt_cda = vt_cda
-    st.vt_popen = vt_popen
-    st.vt_topen0 = vt_topen0
-    st.vt_ramp = vt_ramp
-    st.if_chamber = if_chamber
-    st.if_off = if_off
-    st.if_n = if_n
-    st.if_t = if_t
-    st.if_mdot = if_mdot
-    st.if_T = if_T
-    st.gas = gas
-    st.amb = amb
-    st.grav = grav
-    st.eff_active = eff_active
-    st.eff_poff = eff_poff
-    st.eff_soff = eff_soff
-    st.sf_dir = sf_dir
-    st.rk_c = rk_c
-    st.rk_R = rk_R
-    st.rk_u = rk_u
-    st.sf_rk_off = sf_rk_off
-    st.sf_rk_n = sf_rk_n
-    st.sf_rk_Rmax = sf_rk_Rmax
-    st.sf_rk_top = sf_rk_top
-    st.rb_lobe = rb_lobe
-    st.rb_surf = rb_surf
-    st.rb_cs0 = rb_cs0
-    st.rb_M = rb_M
-    return st
+def _counts(K) -> dict[str, int]:
+    """Sizes of the workspace arrays, from the kernel data."""
+    return {
+        "nb": K.b_mass.shape[0],
+        "nm": K.mk_body.shape[0],
+        "nl": K.lb_body.shape[0],
+        "ns": K.sf_body.shape[0],
+        "nc": K.ch_V0.shape[0],
+        "ncs": K.cs_lobe.shape[0],
+        "ncl": K.cl_i.shape[0],
+        "nt": K.td_k.shape[0],
+        "no": K.or_a.shape[0],
+        "nv": K.vt_chamber.shape[0],
+        "ni": K.if_chamber.shape[0],
+        "nd": K.dp_chamber.shape[0],
+        "nrb": K.rb_lobe.shape[0],
+        "one": 1,
+    }
 
 
-@njit(cache=True)
-def make_workspace(
-    R,
-    xb,
-    vb,
-    wb,
-    F,
-    Tq,
-    acc,
-    mk_x,
-    mk_v,
-    lb_x,
-    lb_v,
-    sf_x,
-    sf_v,
-    sf_n,
-    sf_F,
-    p,
-    T,
-    m,
-    U,
-    V,
-    Vg,
-    dVg,
-    C,
-    rho,
-    mdot,
-    edot,
-    pf,
-    dp,
-    cs_h,
-    cs_hdot,
-    cs_A,
-    cs_Adot,
-    cs_dVdh,
-    cs_n,
-    cs_pt,
-    cs_vt,
-    cs_Fn,
-    cl_a2,
-    cl_d,
-    cl_ddot,
-    cl_u,
-    cl_pt,
-    cl_dx1,
-    cl_Fn,
-    td_l,
-    td_ldot,
-    td_u,
-    td_kf,
-    td_c,
-    td_T,
-    or_cdf,
-    or_mdot,
-    vt_cdf,
-    vt_mdot,
-    vt_topen,
-    if_mdot,
-    dp_s,
-    dp_sdot,
-    dp_dVds,
-    gap,
-    flag,
-    rb_n,
-    cs_rock,
-):
-    st = structref.new(workspace_type)
-    st.R = R
-    st.xb = xb
-    st.vb = vb
-    st.wb = wb
-    st.F = F
-    st.Tq = Tq
-    st.acc = acc
-    st.mk_x = mk_x
-    st.mk_v = mk_v
-    st.lb_x = lb_x
-    st.lb_v = lb_v
-    st.sf_x = sf_x
-    st.sf_v = sf_v
-    st.sf_n = sf_n
-    st.sf_F = sf_F
-    st.p = p
-    st.T = T
-    st.m = m
-    st.U = U
-    st.V = V
-    st.Vg = Vg
-    st.dVg = dVg
-    st.C = C
-    st.rho = rho
-    st.mdot = mdot
-    st.edot = edot
-    st.pf = pf
-    st.dp = dp
-    st.cs_h = cs_h
-    st.cs_hdot = cs_hdot
-    st.cs_A = cs_A
-    st.cs_Adot = cs_Adot
-    st.cs_dVdh = cs_dVdh
-    st.cs_n = cs_n
-    st.cs_pt = cs_pt
-    st.cs_vt = cs_vt
-    st.cs_Fn = cs_Fn
-    st.cl_a2 = cl_a2
-    st.cl_d = cl_d
-    st.cl_ddot = cl_ddot
-    st.cl_u = cl_u
-    st.cl_pt = cl_pt
-    st.cl_dx1 = cl_dx1
-    st.cl_Fn = cl_Fn
-    st.td_l = td_l
-    st.td_ldot = td_ldot
-    st.td_u = td_u
-    st.td_kf = td_kf
-    st.td_c = td_c
-    st.td_T = td_T
-    st.or_cdf = or_cdf
-    st.or_mdot = or_mdot
-    st.vt_cdf = vt_cdf
-    st.vt_mdot = vt_mdot
-    st.vt_topen = vt_topen
-    st.if_mdot = if_mdot
-    st.dp_s = dp_s
-    st.dp_sdot = dp_sdot
-    st.dp_dVds = dp_dVds
-    st.gap = gap
-    st.flag = flag
-    st.rb_n = rb_n
-    st.cs_rock = cs_rock
-    return st
+def workspace_arrays(K: KernelData) -> Workspace:
+    """The numpy arrays of a fresh workspace for kernel data ``K``."""
+    counts = _counts(K)
+    arrays = []
+    for name, typ, shape, fill in WS_SPEC:
+        dims = tuple(counts[d] if isinstance(d, str) else d for d in shape)
+        if isinstance(fill, str):
+            a = np.array(getattr(K, fill), dtype=np.float64)
+        else:
+            dtype = np.int64 if typ.dtype == types.int64 else np.float64
+            a = np.full(dims, fill, dtype=dtype)
+        if a.shape != dims:
+            raise AssertionError(f"workspace field {name}: shape {a.shape}, spec {dims}")
+        arrays.append(a)
+    return Workspace(*arrays)
+
+
+def constructor_source() -> str:
+    """Source of the jitted constructors of both structures (generated from the specs)."""
+
+    def one(fn_name, type_name, fields):
+        lines = ["@njit(cache=True)", f"def {fn_name}({', '.join(fields)}):", f"    st = structref.new({type_name})"]
+        lines += [f"    st.{f} = {f}" for f in fields]
+        lines += ["    return st", "", ""]
+        return lines
+
+    src = [
+        "# Generated by correlate.sim.structs from KD_SPEC and WS_SPEC: the structure constructors.",
+        "from numba import njit",
+        "from numba.experimental import structref",
+        "from correlate.sim.structs import kernel_data_type, workspace_type",
+        "",
+        "",
+        *one("make_kernel_data", "kernel_data_type", KD_FIELDS),
+        *one("make_workspace", "workspace_type", WS_FIELDS),
+    ]
+    return "\n".join(src).rstrip() + "\n"
+
+
+_CONSTRUCTORS = None
+
+
+def _constructors():
+    global _CONSTRUCTORS
+    if _CONSTRUCTORS is None:
+        from .codegen import load_generated
+
+        # the structure types are part of the compiled constructors: this module's text is a dependency
+        _CONSTRUCTORS = load_generated(
+            constructor_source(), "structs", depends=(inspect.getsource(sys.modules[__name__]),)
+        )
+    return _CONSTRUCTORS
+
+
+def make_kernel_data(*arrays):
+    """The numba structure of kernel data given as its fields in :data:`KD_FIELDS` order."""
+    return _constructors().make_kernel_data(*arrays)
+
+
+def make_workspace(*arrays):
+    """The numba structure of a workspace given as its fields in :data:`WS_FIELDS` order."""
+    return _constructors().make_workspace(*arrays)
