@@ -19,7 +19,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .data import Run, Scalar
 from .errors import CorrelateError, InputError, SchemaError
@@ -34,13 +34,45 @@ class _Strict(BaseModel):
 
 
 class ScalarSpec(_Strict):
-    """A scalar measurement: ``{value = 13.5, unit = "m/s", uncertainty = 0.05}``."""
+    """A scalar measurement: ``{value = 13.5, unit = "m/s", uncertainty = 0.05}``.
+
+    ``parameter`` ties it to the configuration or model parameter it measures
+    (``"config.impact.speed"`` for a light gate, ``"config.bags.bag.pressure"``
+    for a pre-contact gauge reading): calibration then treats the parameter as a
+    measured quantity, with this value and uncertainty as a prior, and reports a
+    fitted value far from it (docs/calibration.md, "Measured parameters").
+    """
 
     value: float
     unit: str
     uncertainty: float | None = Field(default=None, ge=0)
     quantity: str | None = None
     source: str | None = None
+    parameter: str | None = None
+
+    @model_validator(mode="after")
+    def _tied_needs_uncertainty(self):
+        if self.parameter is not None and not self.uncertainty:
+            raise ValueError(f"a scalar tied to parameter {self.parameter!r} needs its uncertainty (> 0)")
+        return self
+
+
+class MeasuredValue(_Strict):
+    """A configuration value given with its uncertainty: ``{ value = 1.1e5, uncertainty = 300 }`` [SI]."""
+
+    value: float
+    uncertainty: float = Field(gt=0)
+    source: str | None = None
+
+
+class SensorSpec(_Strict):
+    """The sensor of one measured channel (``[sensors.<channel>]``; :mod:`correlate.reduce.sensors`)."""
+
+    time_constant: float = Field(0.0, ge=0)
+    offset: float = 0.0
+    gain: float = Field(1.0, gt=0)
+    resonance_hz: float | None = Field(None, gt=0)
+    damping_ratio: float = Field(0.05, gt=0)
 
 
 class FileSpec(_Strict):
@@ -61,7 +93,7 @@ class RunSpec(_Strict):
     files: list[FileSpec | str] = Field(min_length=1)
     channel_map: dict[str, str] = Field(default_factory=dict)
     scalars: dict[str, ScalarSpec] = Field(default_factory=dict)
-    overrides: dict[str, float] = Field(default_factory=dict)
+    overrides: dict[str, float | MeasuredValue] = Field(default_factory=dict)
     role: Literal["fit", "validate", "any"] = "any"
     description: str | None = None
     meta: dict[str, Any] = Field(default_factory=dict)
@@ -72,6 +104,11 @@ class RunSpec(_Strict):
         if any(c in v for c in "/\\\0") or v in (".", ".."):
             raise ValueError("a run id may not contain '/', '\\' or be '.' or '..'")
         return v
+
+    @property
+    def override_values(self) -> dict[str, float]:
+        """The configuration overrides as numbers [SI] (a measured value gives its value)."""
+        return {k: (v.value if isinstance(v, MeasuredValue) else float(v)) for k, v in self.overrides.items()}
 
 
 class ModelSpec(_Strict):
@@ -122,6 +159,7 @@ class ManifestSpec(_Strict):
     reduction: dict[str, Any] = Field(default_factory=dict)
     tolerances: dict[str, float] = Field(default_factory=dict)
     model: ModelSpec = Field(default_factory=ModelSpec)
+    sensors: dict[str, SensorSpec] = Field(default_factory=dict)
     run: list[RunSpec] = Field(min_length=1)
 
     @field_validator("run")

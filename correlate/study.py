@@ -28,17 +28,23 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .calibrate import FitParameter, FitProblem, Ladder, LadderStep, calibrate, failure_map, ladder_path
 from .calibrate.calibration import CalibrationResult
 from .calibrate.failure_map import FailureMap
 from .calibrate.scores import block_scores, summarise_scores
-from .calibrate.simulator import effect_candidates, model_parameters, simulator_problem
-from .campaign import Campaign
+from .calibrate.simulator import effect_candidates, model_parameters, sim_predictor
+from .calibrate.targets import ChannelTarget
+from .campaign import Campaign, MeasuredValue
 from .data import Run
 from .diagnose import Diagnosis, diagnose, screen
 from .diagnose.diagnosis import _start_values
 from .errors import CorrelateError, InputError, SchemaError
+from .priors import Prior, check_parameter_exists, tied_scalar_prior
 from .reduce.pipeline import ReductionSettings, reduce_run
+from .reduce.sensors import PARAMETERS as SENSOR_PARAMETERS
+from .reduce.sensors import SensorModel
 from .sim import Model, load_config, simulate
 from .sim.config import Config, get_path, read_raw
 
@@ -313,7 +319,7 @@ class Study:
         """The run's configuration overrides as the manifest gives them."""
         if self.campaign is None or run_id not in self.campaign.run_ids:
             return {}
-        return dict(self.campaign.run_spec(run_id).overrides)
+        return self.campaign.run_spec(run_id).override_values
 
     def roles(self, run_ids: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
         """``(runs to fit: role fit or any, runs held out: role validate)``."""
@@ -329,6 +335,83 @@ class Study:
                 expected="at least one run with role 'fit' or 'any'",
             )
         return fit, held
+
+    # --- measured parameters and sensors --------------------------------------------------------
+    @functools.cached_property
+    def priors(self) -> dict[str, list[Prior]]:
+        """Run id -> its measured parameters (:mod:`correlate.priors`), checked against its configuration."""
+        out: dict[str, list[Prior]] = {}
+        if self.campaign is None:
+            return out
+        camp = self.campaign
+        for i, spec in enumerate(camp.manifest.run):
+            if spec.id not in self.measured:
+                continue
+            run = self.measured[spec.id]
+            found = []
+            for name, s in spec.scalars.items():
+                if s.parameter is not None:
+                    found.append(
+                        (
+                            tied_scalar_prior(
+                                spec.id, name, run.scalars[name], s, manifest=camp.manifest_path, index=i
+                            ),
+                            f"key 'run.{i}.scalars.{name}.parameter'",
+                        )
+                    )
+            for key, v in spec.overrides.items():
+                if isinstance(v, MeasuredValue):
+                    prior = Prior(spec.id, key, v.value, v.uncertainty, v.source or "manifest override")
+                    found.append((prior, f"key 'run.{i}.overrides.{key}'"))
+            src = self.configuration_source(spec.id)
+            raw = read_raw(src)[0] if src is not None else {}
+            for prior, field in found:
+                check_parameter_exists(
+                    prior, raw, spec.override_values, self.settings_model(), manifest=camp.manifest_path, field=field
+                )
+            out[spec.id] = [p for p, _ in found]
+        return out
+
+    def settings_model(self) -> Model | None:
+        """The manifest's base model (None when it names none)."""
+        base = self.settings.base
+        return Model.named(base) if base else None
+
+    @functools.cached_property
+    def sensors(self) -> dict[str, SensorModel]:
+        """Channel name -> its sensor model (``[sensors]``), checked against the measured channel's quantity."""
+        out: dict[str, SensorModel] = {}
+        if self.campaign is None:
+            return out
+        for name, spec in self.campaign.manifest.sensors.items():
+            model = SensorModel(**spec.model_dump())
+            quantities = {r[name].quantity for r in self.measured.values() if name in r}
+            if not quantities:
+                raise SchemaError(
+                    f"sensor of channel {name!r}, which no run measures",
+                    source=self.campaign.manifest_path,
+                    field=f"key 'sensors.{name}'",
+                    expected="a channel name of the runs (after channel_map)",
+                )
+            for q in quantities:
+                model.check(q, source=self.campaign.manifest_path, field=f"key 'sensors.{name}'")
+            out[name] = model
+        return out
+
+    def apply_sensors(self, run: Run, values: Mapping[str, float] | None = None) -> Run:
+        """A simulated run as the campaign's sensors would measure it.
+
+        ``values`` holds sensor parameters being fitted (``"sensor.<channel>.<name>"``); they
+        override the manifest's sensor models and add a sensor where the manifest has none.
+        """
+        models = dict(self.sensors)
+        for key, v in (values or {}).items():
+            _, channel, name = key.split(".", 2)
+            models[channel] = models.get(channel, SensorModel()).with_values({name: v})
+        changed = [models[c.name].apply(c) if c.name in models else c for c in run]
+        if all(a is b for a, b in zip(changed, run)):
+            return run
+        return run.replace(channels=changed, step={"step": "sensors", "channels": sorted(models)})
 
     # --- the ladder and the current model -----------------------------------------------------
     @property
@@ -381,7 +464,7 @@ class Study:
         values = dict(last.meta["model"].get("values", {}))
         values.update({k: d["value"] for k, d in last.parameters.items() if d.get("value") is not None})
         for key, v in values.items():
-            if not key.startswith("config.") or v is None:
+            if not key.startswith(("config.", "sensor.")) or v is None:
                 continue
             name, _, rid = key.partition("[")
             if rid:
@@ -400,12 +483,15 @@ class Study:
 
     def model_run(self, run_id: str, model: Model | None = None, overrides: Mapping[str, float] | None = None) -> Run:
         """The model's run of ``run_id``: its configuration simulated with ``model`` and ``overrides``,
-        reduced like the test.  ``model`` None: the configuration's own baseline."""
+        measured by the campaign's sensors and reduced like the test.  ``model`` None: the
+        configuration's own baseline.  ``sensor.*`` keys of ``overrides`` set sensor parameters."""
         config = self.configurations.get(run_id)
         if config is None:
             raise self.config_errors[run_id]
-        run = simulate(config, model, overrides=dict(overrides or {}) or None, run_id=run_id)
-        return self.reduce_like_test(run)
+        overrides = dict(overrides or {})
+        sensor = {k: overrides.pop(k) for k in list(overrides) if k.startswith("sensor.")}
+        run = simulate(config, model, overrides=overrides or None, run_id=run_id)
+        return self.reduce_like_test(self.apply_sensors(run, sensor))
 
     def model_runs(
         self,
@@ -525,20 +611,105 @@ class Study:
                 field="key 'run.configuration'",
                 expected="a preset name or configuration file per run",
             )
-        effect_names = [n for n in free if "." in n and not n.startswith("config.")]
+        effect_names = [n for n in free if "." in n and not n.startswith(("config.", "sensor."))]
         params = model_parameters(model, effect_names) if effect_names else []
         params += [self._config_parameter(n, ids) for n in free if n.startswith("config.")]
-        return simulator_problem(
+        params += [self._sensor_parameter(n) for n in free if n.startswith("sensor.")]
+        # a measured parameter is always in the problem (fixed when not free), so that its prior is evaluated
+        have = {p.name for p in params}
+        for name in dict.fromkeys(p.parameter for rid in ids for p in self.priors.get(rid, [])):
+            if name not in have and name.startswith("config."):
+                params.append(self._config_parameter(name, ids).replace(free=False))
+        targets = self._channel_targets(ids, channels, stride)
+        targets += [p.target() for rid in ids for p in self.priors.get(rid, [])]
+        return FitProblem(
             {rid: self.measured[rid] for rid in ids},
+            targets,
+            params,
+            predict_run=self._predictor(model, ids),
+            name="study",
+        )
+
+    def _channel_targets(self, ids: Sequence[str], channels, stride: int) -> list[ChannelTarget]:
+        targets = []
+        for rid in ids:
+            run = self.measured[rid]
+            names = channels or [c.name for c in run if c.quantity in ("acceleration", "pressure", "force")]
+            targets += [ChannelTarget(rid, c, window=self.settings.window, stride=stride) for c in names if c in run]
+        if not targets:
+            raise SchemaError(
+                "no measured channel to fit",
+                source=self._campaign("calibration").manifest_path,
+                field="key 'model.channels'",
+                expected="channels present in the measured runs",
+            )
+        return targets
+
+    def _predictor(self, model: Model, ids: Sequence[str]):
+        """``predict_run(run_id, params)``: the one rule (simulate, sensors, reduce like the test), with the
+        parameter values the run was made with in ``meta["parameters"]`` (what the priors read)."""
+        simulate_run = sim_predictor(
             {rid: self.configurations[rid] for rid in ids},
             model,
-            parameters=params,
-            channels=channels,
             overrides={rid: self.manifest_overrides(rid) for rid in ids},
-            stride=stride,
-            window=self.settings.window,
-            postprocess=self.reduce_like_test,
         )
+
+        def predict_run(run_id: str, params: dict) -> Run:
+            sensor = {k: v for k, v in params.items() if k.startswith("sensor.")}
+            physics = {k: v for k, v in params.items() if k not in sensor}
+            run = self.reduce_like_test(self.apply_sensors(simulate_run(run_id, physics), sensor))
+            made_with = {**self.manifest_overrides(run_id), **params}
+            return run.replace(meta={**run.meta, "parameters": made_with})
+
+        return predict_run
+
+    def _sensor_parameter(self, name: str) -> FitParameter:
+        """A sensor parameter ``sensor.<channel>.<name>`` starting at the manifest's sensor model."""
+        parts = name.split(".")
+        if len(parts) != 3 or parts[2] not in SENSOR_PARAMETERS:
+            raise SchemaError(
+                f"{name!r} is not a sensor parameter",
+                source=self._campaign("calibration").manifest_path,
+                field=f"parameter '{name}'",
+                expected="sensor.<channel>.<" + "|".join(SENSOR_PARAMETERS) + ">",
+            )
+        _, channel, pname = parts
+        spec = SENSOR_PARAMETERS[pname]
+        start = getattr(self.sensors.get(channel, SensorModel()), pname)
+        if start is None:
+            raise SchemaError(
+                f"{name!r} has no starting value",
+                source=self._campaign("calibration").manifest_path,
+                field=f"key 'sensors.{channel}.{pname}'",
+                expected=f"a starting value in [sensors.{channel}]",
+            )
+        unit = spec["unit"] or self._channel_unit(channel)
+        return FitParameter(
+            name,
+            float(start),
+            spec["bounds"],
+            scale=self._sensor_scale(channel, pname, start),
+            unit=unit,
+            off_value=spec["off"],
+            description=spec["description"],
+        )
+
+    def _channel_unit(self, channel: str) -> str:
+        from .units import QUANTITY_SI
+
+        for run in self.measured.values():
+            if channel in run:
+                return QUANTITY_SI.get(run[channel].quantity, "")
+        return ""
+
+    def _sensor_scale(self, channel: str, pname: str, start: float) -> float:
+        """Typical step of a sensor parameter: 1 % of the channel's range for an offset."""
+        if pname == "offset":
+            spans = [float(np.ptp(r[channel].values)) for r in self.measured.values() if channel in r]
+            return 0.01 * max(spans) if spans and max(spans) > 0 else 1.0
+        if pname == "time_constant":
+            return max(abs(start), 0.01)
+        return 0.1 * abs(start) if start else 0.1
 
     def setup(
         self,

@@ -20,7 +20,7 @@ LAYERS = [
     {"sim", "metrics"},
     {"calibrate"},
     {"diagnose"},
-    {"campaign", "study"},
+    {"campaign", "priors", "study"},
     {"sweep", "plots", "report", "api"},
     {"app", "commands", "cli"},
 ]
