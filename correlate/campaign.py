@@ -19,10 +19,11 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .data import Run, Scalar
 from .errors import CorrelateError, InputError, SchemaError
+from .reduce.pipeline import ReductionSettings
 
 MANIFEST_NAME = "campaign.toml"
 DEFAULT_STORE = ".correlate/store.h5"
@@ -33,13 +34,45 @@ class _Strict(BaseModel):
 
 
 class ScalarSpec(_Strict):
-    """A scalar measurement: ``{value = 13.5, unit = "m/s", uncertainty = 0.05}``."""
+    """A scalar measurement: ``{value = 13.5, unit = "m/s", uncertainty = 0.05}``.
+
+    ``parameter`` ties it to the configuration or model parameter it measures
+    (``"config.impact.speed"`` for a light gate, ``"config.bags.bag.pressure"``
+    for a pre-contact gauge reading): calibration then treats the parameter as a
+    measured quantity, with this value and uncertainty as a prior, and reports a
+    fitted value far from it (docs/calibration.md, "Measured parameters").
+    """
 
     value: float
     unit: str
     uncertainty: float | None = Field(default=None, ge=0)
     quantity: str | None = None
     source: str | None = None
+    parameter: str | None = None
+
+    @model_validator(mode="after")
+    def _tied_needs_uncertainty(self):
+        if self.parameter is not None and not self.uncertainty:
+            raise ValueError(f"a scalar tied to parameter {self.parameter!r} needs its uncertainty (> 0)")
+        return self
+
+
+class MeasuredValue(_Strict):
+    """A configuration value given with its uncertainty: ``{ value = 1.1e5, uncertainty = 300 }`` [SI]."""
+
+    value: float
+    uncertainty: float = Field(gt=0)
+    source: str | None = None
+
+
+class SensorSpec(_Strict):
+    """The sensor of one measured channel (``[sensors.<channel>]``; :mod:`correlate.reduce.sensors`)."""
+
+    time_constant: float = Field(0.0, ge=0)
+    offset: float = 0.0
+    gain: float = Field(1.0, gt=0)
+    resonance_hz: float | None = Field(None, gt=0)
+    damping_ratio: float = Field(0.05, gt=0)
 
 
 class FileSpec(_Strict):
@@ -60,7 +93,7 @@ class RunSpec(_Strict):
     files: list[FileSpec | str] = Field(min_length=1)
     channel_map: dict[str, str] = Field(default_factory=dict)
     scalars: dict[str, ScalarSpec] = Field(default_factory=dict)
-    overrides: dict[str, float] = Field(default_factory=dict)
+    overrides: dict[str, float | MeasuredValue] = Field(default_factory=dict)
     role: Literal["fit", "validate", "any"] = "any"
     description: str | None = None
     meta: dict[str, Any] = Field(default_factory=dict)
@@ -70,6 +103,44 @@ class RunSpec(_Strict):
     def _safe_id(cls, v: str) -> str:
         if any(c in v for c in "/\\\0") or v in (".", ".."):
             raise ValueError("a run id may not contain '/', '\\' or be '.' or '..'")
+        return v
+
+    @property
+    def override_values(self) -> dict[str, float]:
+        """The configuration overrides as numbers [SI] (a measured value gives its value)."""
+        return {k: (v.value if isinstance(v, MeasuredValue) else float(v)) for k, v in self.overrides.items()}
+
+
+class ModelSpec(_Strict):
+    """The ``[model]`` table: the campaign's starting model and what calibration fits.
+
+    Attributes
+    ----------
+    base : str, optional
+        Name of the starting model (``correlate.sim.Model.named``); None: each
+        configuration's own baseline.
+    free : list of str
+        Parameters calibration fits by default, in the simulator's flat namespace
+        (``"config.impact.speed"``, ``"heat_loss.h"``).
+    channels : list of str, optional
+        Measured channels to fit (default: every acceleration, pressure and force channel).
+    window : (float, float), optional
+        Time window [s] of the fit.
+    stride : int
+        Use every ``stride``-th measured sample (speed).
+    """
+
+    base: str | None = None
+    free: list[str] = Field(default_factory=list)
+    channels: list[str] | None = None
+    window: tuple[float, float] | None = None
+    stride: int = Field(1, ge=1)
+
+    @field_validator("window")
+    @classmethod
+    def _window_is_ordered(cls, v):
+        if v is not None and not v[0] < v[1]:
+            raise ValueError(f"window {list(v)} is not a time window: expected [start, end] in s with start < end")
         return v
 
 
@@ -87,7 +158,8 @@ class ManifestSpec(_Strict):
     campaign: CampaignSection
     reduction: dict[str, Any] = Field(default_factory=dict)
     tolerances: dict[str, float] = Field(default_factory=dict)
-    model: dict[str, Any] = Field(default_factory=dict)
+    model: ModelSpec = Field(default_factory=ModelSpec)
+    sensors: dict[str, SensorSpec] = Field(default_factory=dict)
     run: list[RunSpec] = Field(min_length=1)
 
     @field_validator("run")
@@ -141,9 +213,22 @@ def load_manifest(path: str | Path) -> ManifestSpec:
     except tomllib.TOMLDecodeError as exc:
         raise SchemaError(f"TOML syntax error: {exc}", source=path) from None
     try:
-        return ManifestSpec.model_validate(raw)
+        spec = ManifestSpec.model_validate(raw)
     except ValidationError as exc:
         raise _pydantic_to_schema_error(exc, path) from None
+    reduction_settings(spec, path)  # the [reduction] table is checked when the manifest is loaded
+    return spec
+
+
+def reduction_settings(spec: ManifestSpec, source: Path) -> ReductionSettings:
+    """The manifest's ``[reduction]`` table as :class:`ReductionSettings`, errors naming ``reduction.<key>``."""
+    try:
+        return ReductionSettings.from_dict(spec.reduction, source=str(source))
+    except SchemaError as exc:
+        field = exc.field or "key 'reduction'"
+        if field.startswith("key '") and not field.startswith("key 'reduction"):
+            field = "key 'reduction." + field[len("key '") :]
+        raise SchemaError(exc.problem, source=source, field=field, expected=exc.expected) from None
 
 
 @dataclasses.dataclass
@@ -208,7 +293,13 @@ class Campaign:
 
     @property
     def reduction_settings(self) -> dict[str, Any]:
+        """The ``[reduction]`` table as written (plain data, for provenance)."""
         return dict(self.manifest.reduction)
+
+    @property
+    def reduction(self) -> ReductionSettings:
+        """The ``[reduction]`` table, validated (:class:`correlate.reduce.pipeline.ReductionSettings`)."""
+        return reduction_settings(self.manifest, self.manifest_path)
 
     def run_spec(self, run_id: str) -> RunSpec:
         for r in self.manifest.run:
@@ -298,34 +389,9 @@ class Campaign:
     def default_model(self):
         """The campaign's starting model: ``[model] base`` of the manifest, else
         None (the configuration's own baseline)."""
-        base = self.manifest.model.get("base")
+        base = self.manifest.model.base
         if base is None:
             return None
         from .sim import Model
 
         return Model.named(base)
-
-    def simulated_runs(self, model=None, *, reduce: bool = True) -> dict[str, Run]:
-        """Simulate every run with ``model`` (default :meth:`default_model`) and the
-        run's overrides, reduced with the campaign's settings like the measurements.
-
-        Returns
-        -------
-        dict
-            run id -> simulated Run (same id as the measured run).
-        """
-        from .sim import simulate
-
-        if model is None:
-            model = self.default_model()
-        settings = self.reduction_settings
-        out: dict[str, Run] = {}
-        for run_id in self.run_ids:
-            spec = self.run_spec(run_id)
-            run = simulate(self.configuration_for(run_id), model, overrides=dict(spec.overrides) or None, run_id=run_id)
-            if reduce:
-                from .reduce.pipeline import reduce_run
-
-                run = reduce_run(run, settings)
-            out[run_id] = run
-        return out

@@ -9,7 +9,7 @@ recalibrate with the effect's parameters and the given parameters free, and
 record the result as the next step of the model ladder.
 
 Example:
-  correlate add-effect test_data/hidden_heat_loss heat_loss --free config.bag.p0
+  correlate add-effect test_data/hidden_heat_loss heat_loss --free config.vents.vent.cd
 """
 
 
@@ -23,7 +23,7 @@ def add_arguments(p):
 
 
 def run(args) -> dict:
-    from correlate.calibrate.workflow import add_effect
+    from correlate.api import add_effect
     from correlate.commands._progress import StderrProgress
 
     return add_effect(
