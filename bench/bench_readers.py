@@ -52,13 +52,17 @@ def bench_mme_header(folder: Path, lines: int, repeat: int) -> None:
     head = mme.read_bytes().decode("latin-1")
     comments = "".join(f"{'Comments':<{KEY_WIDTH}}:comment line {i:06d} of a long test log\r\n" for i in range(lines))
     mme.write_bytes((head + comments).encode("latin-1"))
-    best = float("inf")
+    best = cpu = float("inf")
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         got = read(test)
-        best = min(best, time.perf_counter() - t)
+        best, cpu = min(best, time.perf_counter() - t), min(cpu, time.process_time() - c)
     assert len(got.meta["comments"]) == lines
-    print(f"MME header with {lines} Comments lines ({mme.stat().st_size / 1e6:.1f} MB): read_mme best {best:.3f} s")
+    # CPU time too: on a shared machine the wall time also counts other users' work
+    print(
+        f"MME header with {lines} Comments lines ({mme.stat().st_size / 1e6:.1f} MB): "
+        f"read_mme best {best:.3f} s wall, {cpu:.3f} s CPU"
+    )
 
 
 def write_tdms(path: Path, data: np.ndarray, dt: float) -> None:

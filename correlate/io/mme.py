@@ -246,15 +246,22 @@ class _Header:
         self.source = source
         self.entries = entries
         self._first: dict[str, tuple[int, str | None]] = {}
-        self._values: dict[str, list[str]] = {}  # lower-case key -> its values, in file order
+        self._values: dict[str, list[str]] = {}  # lower-case key -> its values (not NOVALUE), in file order
+        self._raw: dict[str, list] = {}  # key as written -> every value, in file order (for as_dict)
         lowered: dict[str, str] = {}
-        for no, key, value in entries:
-            low = lowered.get(key)
-            if low is None:
+        for no, key, value in entries:  # one pass: a header may repeat a key 300,000 times
+            raw = self._raw.get(key)
+            if raw is None:
+                raw = self._raw[key] = []
                 low = lowered[key] = key.lower()
                 self._first.setdefault(low, (no, value))
+            raw.append(value)
             if value is not None:
-                self._values.setdefault(low, []).append(value)
+                low = lowered[key]
+                vals = self._values.get(low)
+                if vals is None:
+                    vals = self._values[low] = []
+                vals.append(value)
 
     def get(self, key: str, default=None):
         hit = self._first.get(key.lower())
@@ -293,10 +300,7 @@ class _Header:
 
     def as_dict(self) -> dict[str, Any]:
         """Keys in file order; a repeated key (Comments) gives the list of its values."""
-        values: dict[str, list] = {}
-        for _, key, value in self.entries:  # one pass: a header may repeat a key 300,000 times
-            values.setdefault(key, []).append(value)
-        return {k: v[0] if len(v) == 1 else v for k, v in values.items()}
+        return {k: v[0] if len(v) == 1 else list(v) for k, v in self._raw.items()}
 
 
 # --- channel codes -------------------------------------------------------------------------
