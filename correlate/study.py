@@ -32,6 +32,7 @@ import numpy as np
 
 from .calibrate import FitParameter, FitProblem, Ladder, LadderStep, calibrate, failure_map, ladder_path
 from .calibrate.calibration import CalibrationResult
+from .calibrate.candidates import EffectCandidate
 from .calibrate.failure_map import FailureMap
 from .calibrate.scores import block_scores, summarise_scores
 from .calibrate.simulator import effect_candidates, model_parameters, sim_predictor
@@ -621,12 +622,13 @@ class Study:
             if name not in have and name.startswith("config."):
                 params.append(self._config_parameter(name, ids).replace(free=False))
         targets = self._channel_targets(ids, channels, stride)
+        needed = {rid: {t.channel for t in targets if t.run_id == rid} for rid in ids}
         targets += [p.target() for rid in ids for p in self.priors.get(rid, [])]
         return FitProblem(
             {rid: self.measured[rid] for rid in ids},
             targets,
             params,
-            predict_run=self._predictor(model, ids),
+            predict_run=self._predictor(model, ids, needed),
             name="study",
         )
 
@@ -645,9 +647,12 @@ class Study:
             )
         return targets
 
-    def _predictor(self, model: Model, ids: Sequence[str]):
+    def _predictor(self, model: Model, ids: Sequence[str], needed: Mapping[str, set[str]]):
         """``predict_run(run_id, params)``: the one rule (simulate, sensors, reduce like the test), with the
-        parameter values the run was made with in ``meta["parameters"]`` (what the priors read)."""
+        parameter values the run was made with in ``meta["parameters"]`` (what the priors read).
+
+        Only the channels the fit compares (``needed``) and the accelerometers (time zero) are reduced.
+        """
         simulate_run = sim_predictor(
             {rid: self.configurations[rid] for rid in ids},
             model,
@@ -657,7 +662,9 @@ class Study:
         def predict_run(run_id: str, params: dict) -> Run:
             sensor = {k: v for k, v in params.items() if k.startswith("sensor.")}
             physics = {k: v for k, v in params.items() if k not in sensor}
-            run = self.reduce_like_test(self.apply_sensors(simulate_run(run_id, physics), sensor))
+            run = simulate_run(run_id, physics)
+            keep = [c for c in run if c.name in needed[run_id] or c.quantity == "acceleration"]
+            run = self.reduce_like_test(self.apply_sensors(run.replace(channels=keep), sensor))
             made_with = {**self.manifest_overrides(run_id), **params}
             return run.replace(meta={**run.meta, "parameters": made_with})
 
@@ -820,8 +827,59 @@ class Study:
         """
         setup = self.setup(free=free, channels=channels, stride=stride)
         res = calibrate(setup.fit, progress=progress)
-        d = diagnose(setup.fit.with_values(res.values), res, effect_candidates(setup.model), progress=progress)
+        candidates = effect_candidates(setup.model) + self.instrument_candidates(setup)
+        d = diagnose(
+            setup.fit.with_values(res.values),
+            res,
+            candidates,
+            progress=progress,
+            validate=self._validator(setup, candidates),
+        )
         return DiagnosisResult(d, setup.model.name, setup.free, res, failure_map(setup.fit, res.runs_after))
+
+    def instrument_candidates(self, setup: FitSetup) -> list[EffectCandidate]:
+        """Sensor terms a fitted channel may lack: a lag on a temperature channel, an offset on a pressure one.
+
+        Screened beside the physical effects and marked ``kind = "instrument"``, so that the verdict
+        tells an instrument artefact from missing physics.  A term the manifest already models, or a
+        parameter already being fitted, is not a candidate.
+        """
+        fitted = {b.name for b in setup.fit.blocks if not b.is_scalar}
+        known = set(setup.fit.parameter_set.full_values())
+        out = []
+        for channel in sorted(fitted):
+            quantity = next(r[channel].quantity for r in self.measured.values() if channel in r)
+            declared = self.sensors.get(channel, SensorModel())
+            terms = []
+            if quantity == "temperature" and declared.time_constant == 0:
+                terms.append(("sensor_lag", "time_constant"))
+            if quantity in ("pressure", "temperature") and declared.offset == 0:
+                terms.append(("sensor_offset", "offset"))
+            for label, pname in terms:
+                name = f"sensor.{channel}.{pname}"
+                if name in known:
+                    continue
+                p = self._sensor_parameter(name)
+                out.append(EffectCandidate(f"{label}:{channel}", [p.replace(value=p.off_value)], kind="instrument"))
+        return out
+
+    def _validator(self, setup: FitSetup, candidates: Sequence[EffectCandidate]):
+        """``validate(values) -> weighted SSE`` of the held-out runs predicted with the shared ``values``
+        (None without held-out runs)."""
+        if not setup.held:
+            return None
+        held = setup.full.subset(list(setup.held))
+        by_name = {q.name: q for c in candidates for q in c.parameters}
+
+        def validate(values: Mapping[str, float]) -> float:
+            shared = {k: v for k, v in values.items() if "[" not in k}
+            extra = [by_name[k].replace(value=v, free=False) for k, v in shared.items() if k in by_name]
+            prob = held.with_parameters([q for q in extra if q.name not in held.values()]) if extra else held
+            vals = dict(prob.values())
+            vals.update({k: v for k, v in shared.items() if k in vals})
+            return prob.sse(vals)
+
+        return validate
 
     def add_effect(
         self,

@@ -23,11 +23,15 @@ class EffectCandidate:
         prediction at the off values must equal the model without the effect.
     description : str
         Optional one line for reports (default: the signature table).
+    kind : str
+        ``"physics"`` (an effect of the model) or ``"instrument"`` (a sensor term: lag, offset),
+        screened apart so that a verdict tells the instrument from the physics.
     """
 
     name: str
     parameters: list[FitParameter]
     description: str = ""
+    kind: str = "physics"
 
     def __post_init__(self):
         if not self.parameters:

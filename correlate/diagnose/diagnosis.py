@@ -1,43 +1,55 @@
-"""Which effect is missing: score test, refit of the best candidates, and a verdict.
+"""Which effect is missing: screen every candidate, refit the admissible ones, decide on the refits.
 
-1. :func:`correlate.diagnose.score_test.screen` ranks every candidate.
-2. The best ``refit_top`` admissible candidates are refitted with the model's
-   own free parameters free as well (starting from the calibrated point and
-   the Gauss-Newton step of the screen, clipped into the bounds).
-3. Each refit is judged on the effective sample size n_eff of the calibrated
-   model (a shared n, so that the criteria compare like with like):
+1. :func:`correlate.diagnose.score_test.screen` ranks every candidate by the
+   projected score test.  The screen ranks; it never vetoes.
+2. Candidates whose first-order sensitivity at their off value is nearly zero
+   (a lag whose time constant starts at 0, a threshold) are also probed with a
+   finite step: the error with the effect at its typical size.
+3. Every candidate admissible by either test is refitted with the model's own
+   free parameters free too (up to :data:`MAX_REFITS`, best first).
+4. A refit is **accepted** when all of these hold (docs/calibration.md):
 
-       dBIC = n_eff ln(SSE_1 / SSE_0) + q ln(n_eff)
-       dAIC = n_eff ln(SSE_1 / SSE_0) + 2 q
+   - significant by the likelihood ratio on the effective sample size,
+     ``LR = n_eff ln(SSE_0 / SSE_1)``, p < :data:`ALPHA` (chi2(q); for one
+     bounded parameter the 50:50 mixture of chi2_0 and chi2_1);
+   - BIC clearly lower: ``dBIC = n_eff ln(SSE_1/SSE_0) + q ln(n_eff)`` <
+     :data:`BIC_MARGIN`;
+   - the weighted SSE falls by at least :data:`MIN_DROP`;
+   - consistent across runs: at least half the runs improve, and the error the
+     runs that get worse gain is at most :data:`RUN_WORSE` of what the others
+     lose (a library form that differs from the truth may cost a run a little;
+     an effect that buys one run at the others' expense is not accepted);
+   - the held-out runs (role validate), predicted with the refit, improve;
+   - the effect parameter moved off its off value, and the refit converged.
+5. The verdict weighs the best accepted refit against the *structured* misfit,
+   the excess of the weighted SSE over what the noise explains (``SSE - n``):
 
-An effect is **accepted** only when all of these hold (thresholds are module
-constants, documented in docs/calibration.md):
-
-- the score test is significant: one-sided p < :data:`ALPHA` = 1e-3 on LM_eff
-  (about z > 3.1; Bonferroni for ~10 candidates at 1 %);
-- the refit lowers BIC clearly: dBIC < :data:`BIC_MARGIN` = -10 ("very
-  strong" on the Kass-Raftery scale);
-- the refit removes at least :data:`MIN_DROP` = 10 % of the weighted SSE
-  (smaller gains are within what instrumentation artefacts such as a mount
-  resonance or a bias produce);
-- the fitted effect parameter has moved off its off value.
-
-When two accepted candidates have projected sensitivities with cosine above
-0.9, or refits within :data:`TIE_SSE` (5 %) of each other, the verdict is a tie
-"a or b" with the measurement that would separate them.  After the winner is
-refitted, the runner-up is screened again given it (LM(b | a)); a runner-up
-still significant there is reported as "may also be missing".  Without an
-accepted effect the verdict is "no missing effect found at this noise level".
+   ==================  ========================================================
+   ``missing_effect``  it removes at least :data:`EXPLAINED_FULL` of the excess
+   ``partial``         it removes :data:`EXPLAINED_PARTIAL` to EXPLAINED_FULL
+   ``not_in_library``  it removes less, or nothing is accepted while the misfit
+                       stays structured (or measured parameters are pulled
+                       far from their measurements)
+   ``tie``             two accepted look-alikes within :data:`TIE_SSE`
+   ``instrument``      the best is an instrument candidate (a sensor lag, an
+                       offset), not physics
+   ``none``            nothing accepted, the misfit is what the noise explains
+   ==================  ========================================================
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+from scipy import stats
 
 from ..calibrate.calibration import CalibrationResult, calibrate
 from ..calibrate.candidates import EffectCandidate
+from ..calibrate.failure_map import failure_map
 from ..calibrate.problem import FitProblem
 from ..errors import CorrelateError
 from .score_test import Screen, screen
@@ -47,12 +59,24 @@ ALPHA = 1e-3
 BIC_MARGIN = -10.0
 MIN_DROP = 0.10
 TIE_SSE = 0.05
+#: The runs a refit makes worse may gain at most this share of the error the other runs lose.
+RUN_WORSE = 0.25
+#: Shares of the structured misfit (SSE - n) the best effect must remove for "missing_effect" / "partial".
+EXPLAINED_FULL = 0.5
+EXPLAINED_PARTIAL = 0.2
+#: chi2 per residual above which a misfit nothing explains is "not in the library" rather than noise.
+STRUCTURED_CHI2 = 2.0
+#: Pull of a measured parameter (|fitted - measured| / uncertainty) that counts as evidence.
+PULL_LIMIT = 3.0
+#: At most this many candidates are refitted (best first by the screen and the finite-step probe).
+MAX_REFITS = 12
 NO_EFFECT = "no missing effect found at this noise level"
+VERDICT_KINDS = ("missing_effect", "partial", "not_in_library", "tie", "instrument", "none")
 
 
 @dataclasses.dataclass
 class Refit:
-    """A candidate refitted together with the model's own parameters."""
+    """A candidate refitted together with the model's own parameters, and the judgement of it."""
 
     name: str
     calibration: CalibrationResult | None
@@ -65,15 +89,25 @@ class Refit:
     accepted: bool
     reasons: list[str]
     error: str | None = None
+    kind: str = "physics"
+    lr_p_value: float = 1.0
+    run_change: dict[str, float] = dataclasses.field(default_factory=dict)  # run -> change of its weighted SSE
+    validation: dict | None = None  # {"before": sse, "after": sse} of the held-out runs
+    pulls: dict[str, float] = dataclasses.field(default_factory=dict)  # measured parameter -> pull after
 
     def to_dict(self) -> dict:
         return {
             "name": self.name,
+            "kind": self.kind,
             "sse_before": self.sse_before,
             "sse_after": self.sse_after,
             "drop_fraction": self.drop_fraction,
             "delta_bic": self.delta_bic,
             "delta_aic": self.delta_aic,
+            "lr_p_value": self.lr_p_value,
+            "run_change": self.run_change,
+            "validation": self.validation,
+            "pulls": self.pulls,
             "fitted": self.fitted,
             "accepted": self.accepted,
             "reasons": self.reasons,
@@ -82,6 +116,60 @@ class Refit:
             "stderr": {}
             if self.calibration is None
             else {p.key: p.stderr for p in self.calibration.parameters if p.key in self.fitted},
+        }
+
+
+@dataclasses.dataclass
+class Misfit:
+    """What the calibrated model leaves: noise, structure, and pulled measured parameters.
+
+    Attributes
+    ----------
+    sse, n, n_eff : float
+        Weighted SSE of the calibrated model, residual count, effective sample size.
+    structured : bool
+        The residual is much more correlated than the measurement noise.
+    pulls : dict
+        Measured parameter (``config.impact.speed[drop01]``) -> (fitted - measured) / uncertainty.
+    where : list of dict
+        The worst cells of the failure map (run, target, phase, sign, share).
+    """
+
+    sse: float
+    n: int
+    n_eff: float
+    structured: bool
+    pulls: dict[str, float]
+    where: list[dict]
+
+    @property
+    def chi2(self) -> float:
+        """Weighted SSE per residual (1 when the noise explains the misfit)."""
+        return self.sse / self.n if self.n else math.nan
+
+    @property
+    def excess(self) -> float:
+        """The structured part of the misfit: SSE beyond what the noise explains (>= a tiny floor)."""
+        return max(self.sse - self.n, 1e-12 * max(self.sse, 1.0))
+
+    def explained_by(self, sse_after: float) -> float:
+        """Share of the excess that a model with weighted SSE ``sse_after`` removes."""
+        return max(0.0, min(1.0, (self.sse - sse_after) / self.excess))
+
+    @property
+    def pulled(self) -> dict[str, float]:
+        return {k: v for k, v in self.pulls.items() if abs(v) > PULL_LIMIT}
+
+    def to_dict(self) -> dict:
+        return {
+            "sse": self.sse,
+            "n": self.n,
+            "n_eff": self.n_eff,
+            "chi2_per_n": self.chi2,
+            "excess": self.excess,
+            "structured": self.structured,
+            "pulls": self.pulls,
+            "where": self.where,
         }
 
 
@@ -98,6 +186,11 @@ class Diagnosis:
     explanation: str
     n_simulations: int
     elapsed: float = 0.0
+    kind: str = "none"
+    effects: list[str] = dataclasses.field(default_factory=list)
+    explained_fraction: float | None = None
+    misfit: Misfit | None = None
+    probes: dict[str, float] = dataclasses.field(default_factory=dict)
 
     @property
     def best(self) -> Refit | None:
@@ -114,10 +207,25 @@ class Diagnosis:
             "tie": self.tie,
             "also": self.also,
             "verdict": self.verdict,
+            "verdict_kind": self.kind,
+            "effects": list(self.effects),
+            "explained_fraction": self.explained_fraction,
+            "misfit": None if self.misfit is None else self.misfit.to_dict(),
+            "finite_step_probes": self.probes,
             "explanation": self.explanation,
             "n_simulations": self.n_simulations,
             "elapsed_s": self.elapsed,
-            "thresholds": {"alpha": ALPHA, "bic_margin": BIC_MARGIN, "min_drop": MIN_DROP, "tie_sse": TIE_SSE},
+            "thresholds": {
+                "alpha": ALPHA,
+                "bic_margin": BIC_MARGIN,
+                "min_drop": MIN_DROP,
+                "tie_sse": TIE_SSE,
+                "run_worse": RUN_WORSE,
+                "explained_full": EXPLAINED_FULL,
+                "explained_partial": EXPLAINED_PARTIAL,
+                "structured_chi2": STRUCTURED_CHI2,
+                "pull_limit": PULL_LIMIT,
+            },
         }
 
     def __str__(self) -> str:
@@ -132,7 +240,15 @@ class Diagnosis:
                 f"({100 * r.drop_fraction:.1f} % lower), dBIC {r.delta_bic:+.1f}; {vals}"
                 + ("  ACCEPTED" if r.accepted else f"  not accepted: {'; '.join(r.reasons)}")
             )
-        lines.append(f"Verdict: {self.verdict}")
+        if self.misfit is not None:
+            m = self.misfit
+            lines.append(
+                f"Misfit of the calibrated model: chi2/n = {m.chi2:.2f} (n = {m.n}, n_eff = {m.n_eff:.0f})"
+                + (", structured" if m.structured else "")
+            )
+            for k, v in m.pulled.items():
+                lines.append(f"  measured parameter {k} pulled {v:+.1f} sigma from its measurement")
+        lines.append(f"Verdict ({self.kind}): {self.verdict}")
         if self.explanation:
             lines.append(f"Why: {self.explanation}")
         lines.append(f"({self.n_simulations} simulations, {self.elapsed:.1f} s)")
@@ -154,18 +270,75 @@ def _start_values(cand: EffectCandidate, step: dict[str, float]) -> dict[str, fl
     return out
 
 
+def _trial_values(cand: EffectCandidate) -> dict[str, float]:
+    """The candidate at its typical size (one scale into its admissible range), for the finite-step probe."""
+    out = {}
+    for q in cand.parameters:
+        d = cand.direction(q)
+        v = q.off_value + (d if d != 0 else 1) * q.scale
+        lo, hi = q.bounds
+        out[q.name] = min(max(v, lo), hi)
+    return out
+
+
+def run_sse(problem: FitProblem, r: np.ndarray) -> dict[str, float]:
+    """Weighted SSE of each run's blocks (channels and scalars)."""
+    out: dict[str, float] = {}
+    for b in problem.blocks:
+        rb = r[b.rows]
+        out[b.run_id] = out.get(b.run_id, 0.0) + float(rb @ rb)
+    return out
+
+
+def pulls_of(problem: FitProblem, r: np.ndarray) -> dict[str, float]:
+    """Measured parameter -> (fitted - measured) / uncertainty, from the prior rows (``prior:<name>``).
+
+    A prior row's weighted residual is (measured - fitted) / uncertainty, so the pull is its negative.
+    """
+    out = {}
+    for b in problem.blocks:
+        if b.is_scalar and b.name.startswith("prior:"):
+            out[f"{b.name[len('prior:') :]}[{b.run_id}]"] = -float(r[b.rows][0])
+    return out
+
+
+def _lr_p_value(n_eff: float, sse0: float, sse1: float, cand: EffectCandidate) -> float:
+    """Likelihood-ratio p-value of a refit on the effective sample size."""
+    lr = n_eff * math.log(max(sse0, 1e-300) / max(sse1, 1e-300))
+    if lr <= 0:
+        return 1.0
+    q = len(cand.parameters)
+    if q == 1 and cand.direction(cand.parameters[0]) != 0:
+        return float(0.5 * stats.chi2.sf(lr, 1))  # bounded at its off value: 50:50 chi2_0 / chi2_1
+    return float(stats.chi2.sf(lr, q))
+
+
 def refit(
     problem: FitProblem,
     calibration: CalibrationResult,
     cand: EffectCandidate,
     step: dict[str, float],
-    p_value: float,
+    p_value: float | None = None,
     *,
     n_eff: float,
     max_nfev: int | None = None,
     progress=None,
+    validate: Callable[[Mapping[str, float]], float] | None = None,
+    validation_before: float | None = None,
 ) -> Refit:
-    """Refit one candidate with the model's own parameters free and judge it."""
+    """Refit one candidate with the model's own parameters free and judge it.
+
+    Parameters
+    ----------
+    step : dict
+        Where the candidate starts: its Gauss-Newton step from the off value (or a trial size).
+    p_value : float, optional
+        The screen's p-value, kept for the record; the screen never vetoes a refit.
+    validate : callable, optional
+        ``validate(values) -> weighted SSE`` of the held-out runs predicted with ``values``.
+    validation_before : float, optional
+        That SSE for the calibrated model without the candidate.
+    """
     sse0 = calibration.cost_after
     start = _start_values(cand, step)
     params = [q.replace(value=start[q.name], free=True) for q in cand.parameters]
@@ -181,19 +354,96 @@ def refit(
     dbic = n_eff * math.log(max(ratio, 1e-300)) + q * math.log(max(n_eff, 2.0))
     daic = n_eff * math.log(max(ratio, 1e-300)) + 2 * q
     fitted = {k: cal.values[k] for k in cand.names}
+    lr_p = _lr_p_value(n_eff, sse0, sse1, cand)
+    before, after = run_sse(problem, calibration.residual), run_sse(ext, cal.residual)
+    change = {rid: after[rid] - before[rid] for rid in before}
+    val = None
+    if validate is not None and validation_before is not None:
+        try:
+            val = {"before": validation_before, "after": float(validate(cal.values))}
+        except CorrelateError as exc:
+            val = {"before": validation_before, "after": math.nan, "error": str(exc)}
+    reasons = _reasons(cand, cal, fitted, ratio, dbic, lr_p, change, val)
+    return Refit(
+        cand.name,
+        cal,
+        sse0,
+        sse1,
+        1 - ratio,
+        dbic,
+        daic,
+        fitted,
+        not reasons,
+        reasons,
+        kind=getattr(cand, "kind", "physics"),
+        lr_p_value=lr_p,
+        run_change=change,
+        validation=val,
+        pulls=pulls_of(ext, cal.residual),
+    )
+
+
+def _reasons(cand, cal, fitted, ratio, dbic, lr_p, change, val) -> list[str]:
+    """Why a refit is not accepted (empty: accepted)."""
     reasons = []
-    if p_value >= ALPHA:
-        reasons.append(f"score test not significant (p = {p_value:.2g} >= {ALPHA:g})")
+    if lr_p >= ALPHA:
+        reasons.append(f"not significant by the likelihood ratio (p = {lr_p:.2g} >= {ALPHA:g})")
     if dbic >= BIC_MARGIN:
         reasons.append(f"BIC not clearly lower (dBIC = {dbic:+.1f} >= {BIC_MARGIN:g})")
     if 1 - ratio < MIN_DROP:
         reasons.append(f"error drop {100 * (1 - ratio):.1f} % < {100 * MIN_DROP:.0f} %")
+    gained = sum(c for c in change.values() if c > 0)
+    lost = -sum(c for c in change.values() if c < 0)
+    better = [rid for rid, c in change.items() if c < 0]
+    if len(change) > 1 and len(better) < math.ceil(len(change) / 2):
+        reasons.append(f"better in only {len(better)} of {len(change)} runs")
+    elif gained > RUN_WORSE * lost:
+        worse = [rid for rid, c in change.items() if c > 0]
+        reasons.append(
+            "inconsistent across runs: " + ", ".join(worse) + f" gain {gained:.4g} of weighted error "
+            f"against {lost:.4g} lost by the others"
+        )
+    if val is not None and not (val["after"] < val["before"]):
+        reasons.append(f"the held-out runs do not improve (weighted SSE {val['before']:.4g} -> {val['after']:.4g})")
     moved = any(abs(fitted[p.name] - p.off_value) > 1e-3 * p.scale for p in cand.parameters)
     if not moved:
         reasons.append("the effect parameter went back to its off value")
     if not cal.converged:
         reasons.append("the refit did not converge")
-    return Refit(cand.name, cal, sse0, sse1, 1 - ratio, dbic, daic, fitted, not reasons, reasons)
+    return reasons
+
+
+def probe(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandidate) -> float:
+    """The finite-step probe: how much the error falls with the candidate at its typical size [weighted SSE].
+
+    Screens effects whose sensitivity at the off value is nearly zero, where the
+    score test alone would miss them.  One simulation per run; negative when the
+    trial makes things worse.
+    """
+    trial = _trial_values(cand)
+    ext = problem.with_values(calibration.values).with_parameters(cand.off_parameters(free=False))
+    try:
+        r = ext.residual({**ext.values(), **trial})
+    except CorrelateError:
+        return -math.inf
+    return float(calibration.cost_after - r @ r)
+
+
+def misfit_of(problem: FitProblem, calibration: CalibrationResult) -> Misfit:
+    """The calibrated model's misfit, its structure, the measured parameters' pulls and where it is."""
+    try:
+        fm = failure_map(problem, calibration.runs_after)
+        where = fm.worst(3).to_dict(orient="records")
+    except CorrelateError:
+        where = []
+    return Misfit(
+        float(calibration.cost_after),
+        int(calibration.n),
+        float(calibration.n_eff),
+        bool(calibration.structured_misfit),
+        pulls_of(problem, calibration.residual),
+        where,
+    )
 
 
 def diagnose(
@@ -201,12 +451,13 @@ def diagnose(
     calibration: CalibrationResult,
     candidates: Sequence[EffectCandidate],
     *,
-    refit_top: int = 3,
+    refit_top: int | None = None,
     cross_check: bool = True,
     max_nfev: int | None = None,
     progress: Callable[[int, int, str], None] | None = None,
+    validate: Callable[[Mapping[str, float]], float] | None = None,
 ) -> Diagnosis:
-    """Find which candidate effect the calibrated model lacks, if any.
+    """Find which candidate effect the calibrated model lacks, if any, and how much of the misfit it explains.
 
     Parameters
     ----------
@@ -214,91 +465,251 @@ def diagnose(
         The calibrated problem (free parameters as fitted by ``calibration``).
     calibration : CalibrationResult
     candidates : sequence of EffectCandidate
-    refit_top : int
-        How many of the best admissible candidates to refit (2-3 is usual).
+        Physical effects the model lacks and instrument candidates (``kind = "instrument"``).
+    refit_top : int, optional
+        Refit at most this many candidates (default: every admissible one, up to :data:`MAX_REFITS`).
     cross_check : bool
         Screen the runner-up again given the winner (LM(b | a)).
     max_nfev : int, optional
         Evaluation budget of each refit.
     progress : callable, optional
         ``progress(done, total, message)``.
+    validate : callable, optional
+        ``validate(values) -> weighted SSE`` of the held-out runs predicted with ``values``
+        (a refit must improve them to be accepted).
     """
-    import time
-
     t0 = time.perf_counter()
     progress = progress or (lambda d, t, m: None)
     sims0 = problem.n_simulations
-    total = len(candidates) + refit_top + (1 if cross_check else 0)
-    scr = screen(problem, calibration, candidates, progress=lambda d, t, m: progress(d, total, m))
+    scr = screen(problem, calibration, candidates, progress=lambda d, t, m: progress(d, 2 * len(candidates), m))
     by_name = {c.name: c for c in candidates}
-    n_eff = calibration.n_eff
-    top = [s for s in scr.scores if s.admissible and s.error is None and s.predicted_drop > 0][:refit_top]
+    probes = {}
+    for s in scr.scores:
+        if s.error is None and not (s.admissible and s.predicted_drop > 0):
+            probes[s.name] = probe(problem, calibration, by_name[s.name])
+    chosen = _refit_order(scr, probes, refit_top)
+    total = len(candidates) + len(chosen) + (1 if cross_check else 0)
+    val_before = float(validate(calibration.values)) if validate is not None else None
     refits: list[Refit] = []
-    for i, s in enumerate(top):
-        progress(len(candidates) + i, total, f"refitting with {s.name}")
-        refits.append(refit(problem, calibration, by_name[s.name], s.step, s.p_value, n_eff=n_eff, max_nfev=max_nfev))
+    for i, name in enumerate(chosen):
+        progress(len(candidates) + i, total, f"refitting with {name}")
+        s = scr.score(name)
+        start = s.step if (s.admissible and s.predicted_drop > 0) else {}
+        if not start:  # admitted by the finite-step probe: start at the trial size
+            cand = by_name[name]
+            start = {k: v - q.off_value for q in cand.parameters for k, v in _trial_values(cand).items() if k == q.name}
+        refits.append(
+            refit(
+                problem,
+                calibration,
+                by_name[name],
+                start,
+                s.p_value,
+                n_eff=calibration.n_eff,
+                max_nfev=max_nfev,
+                validate=validate,
+                validation_before=val_before,
+            )
+        )
     refits.sort(
         key=lambda r: (r.error is None, -r.sse_after if math.isfinite(r.sse_after) else -math.inf), reverse=True
     )
-    accepted = [r for r in refits if r.accepted]
-    also: list[str] = []
-    tie: list[str] = []
-    if not accepted:
-        best_txt = ""
-        if refits and refits[0].error is None:
-            r = refits[0]
-            best_txt = (
-                f" The best candidate, {r.name}, would lower the error by {100 * r.drop_fraction:.1f} % "
-                f"but is not accepted: {'; '.join(r.reasons)}."
-            )
-        verdict = NO_EFFECT
-        explanation = (
-            "None of the candidate effects explains the remaining error clearly better than noise "
-            "and instrumentation artefacts." + best_txt
-        )
-        progress(total, total, "diagnosis done")
-        return Diagnosis(
-            scr, refits, None, [], [], verdict, explanation, problem.n_simulations - sims0, time.perf_counter() - t0
-        )
-    win = accepted[0]
-    tied_names = set(scr.tied_with(win.name))
-    for r in accepted[1:]:
-        close = r.sse_after <= win.sse_after * (1 + TIE_SSE)
-        if r.name in tied_names or close:
-            tie.append(r.name)
-    if cross_check and len(top) > 1 and win.calibration is not None:
-        progress(total - 1, total, f"cross-checking the runner-up given {win.name}")
-        runner = next((s for s in top if s.name != win.name), None)
-        if runner is not None:
-            winner_problem = problem.with_values(calibration.values).with_parameters(
-                [q.replace(value=win.fitted[q.name], free=True) for q in by_name[win.name].parameters]
-            )
-            winner_problem = winner_problem.with_values(win.calibration.values)
-            sub = screen(winner_problem, win.calibration, [by_name[runner.name]])
-            s_b = sub.scores[0]
-            # a look-alike adds nothing given the winner (that is what makes it a tie); a runner-up that
-            # still explains much given the winner is a second missing effect
-            if s_b.admissible and s_b.p_value < ALPHA and s_b.predicted_fraction >= MIN_DROP:
-                also.append(runner.name)
-                if runner.name in tie:
-                    tie.remove(runner.name)
-    sc = scr.score(win.name)
-    if tie:
-        names = " or ".join([win.name] + tie)
-        seps = "; ".join(f"{win.name} vs {b}: {separation(win.name, b)}" for b in tie)
-        verdict = f"missing effect: {names} (they look alike at this noise level)"
-        explanation = sc.explanation + f" To separate them: {seps}."
-    else:
-        verdict = f"missing effect: {win.name}"
-        explanation = sc.explanation
-    vals = ", ".join(f"{k} = {v:.4g}" for k, v in win.fitted.items())
-    explanation += (
-        f" Refitted with the model's parameters free: {vals}; the weighted error falls by "
-        f"{100 * win.drop_fraction:.0f} % (dBIC {win.delta_bic:+.0f})."
-    )
-    if also:
-        explanation += " Given it, " + ", ".join(also) + " still looks significant and may also be missing."
+    misfit = misfit_of(problem, calibration)
+    verdict = _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, progress, total)
     progress(total, total, "diagnosis done")
     return Diagnosis(
-        scr, refits, win.name, tie, also, verdict, explanation, problem.n_simulations - sims0, time.perf_counter() - t0
+        scr,
+        refits,
+        verdict["accepted"],
+        verdict["tie"],
+        verdict["also"],
+        verdict["text"],
+        verdict["explanation"],
+        problem.n_simulations - sims0,
+        time.perf_counter() - t0,
+        kind=verdict["kind"],
+        effects=verdict["effects"],
+        explained_fraction=verdict["explained"],
+        misfit=misfit,
+        probes=probes,
     )
+
+
+def _refit_order(scr: Screen, probes: dict[str, float], refit_top: int | None) -> list[str]:
+    """Candidates to refit, best first: admissible by the score test, or by the finite-step probe."""
+    gain = {}
+    for s in scr.scores:
+        if s.error is not None:
+            continue
+        if s.admissible and s.predicted_drop > 0:
+            gain[s.name] = s.predicted_drop
+        elif probes.get(s.name, -math.inf) > 0:
+            gain[s.name] = probes[s.name]
+    order = sorted(gain, key=gain.get, reverse=True)
+    # the best three always; the others when their screen or probe promises a tenth of MIN_DROP
+    floor = 0.1 * MIN_DROP * scr.sse
+    order = order[:3] + [n for n in order[3:] if gain[n] >= floor]
+    limit = MAX_REFITS if refit_top is None else refit_top
+    return order[:limit]
+
+
+def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, progress, total) -> dict:
+    accepted = [r for r in refits if r.accepted]
+    if not accepted:
+        return _no_accepted(refits, misfit)
+    win = accepted[0]
+    tie = _ties(scr, win, accepted)
+    also = []
+    if cross_check and win.calibration is not None:
+        progress(total - 1, total, "cross-checking the runner-up")
+        also = _also_missing(problem, calibration, scr, win, accepted, by_name, tie)
+    explained = misfit.explained_by(win.sse_after)
+    sc = scr.score(win.name)
+    vals = ", ".join(f"{k} = {v:.4g}" for k, v in win.fitted.items())
+    refit_text = (
+        f" Refitted with the model's parameters free: {vals}; the weighted error falls by "
+        f"{100 * win.drop_fraction:.0f} % (dBIC {win.delta_bic:+.0f}), {100 * explained:.0f} % of the "
+        f"structured misfit (the part the noise does not explain)."
+    )
+    released = _released_pulls(misfit, win)
+    if tie:
+        names = [win.name, *tie]
+        seps = "; ".join(f"{win.name} vs {b}: {separation(win.name, b)}" for b in tie)
+        return {
+            "kind": "tie",
+            "accepted": win.name,
+            "tie": tie,
+            "also": also,
+            "effects": names,
+            "explained": explained,
+            "text": f"missing effect: {' or '.join(names)} (they look alike at this noise level)",
+            "explanation": sc.explanation + f" To separate them: {seps}." + refit_text + released,
+        }
+    if win.kind == "instrument":
+        kind, text = "instrument", f"an instrument effect, not the physics: {win.name}"
+    elif explained >= EXPLAINED_FULL:
+        kind, text = "missing_effect", f"missing effect: {win.name}"
+    elif explained >= EXPLAINED_PARTIAL:
+        kind, text = "partial", f"partly explained: {win.name} removes {100 * explained:.0f} % of the structured misfit"
+    else:
+        return _not_in_library(misfit, win, explained)
+    explanation = sc.explanation + refit_text + released
+    if kind == "partial":
+        explanation += " The rest is not explained by it: " + _where_text(win) + "."
+    if also:
+        explanation += " Given it, " + ", ".join(also) + " still looks significant and may also be missing."
+    return {
+        "kind": kind,
+        "accepted": win.name,
+        "tie": [],
+        "also": also,
+        "effects": [win.name],
+        "explained": explained,
+        "text": text,
+        "explanation": explanation,
+    }
+
+
+def _ties(scr: Screen, win: Refit, accepted: list[Refit]) -> list[str]:
+    tied_names = set(scr.tied_with(win.name))
+    return [r.name for r in accepted[1:] if r.name in tied_names or r.sse_after <= win.sse_after * (1 + TIE_SSE)]
+
+
+def _also_missing(problem, calibration, scr, win, accepted, by_name, tie) -> list[str]:
+    """A runner-up still significant given the winner (LM(b | a)) may be a second missing effect."""
+    runner = next((r for r in accepted if r.name != win.name), None)
+    if runner is None:
+        return []
+    winner_problem = problem.with_values(calibration.values).with_parameters(
+        [q.replace(value=win.fitted[q.name], free=True) for q in by_name[win.name].parameters]
+    )
+    winner_problem = winner_problem.with_values(win.calibration.values)
+    s_b = screen(winner_problem, win.calibration, [by_name[runner.name]]).scores[0]
+    # a look-alike adds nothing given the winner (that is what makes it a tie); a runner-up that
+    # still explains much given the winner is a second missing effect
+    if s_b.admissible and s_b.p_value < ALPHA and s_b.predicted_fraction >= MIN_DROP:
+        if runner.name in tie:
+            tie.remove(runner.name)
+        return [runner.name]
+    return []
+
+
+def _released_pulls(misfit: Misfit, win: Refit) -> str:
+    pulled = misfit.pulled
+    if not pulled:
+        return ""
+    parts = [f"{k} from {v:+.1f} to {win.pulls.get(k, math.nan):+.1f} sigma" for k, v in pulled.items()]
+    return " It releases the pull on the measured parameters: " + "; ".join(parts) + "."
+
+
+def _where_text(ref) -> str:
+    where = []
+    if isinstance(ref, Refit) and ref.calibration is not None:
+        try:
+            fm = failure_map(ref.calibration.problem, ref.calibration.runs_after)
+            where = fm.worst(3).to_dict(orient="records")
+        except CorrelateError:
+            where = []
+    elif isinstance(ref, Misfit):
+        where = ref.where
+    if not where:
+        return "the misfit is spread over the record"
+    return "mostly " + "; ".join(
+        f"{w.get('run')}/{w.get('target')} {w.get('phase')} (model {w.get('sign')}, {100 * float(w.get('share', 0)):.0f} %)"
+        for w in where
+    )
+
+
+def _not_in_library(misfit: Misfit, best: Refit | None, explained: float | None) -> dict:
+    best_text = ""
+    if best is not None and best.error is None and math.isfinite(best.sse_after):
+        best_text = (
+            f" The best library candidate, {best.name}, would remove {100 * misfit.explained_by(best.sse_after):.0f} %"
+            " of it" + ("" if best.accepted else f" and is not accepted ({'; '.join(best.reasons)})") + "."
+        )
+    pulls = "".join(
+        f" The fit pulls the measured parameter {k} {v:+.1f} sigma from its measurement."
+        for k, v in misfit.pulled.items()
+    )
+    return {
+        "kind": "not_in_library",
+        "accepted": None,
+        "tie": [],
+        "also": [],
+        "effects": [],
+        "explained": explained,
+        "text": "not in the library: the model lacks something no library effect explains",
+        "explanation": (
+            f"The calibrated model leaves a structured misfit (chi2/n = {misfit.chi2:.1f}), "
+            + _where_text(misfit)
+            + "."
+            + best_text
+            + pulls
+            + " Describe the missing term from the data (correlate discover)."
+        ),
+    }
+
+
+def _no_accepted(refits: list[Refit], misfit: Misfit) -> dict:
+    best = next((r for r in refits if r.error is None), None)
+    if misfit.pulled or (misfit.structured and misfit.chi2 > STRUCTURED_CHI2):
+        return _not_in_library(misfit, best, None if best is None else misfit.explained_by(best.sse_after))
+    best_txt = ""
+    if best is not None:
+        best_txt = (
+            f" The best candidate, {best.name}, would lower the error by {100 * best.drop_fraction:.1f} % "
+            f"but is not accepted: {'; '.join(best.reasons)}."
+        )
+    return {
+        "kind": "none",
+        "accepted": None,
+        "tie": [],
+        "also": [],
+        "effects": [],
+        "explained": None,
+        "text": NO_EFFECT,
+        "explanation": (
+            f"The remaining misfit (chi2/n = {misfit.chi2:.2f}) is what the noise and the instrument models "
+            "explain; none of the candidate effects explains it clearly better." + best_txt
+        ),
+    }

@@ -54,6 +54,17 @@ SIGNATURES: dict[str, tuple[str, str]] = {
         "ambient air moves with the bodies (added mass, drag)",
         "all forces offset; rebound too high at 1 atm; the peak force grows",
     ),
+    # instrument candidates: what the sensor, not the physics, does
+    "sensor_lag": (
+        "the sensor lags the quantity it measures (a thermocouple in the gas, a first-order time constant)",
+        "the measured signal is smoothed and late against the model: peaks lower and later, the same "
+        "end value; the other channels are unaffected",
+    ),
+    "sensor_offset": (
+        "the transducer reads with a constant offset",
+        "the same difference before contact, during the impact and after: a constant shift of one "
+        "channel, the other channels unaffected",
+    ),
 }
 
 #: frozenset of two effects -> which measurement or test separates them
