@@ -19,7 +19,7 @@ import numpy as np
 
 from correlate.sim import simulate
 from correlate.sim.reference import solve_reference
-from correlate.sim.simulate import integrate, prepare
+from correlate.sim.simulate import assemble_problem, integrate
 
 
 def best_of(fn, repeat):
@@ -63,7 +63,7 @@ def main(argv=None):
     for name, target in (("pathfinder-t3-bottom", 0.050), ("afrl-sphere", 0.020)):
         simulate(name)  # warm-up: compile / load the cached kernel
         best, med = best_of(lambda name=name: simulate(name), args.repeat)
-        prob = prepare(name)
+        prob = assemble_problem(name)
         kbest, _ = best_of(lambda prob=prob: integrate(prob), args.repeat)
         t0 = time.perf_counter()
         ref = solve_reference(prob, rtol=prob.config.solver.rtol, method="RK45")

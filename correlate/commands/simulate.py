@@ -71,9 +71,9 @@ def run(args) -> dict:
     model = None
     if args.model or args.with_effects:
         from correlate.sim.config import load_config
-        from correlate.sim.simulate import _default_model
+        from correlate.sim.prepared import default_model
 
-        model = Model.named(args.model) if args.model else _default_model(load_config(args.config))
+        model = Model.named(args.model) if args.model else default_model(load_config(args.config))
         for eff in args.with_effects:
             model = model.with_effect(eff)
     run_ = simulate(

@@ -81,6 +81,7 @@ class Problem:
     inflator_index: dict
     obs_offsets: dict
     n_obs: int
+    parts: dict = dataclasses.field(default_factory=dict, repr=False)  # per part of K (reassemble reuses them)
 
     def workspace(self):
         """(namedtuple of arrays, numba structure) of a fresh workspace."""
@@ -686,45 +687,68 @@ def _global_fields(cfg: Config) -> dict:
     }
 
 
-def assemble(cfg: Config, model: Model, library=None) -> Problem:
-    """Kernel data, initial state and tolerances of a validated configuration and a model.
+#: The configuration sections each part of the kernel data reads (directly or through the parts it uses).
+PART_SECTIONS = {
+    "bodies": frozenset({"bodies", "bags", "impact"}),
+    "markers": frozenset({"bodies"}),
+    "chambers": frozenset({"bags", "bodies"}),
+    "surfaces": frozenset({"surfaces", "bags", "bodies"}),
+    "pairs": frozenset({"surfaces", "bags", "bodies", "impact", "contact"}),
+    "tendons": frozenset({"tendons", "bodies", "bags"}),
+    "gas_network": frozenset({"orifices", "vents", "inflators", "bags"}),
+    "globals": frozenset({"gas", "ambient", "gravity"}),
+}
 
-    Parameters
-    ----------
-    cfg : Config
-        A validated configuration.
-    model : Model
-        The effects and their parameter values.
-    library : sequence of Effect classes, optional
-        The effect library of the kernel (default: :func:`effect_library`).
 
-    Raises
-    ------
-    SchemaError
-        A configuration that validates but cannot be built (coincident tendon ends, a preload that
-        needs a negative rest length, a chamber with no volume left at the start ...).
-    """
-    from . import effects as _effects  # noqa: F401
+def _build_parts(cfg: Config, previous: dict | None = None, changed: frozenset | None = None) -> dict:
+    """The kernel-data parts of a configuration; with ``previous`` parts of a configuration that differs
+    from this one only in the sections ``changed``, the parts that read none of them are reused."""
 
-    library = effect_library(model, library)
-    bodies = _bodies(cfg)
+    def need(part):
+        return previous is None or bool(PART_SECTIONS[part] & changed)
+
+    parts = dict(previous or {})
+    if need("bodies"):
+        parts["bodies"] = _bodies(cfg)
+    bodies = parts["bodies"]
+    if need("markers"):
+        parts["markers"] = _markers(cfg, bodies)
+    if need("chambers"):
+        parts["chambers"] = _chambers(cfg, bodies)
+    bag_index, lb_bag, _ch_T0, chambers = parts["chambers"]
+    if need("surfaces"):
+        parts["surfaces"] = _surfaces(cfg, bodies, bag_index, chambers, lb_bag)
+    surface_index, surfaces = parts["surfaces"]
+    if need("pairs"):
+        parts["pairs"] = _contact_pairs(cfg, bag_index, surface_index, chambers["lb_body"], lb_bag, surfaces["sf_body"])
+    if need("tendons"):
+        parts["tendons"] = _tendons(cfg, bodies, *parts["markers"])
+    if need("gas_network"):
+        parts["gas_network"] = _gas_network(cfg, bag_index)
+    if need("globals"):
+        parts["globals"] = _global_fields(cfg)
+    return parts
+
+
+def _problem(cfg: Config, model: Model, library: tuple, parts: dict) -> Problem:
+    """The problem of assembled parts: kernel data, initial state, tolerances, index maps."""
+    bodies = parts["bodies"]
     nb = len(bodies.masses)
-    marker_index, markers = _markers(cfg, bodies)
-    bag_index, lb_bag, ch_T0, chambers = _chambers(cfg, bodies)
-    surface_index, surfaces = _surfaces(cfg, bodies, bag_index, chambers, lb_bag)
-    pairs = _contact_pairs(cfg, bag_index, surface_index, chambers["lb_body"], lb_bag, surfaces["sf_body"])
-    tendon_index, tendons = _tendons(cfg, bodies, marker_index, markers)
-    orifice_index, vent_index, inflator_index, gas_network = _gas_network(cfg, bag_index)
+    _marker_index, markers = parts["markers"]
+    bag_index, _lb_bag, ch_T0, chambers = parts["chambers"]
+    surface_index, surfaces = parts["surfaces"]
+    tendon_index, tendons = parts["tendons"]
+    orifice_index, vent_index, inflator_index, gas_network = parts["gas_network"]
     effects, P = _effect_parameters(model, library)
     K = KernelData(
         **_body_fields(bodies),
         **markers,
         **chambers,
         **surfaces,
-        **pairs,
+        **parts["pairs"],
         **tendons,
         **gas_network,
-        **_global_fields(cfg),
+        **parts["globals"],
         **effects,
     )
 
@@ -757,4 +781,71 @@ def assemble(cfg: Config, model: Model, library=None) -> Problem:
         inflator_index,
         obs_off,
         n_obs,
+        parts,
     )
+
+
+def assemble(cfg: Config, model: Model, library=None) -> Problem:
+    """Kernel data, initial state and tolerances of a validated configuration and a model.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated configuration.
+    model : Model
+        The effects and their parameter values.
+    library : sequence of Effect classes, optional
+        The effect library of the kernel (default: :func:`effect_library`).
+
+    Raises
+    ------
+    SchemaError
+        A configuration that validates but cannot be built (coincident tendon ends, a preload that
+        needs a negative rest length, a chamber with no volume left at the start ...).
+    """
+    from . import effects as _effects  # noqa: F401
+
+    library = effect_library(model, library)
+    return _problem(cfg, model, library, _build_parts(cfg))
+
+
+def _same_structure(a: Problem, b: Problem) -> bool:
+    """Whether two problems have kernel arrays of the same shapes and the same named entries."""
+    if any(x.shape != y.shape for x, y in zip(a.K, b.K)) or a.y0.shape != b.y0.shape:
+        return False
+    maps = ("body_index", "bag_index", "tendon_index", "surface_index", "vent_index", "orifice_index")
+    return all(getattr(a, m) == getattr(b, m) for m in maps) and a.inflator_index == b.inflator_index
+
+
+def _effect_structure(model: Model) -> tuple:
+    return tuple(cls for cls, _ in model.effects)
+
+
+def reassemble(prob: Problem, cfg: Config, model: Model) -> tuple[Problem, str]:
+    """The problem of ``prob`` for another configuration (and parameter values): (problem, how).
+
+    ``how`` is ``"partial"`` when only values changed: the parts of the kernel data that read no
+    changed section of the configuration are reused (:data:`PART_SECTIONS`), the rest rebuilt.
+    It is ``"full"`` when the structure changed (a layout key, or any array shape or entry name):
+    then everything is assembled again.  Either way the result equals ``assemble(cfg, model)``.
+    """
+    changed = frozenset(f for f in type(cfg).model_fields if getattr(cfg, f) != getattr(prob.config, f))
+    if "layout" in changed or _effect_structure(model) != _effect_structure(prob.model):
+        return assemble(cfg, model), "full"
+    new = _problem(cfg, model, prob.library, _build_parts(cfg, prob.parts, changed))
+    if not _same_structure(prob, new):
+        return assemble(cfg, model), "full"
+    return new, "partial"
+
+
+def with_effect_values(prob: Problem, model: Model) -> Problem:
+    """``prob`` with the effect parameter values of ``model`` (the same effects): only the parameter
+    vector and the effects' initial states change; the kernel data is shared."""
+    if _effect_structure(model) != _effect_structure(prob.model):
+        return assemble(prob.config, model, prob.library)
+    _fields, P = _effect_parameters(model, prob.library)
+    nbase = kn.NB_STATE * prob.K.b_mass.shape[0] + kn.NC_STATE * prob.K.ch_V0.shape[0]
+    y_partial = prob.y0[:nbase]
+    _soff, yeff, _aeff = _effect_states(model, prob.library, prob.K, y_partial)
+    y0 = np.concatenate([y_partial, *yeff]) if yeff else y_partial.copy()
+    return dataclasses.replace(prob, model=model, P=P, y0=y0)

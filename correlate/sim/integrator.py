@@ -241,7 +241,7 @@ def _next_step(h, err):
     return h * fac
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, nogil=True)  # run_many: variants integrate in parallel threads
 def integrate(
     y,
     f,

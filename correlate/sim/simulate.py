@@ -26,6 +26,7 @@ from .assemble import Problem, assemble
 from .codegen import kernel_for
 from .config import Config, list_presets, load_config  # noqa: F401  (re-exported)
 from .model import Model
+from .prepared import default_model, prepare, resolve_model, split_overrides  # noqa: F401  (re-exported)
 
 _WARM: set[int] = set()
 
@@ -37,40 +38,14 @@ _STATUS_TEXT = {
 }
 
 
-def split_overrides(overrides: dict[str, Any] | None) -> tuple[dict, dict]:
-    """(config overrides, effect parameter overrides)."""
-    cfg, eff = {}, {}
-    for k, v in (overrides or {}).items():
-        if k.startswith("config."):
-            cfg[k] = v
-        elif "." in k:
-            eff[k] = v
-        else:
-            raise ParameterError(
-                f"parameter name {k!r} has no namespace",
-                source="overrides",
-                field=f"parameter '{k}'",
-                expected="'config.<key path>' or '<effect>.<parameter>'",
-            )
-    return cfg, eff
+def assemble_problem(config_or_name, model: Model | str | None = None, *, overrides=None) -> Problem:
+    """Load, override and assemble (no integration): the low-level :class:`Problem`.
 
-
-def _default_model(cfg: Config) -> Model:
-    if cfg.name.startswith("afrl"):
-        return Model.named("afrl-baseline")
-    if cfg.name.startswith("pathfinder"):
-        return Model.named("pathfinder-baseline")
-    return Model.named("core")
-
-
-def prepare(config_or_name, model: Model | str | None = None, *, overrides=None) -> Problem:
-    """Load, override and assemble (no integration)."""
+    :func:`correlate.sim.prepare` is the same once, for many runs.
+    """
     cfg_over, eff_over = split_overrides(overrides)
     cfg = load_config(config_or_name, cfg_over)
-    if model is None:
-        model = _default_model(cfg)
-    elif isinstance(model, str):
-        model = Model.named(model)
+    model = resolve_model(cfg, model)
     if eff_over:
         model = model.with_params(**eff_over)
     return assemble(cfg, model)
@@ -409,6 +384,45 @@ def headline(prob: Problem, ts, obs, ev, yev, channels) -> dict[str, Any]:
     return out
 
 
+def run_problem(
+    prob: Problem,
+    *,
+    parameters: dict[str, Any] | None = None,
+    run_id: str | None = None,
+    t_end: float | None = None,
+    sample_rate: float | None = None,
+) -> Run:
+    """Integrate an assembled problem and build its Run (channels, headline features, meta).
+
+    ``parameters`` is what ``Run.meta["parameters"]`` records (the overrides that made ``prob``).
+    """
+    ts, obs, ev, yev, stats = integrate(prob, t_end=t_end, sample_rate=sample_rate)
+    channels = build_channels(prob, ts, obs, ev, yev)
+    feats = headline(prob, ts, obs, ev, yev, channels)
+    cfg = prob.config
+    scalars = []
+    if "impact_velocity_m_s" in feats:
+        scalars.append(
+            Scalar("impact_velocity", feats["impact_velocity_m_s"], "velocity", meta={"source": "simulation"})
+        )
+    if "rebound_velocity_m_s" in feats:
+        scalars.append(
+            Scalar("rebound_velocity", feats["rebound_velocity_m_s"], "velocity", meta={"source": "simulation"})
+        )
+    meta = {
+        "kind": "simulated",
+        "configuration": cfg.name,
+        "configuration_source": cfg.source,
+        "model": prob.model.as_dict(),
+        "model_description": prob.model.describe(),
+        "parameters": dict(parameters or {}),
+        "solver": stats,
+        "features": feats,
+    }
+    rid = run_id or f"sim-{cfg.name}"
+    return Run(rid, channels, configuration=cfg.name, scalars=scalars, meta=meta)
+
+
 def simulate(
     config_or_name,
     model: Model | str | None = None,
@@ -448,29 +462,4 @@ def simulate(
         The solve diverged, went stiff, produced non-finite values or ran out
         of its step or wall-time budget.
     """
-    prob = prepare(config_or_name, model, overrides=overrides)
-    ts, obs, ev, yev, stats = integrate(prob, t_end=t_end, sample_rate=sample_rate)
-    channels = build_channels(prob, ts, obs, ev, yev)
-    feats = headline(prob, ts, obs, ev, yev, channels)
-    cfg = prob.config
-    scalars = []
-    if "impact_velocity_m_s" in feats:
-        scalars.append(
-            Scalar("impact_velocity", feats["impact_velocity_m_s"], "velocity", meta={"source": "simulation"})
-        )
-    if "rebound_velocity_m_s" in feats:
-        scalars.append(
-            Scalar("rebound_velocity", feats["rebound_velocity_m_s"], "velocity", meta={"source": "simulation"})
-        )
-    meta = {
-        "kind": "simulated",
-        "configuration": cfg.name,
-        "configuration_source": cfg.source,
-        "model": prob.model.as_dict(),
-        "model_description": prob.model.describe(),
-        "parameters": {k: v for k, v in (overrides or {}).items()},
-        "solver": stats,
-        "features": feats,
-    }
-    rid = run_id or f"sim-{cfg.name}"
-    return Run(rid, channels, configuration=cfg.name, scalars=scalars, meta=meta)
+    return prepare(config_or_name, model, overrides).run(t_end=t_end, sample_rate=sample_rate, run_id=run_id)

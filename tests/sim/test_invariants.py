@@ -9,7 +9,7 @@ from scipy.optimize import brentq
 
 from correlate.sim import Model, simulate
 from correlate.sim.geometry import cap_area, cap_volume
-from correlate.sim.simulate import prepare
+from correlate.sim.simulate import assemble_problem
 
 from .conftest import drop_config
 
@@ -87,7 +87,7 @@ def test_energy_balance_closes_with_vent_and_heat_loss():
     cfg["channels"].append({"name": "mdot_v", "kind": "vent_mass_flow", "vent": "v"})
     model = Model.named("core").with_effect("heat_loss", h=200.0)
     run = simulate(cfg, model)
-    prob = prepare(cfg, model)
+    prob = assemble_problem(cfg, model)
     A_wall = prob.K.ch_wall_area[0]
     t = run["P1"].time
     m, T, V = run["mass1"].values, run["Tgas1"].values, run["volume1"].values

@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 from correlate.sim import simulate
 from correlate.sim.geometry import cap_area, cap_volume
 from correlate.sim.reference import solve_reference
-from correlate.sim.simulate import prepare
+from correlate.sim.simulate import assemble_problem
 
 from .conftest import drop_config
 
@@ -18,7 +18,7 @@ from .conftest import drop_config
 def test_kernel_agrees_with_solve_ivp(name, model):
     cfg = drop_config() if name is None else name
     run = simulate(cfg, model)
-    prob = prepare(cfg, model)
+    prob = assemble_problem(cfg, model)
     ref = solve_reference(prob, rtol=1e-8)
     f = run.meta["features"]
     b = prob.body_index[prob.config.impact.body]

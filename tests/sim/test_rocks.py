@@ -17,7 +17,7 @@ import pytest
 from correlate.errors import ParameterError, SchemaError, SolverError
 from correlate.sim import SUPPORTS_ROCKS, load_config, simulate
 from correlate.sim import kernel as kn
-from correlate.sim.simulate import prepare
+from correlate.sim.simulate import assemble_problem
 
 G = 9.80665
 
@@ -95,7 +95,7 @@ def test_single_rock_under_a_lobe_gives_the_lens_volume_and_a_force_along_the_ce
     rock_world = np.array([0.2, 0.3, height - r])
     centre = np.array([rock_world[0] + 0.15, rock_world[1] + 0.12, 0.56])
     assert centre[2] > 0.5  # the lobe clears the plane: only the rock touches it
-    prob = prepare(ball_config([rock], position=tuple(centre), downhill_azimuth_deg=90.0), "core")
+    prob = assemble_problem(ball_config([rock], position=tuple(centre), downhill_azimuth_deg=90.0), "core")
     S = evaluate_state(prob)
     d = float(np.linalg.norm(centre - rock_world))
     V_sphere = 4.0 / 3.0 * math.pi * 0.5**3
@@ -113,7 +113,7 @@ def test_rock_volume_rate_is_the_derivative_of_the_lens_volume():
     """dVg/dt = -pi a^2 d(d)/dt for a lobe moving toward a rock (the force does the work the gas loses)."""
     rock = {"x": 0.0, "y": 0.0, "radius": 0.3}
     v = np.array([0.4, -0.3, -1.0])
-    prob = prepare(ball_config([rock], position=(0.2, 0.1, 0.62), velocity=tuple(v)), "core")
+    prob = assemble_problem(ball_config([rock], position=(0.2, 0.1, 0.62), velocity=tuple(v)), "core")
     S = evaluate_state(prob)
     c = np.array([0.2, 0.1, 0.62])
     d = float(np.linalg.norm(c))

@@ -1,0 +1,260 @@
+"""Prepared simulators: parse, validate and assemble a configuration once, then run parameter variants.
+
+``sim = prepare(config, model)`` does everything that does not depend on the
+parameter values of a run: reading and validating the configuration,
+assembling the kernel arrays and loading the compiled kernel.  Each
+``sim.run(overrides)`` then changes only values:
+
+- ``"<effect>.<param>"`` overrides (the model's effects) change the parameter
+  vector ``P`` (and the initial states of effects that have any); the kernel
+  data is shared with the prepared problem, nothing is re-assembled;
+- ``"config.<key path>"`` overrides are applied to the prepared configuration
+  and validated like any configuration (a bad value is the usual
+  ``SchemaError`` / ``ParameterError``).  The kernel arrays are then rebuilt
+  part by part (:func:`correlate.sim.assemble.reassemble`): only the parts that
+  read a changed section of the configuration are computed again; a change of
+  structure (a rock field, a layout key, a list entry: anything that changes
+  an array shape) re-assembles the whole problem.
+
+``sim.run_many(list_of_overrides)`` runs independent variants in parallel
+threads: the integrator is compiled with ``nogil=True``, so the variants'
+step loops run on all cores while Python builds their channels.
+
+Results are the same as :func:`correlate.sim.simulate` with the same
+overrides, bit for bit (tested).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import os
+import threading
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from ..data import Run
+from .assemble import Problem, assemble, reassemble, with_effect_values
+from .codegen import kernel_for
+from .config import Config, load_config
+from .model import Model
+
+
+def default_model(cfg: Config) -> Model:
+    """The baseline model of a configuration: by its name's family, else the core model."""
+    if cfg.name.startswith("afrl"):
+        return Model.named("afrl-baseline")
+    if cfg.name.startswith("pathfinder"):
+        return Model.named("pathfinder-baseline")
+    return Model.named("core")
+
+
+def resolve_model(cfg: Config, model: Model | str | None) -> Model:
+    if model is None:
+        return default_model(cfg)
+    if isinstance(model, str):
+        return Model.named(model)
+    return model
+
+
+def split_overrides(overrides: Mapping[str, Any] | None) -> tuple[dict, dict]:
+    """(configuration overrides, effect parameter overrides) of the flat namespace."""
+    from ..errors import ParameterError
+
+    cfg, eff = {}, {}
+    for k, v in (overrides or {}).items():
+        if k.startswith("config."):
+            cfg[k] = v
+        elif "." in k:
+            eff[k] = v
+        else:
+            raise ParameterError(
+                f"parameter name {k!r} has no namespace",
+                source="overrides",
+                field=f"parameter '{k}'",
+                expected="'config.<key path>' or '<effect>.<parameter>'",
+            )
+    return cfg, eff
+
+
+@dataclasses.dataclass
+class AssemblyCounter:
+    """How the variants of a prepared simulator were built (for tests and benchmarks)."""
+
+    shared: int = 0  # no override, or effect parameters only: the prepared kernel data
+    partial: int = 0  # configuration values: only the changed parts rebuilt
+    full: int = 0  # structure changed: the whole problem assembled again
+
+
+class PreparedSimulator:
+    """A configuration and a model, parsed, validated and assembled once.
+
+    Parameters
+    ----------
+    config : str, Path, dict or Config
+        A preset name, a TOML file, a raw dict or a loaded configuration.
+    model : Model or str, optional
+        Default: the configuration's baseline (:func:`default_model`).
+    overrides : dict, optional
+        Overrides applied to every run (the flat namespace).
+
+    Attributes
+    ----------
+    config : Config
+        The configuration with the prepared overrides.
+    model : Model
+        The model with the prepared overrides.
+    problem : Problem
+        The assembled problem of ``config`` and ``model``.
+    """
+
+    def __init__(self, config, model: Model | str | None = None, overrides: Mapping[str, Any] | None = None):
+        cfg_over, eff_over = split_overrides(overrides)
+        self._config_overrides = cfg_over
+        # a loaded Config keeps its raw form before overrides: runs apply theirs to that
+        self.config = load_config(config, cfg_over)
+        model = resolve_model(self.config, model)
+        self.model = model.with_params(**eff_over) if eff_over else model
+        self.overrides = dict(overrides or {})
+        self.problem = assemble(self.config, self.model)
+        self.kernel = kernel_for(self.problem.library)
+        self.assemblies = AssemblyCounter()
+        self._lock = threading.Lock()
+
+    def __repr__(self) -> str:
+        return f"PreparedSimulator({self.config.name!r}, model={self.model.name!r})"
+
+    # --- variants -----------------------------------------------------------------
+    def problem_for(self, overrides: Mapping[str, Any] | None = None) -> Problem:
+        """The assembled problem of one run: the prepared one with ``overrides`` applied.
+
+        Raises
+        ------
+        ParameterError, SchemaError
+            An unknown key, a value the configuration schema rejects, or an effect the model lacks.
+        """
+        cfg_over, eff_over = split_overrides(overrides)
+        model = self.model.with_params(**eff_over) if eff_over else self.model
+        if not cfg_over:
+            self._count("shared")
+            return with_effect_values(self.problem, model) if eff_over else self.problem
+        cfg = load_config(self.config, {**self._config_overrides, **cfg_over})
+        prob, how = reassemble(self.problem, cfg, model)
+        self._count(how)
+        return prob
+
+    def _count(self, how: str) -> None:
+        with self._lock:
+            setattr(self.assemblies, how, getattr(self.assemblies, how) + 1)
+
+    def all_overrides(self, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+        """The prepared overrides updated with a run's own (what ``Run.meta["parameters"]`` records)."""
+        return {**self.overrides, **dict(overrides or {})}
+
+    # --- runs ---------------------------------------------------------------------
+    def run(
+        self,
+        overrides: Mapping[str, Any] | None = None,
+        *,
+        run_id: str | None = None,
+        t_end: float | None = None,
+        sample_rate: float | None = None,
+    ) -> Run:
+        """Simulate one variant: the same Run as :func:`correlate.sim.simulate` with these overrides.
+
+        Parameters
+        ----------
+        overrides : dict, optional
+            ``{"<effect>.<param>": value, "config.<key path>": value}`` on top of the prepared ones.
+        run_id : str, optional
+            Id of the Run (default ``"sim-<configuration>"``).
+        t_end : float, optional
+            End time [s] (default: the configuration's ``end.t_end``).
+        sample_rate : float, optional
+            Output sample rate [Hz] (default: the configuration's ``output.sample_rate``).
+
+        Raises
+        ------
+        ParameterError, SchemaError
+            Bad override.
+        SolverError
+            The solve diverged, went stiff or ran out of its step or wall-time budget.
+        """
+        from .simulate import run_problem
+
+        prob = self.problem_for(overrides)
+        return run_problem(
+            prob, parameters=self.all_overrides(overrides), run_id=run_id, t_end=t_end, sample_rate=sample_rate
+        )
+
+    def run_many(
+        self,
+        list_of_overrides: Sequence[Mapping[str, Any] | None],
+        *,
+        run_id: str | None = None,
+        t_end: float | None = None,
+        sample_rate: float | None = None,
+        workers: int | None = None,
+    ) -> list[Run]:
+        """Simulate independent variants in parallel threads; the Runs in the order of the overrides.
+
+        Every variant is built (and its overrides checked) before any is integrated, so a bad
+        override raises before any work is done.  The first variant that fails raises its error.
+
+        Parameters
+        ----------
+        list_of_overrides : sequence of dict
+            One override dict per variant (``None`` or ``{}``: the prepared problem).
+        run_id, t_end, sample_rate
+            As :meth:`run`, the same for every variant.
+        workers : int, optional
+            Threads (default: the CPUs this process may use, at most the number of variants).
+        """
+        from .simulate import run_problem
+
+        items = [dict(o or {}) for o in list_of_overrides]
+        problems = [self.problem_for(o) for o in items]
+        if not problems:
+            return []
+        n = workers or min(len(problems), _cpu_count())
+
+        def one(k: int) -> Run:
+            return run_problem(
+                problems[k],
+                parameters=self.all_overrides(items[k]),
+                run_id=run_id,
+                t_end=t_end,
+                sample_rate=sample_rate,
+            )
+
+        if n <= 1 or len(problems) == 1:
+            return [one(k) for k in range(len(problems))]
+        with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
+            return list(pool.map(one, range(len(problems))))
+
+
+def _cpu_count() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def prepare(config, model: Model | str | None = None, overrides: Mapping[str, Any] | None = None) -> PreparedSimulator:
+    """Parse, validate and assemble a configuration once (:class:`PreparedSimulator`).
+
+    Parameters
+    ----------
+    config : str, Path, dict or Config
+        A preset name, a TOML file, a raw dict or a loaded configuration.
+    model : Model or str, optional
+        Default: the configuration's baseline model.
+    overrides : dict, optional
+        Overrides applied to every run.
+
+    Examples
+    --------
+    >>> sim = prepare("afrl-sphere")                               # doctest: +SKIP
+    >>> runs = sim.run_many([{"fabric_elasticity.k": k} for k in (0.8, 1.0, 1.2)])  # doctest: +SKIP
+    """
+    return PreparedSimulator(config, model, overrides)
