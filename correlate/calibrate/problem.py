@@ -19,7 +19,11 @@ The prediction is either
   parameters passed as ``"name[run_id]"``.
 
 Prediction functions may be given an ``executor`` (a
-``concurrent.futures.Executor``) to simulate independent runs in parallel.
+``concurrent.futures.Executor``) to simulate independent runs in parallel.  A
+``predict_run`` with a batch form ``predict_run.many(run_id, list_of_params)``
+(the simulator's, :func:`correlate.calibrate.simulator.sim_predictor`) gets the
+parameter sets of one call (the steps of a finite-difference Jacobian) as one
+batch per run instead.
 """
 
 from __future__ import annotations
@@ -370,7 +374,10 @@ class FitProblem:
         if jobs:
             items = list(jobs.items())
             self.counter.calls += 1
-            if self.executor is not None and len(items) > 1:
+            batch = getattr(self.predict_run_fn, "many", None)
+            if batch is not None and len(items) > 1:
+                results = self._predict_batched(batch, [it[1] for it in items])
+            elif self.executor is not None and len(items) > 1:
                 results = list(self.executor.map(self._call_predict, [it[1] for it in items]))
             else:
                 results = [self._call_predict(it[1]) for it in items]
@@ -378,6 +385,20 @@ class FitProblem:
             for (key, _), run in zip(items, results):
                 self._remember(key, run)
         return [{rid: self._cache[key] for rid, key in row.items()} for row in plan]
+
+    def _predict_batched(self, batch, jobs: list[tuple[str, dict]]) -> list[Run]:
+        """The jobs through the prediction's batch form ``many(run_id, list_of_params)``: one batch per run."""
+        by_run: dict[str, list[int]] = {}
+        for i, (rid, _) in enumerate(jobs):
+            by_run.setdefault(rid, []).append(i)
+        results: list[Run | None] = [None] * len(jobs)
+        for rid, idx in by_run.items():
+            runs = batch(rid, [dict(jobs[i][1]) for i in idx])
+            for i, run in zip(idx, runs):
+                if not isinstance(run, Run):
+                    raise SolverError(f"the prediction for run {rid!r} is not a Run", field="predict_run")
+                results[i] = run
+        return results
 
     def _call_predict(self, job):
         rid, params = job

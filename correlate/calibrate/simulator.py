@@ -13,6 +13,7 @@ and ``"config.<key path>"`` for configuration parameters (``overrides``).
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Mapping, Sequence
 
 from ..data import Run
@@ -119,28 +120,59 @@ def sim_predictor(
     (SAE J211 compares filtered with filtered).
 
     ``params`` keys ``"<effect>.<param>"`` of effects the model lacks add the
-    effect (``with_effect``); all other keys go to ``overrides``.
+    effect (``with_effect``); all keys are then run overrides.  One prepared
+    simulator (:func:`correlate.sim.prepare`) is kept per run and model structure
+    (the effects added), so a parameter change never parses or assembles the
+    configuration again.  ``predict_run.many(run_id, list_of_params)`` runs a batch
+    of one run's parameter sets in parallel threads (``run_many``); FitProblem uses
+    it for finite-difference Jacobians and screening steps.
     """
     sim = _sim()
     reg = _registry()
     overrides = {k: dict(v) for k, v in (overrides or {}).items()}
+    prepared: dict[tuple, object] = {}
+    lock = threading.Lock()
 
-    def predict_run(run_id: str, params: dict) -> Run:
-        m = model
-        extra: dict[str, dict] = {}
-        ov = dict(overrides.get(run_id, {}))
-        for key, v in params.items():
-            eff, _, pname = key.partition(".")
-            if eff in reg and not model.has(eff):
-                extra.setdefault(eff, {})[pname] = v
-            else:
-                ov[key] = v
-        for eff, vals in extra.items():
-            m = m.with_effect(eff, **vals)
-        run = sim.simulate(configurations[run_id], m, overrides=ov, t_end=t_end, sample_rate=sample_rate, run_id=run_id)
+    def added_effects(params: Mapping) -> tuple[str, ...]:
+        return tuple(sorted({k.partition(".")[0] for k in params if k.partition(".")[0] in reg} - _has(model, reg)))
+
+    def simulator(run_id: str, added: tuple[str, ...]):
+        key = (run_id, added)
+        with lock:
+            if key not in prepared:
+                m = model
+                for eff in added:
+                    m = m.with_effect(eff)
+                prepared[key] = sim.prepare(configurations[run_id], m, overrides.get(run_id, {}))
+            return prepared[key]
+
+    def finish(run: Run) -> Run:
         return postprocess(run) if postprocess is not None else run
 
+    def predict_run(run_id: str, params: dict) -> Run:
+        prep = simulator(run_id, added_effects(params))
+        return finish(prep.run(dict(params), run_id=run_id, t_end=t_end, sample_rate=sample_rate))
+
+    def many(run_id: str, list_of_params: Sequence[Mapping]) -> list[Run]:
+        groups: dict[tuple[str, ...], list[int]] = {}
+        for i, params in enumerate(list_of_params):
+            groups.setdefault(added_effects(params), []).append(i)
+        out: list[Run | None] = [None] * len(list_of_params)
+        for added, idx in groups.items():
+            runs = simulator(run_id, added).run_many(
+                [dict(list_of_params[i]) for i in idx], run_id=run_id, t_end=t_end, sample_rate=sample_rate
+            )
+            for i, run in zip(idx, runs):
+                out[i] = finish(run)
+        return out
+
+    predict_run.many = many
     return predict_run
+
+
+def _has(model, reg) -> set[str]:
+    """Names of the library effects the model has."""
+    return {name for name in reg if model.has(name)}
 
 
 def simulator_problem(

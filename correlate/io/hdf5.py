@@ -17,11 +17,21 @@ order they were written.
 :func:`write_runs` replaces the file atomically: it writes a temporary file in
 the same folder, flushes it to disk and renames it over the old one, so a
 failed write leaves the previous store intact.
+
+Integrity: a store is *sealed* when it is written.  The file starts with a
+512-byte HDF5 user block (ignored by HDF5 readers) holding the SHA-256 of
+everything after it, computed after the last byte was written.  Reading takes
+that digest as the store's provenance hash (``meta["source_hashes"]``) without
+hashing 800 MB again; :func:`verify_store` (or ``read_runs(..., verify=True)``)
+recomputes it and raises :class:`~correlate.errors.InputError` when the file no
+longer matches.  A store without a seal (written before stores were sealed) is
+hashed on read as before.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import hashlib
 import json
 import math
 import urllib.parse
@@ -44,6 +54,64 @@ FORMAT_VERSION = 1
 OPTIONS = ("run_id", "mapping", "hash_source")
 
 _SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+#: Size of the user block that holds the seal [bytes] (HDF5: a power of two, at least 512).
+USERBLOCK_SIZE = 512
+_SEAL_PREFIX = b"correlate-runs sealed sha256="
+
+
+def _digest_after_userblock(path: Path) -> str:
+    """SHA-256 of the file after its user block (hashlib releases the GIL while it hashes)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        fh.seek(USERBLOCK_SIZE)
+        while True:
+            block = fh.read(1 << 22)
+            if not block:
+                break
+            h.update(block)
+    return h.hexdigest()
+
+
+def _seal(path: Path) -> str:
+    """Write the SHA-256 of the HDF5 data into the user block of a freshly written store."""
+    digest = _digest_after_userblock(path)
+    seal = _SEAL_PREFIX + digest.encode() + b"\n"
+    with open(path, "r+b") as fh:
+        fh.write(seal.ljust(USERBLOCK_SIZE, b"\0"))
+    return digest
+
+
+def stored_digest(path: str | Path) -> str | None:
+    """The SHA-256 sealed into a run store when it was written (None for a store without a seal)."""
+    with open(path, "rb") as fh:
+        head = fh.read(USERBLOCK_SIZE)
+    if not head.startswith(_SEAL_PREFIX):
+        return None
+    digest = head[len(_SEAL_PREFIX) : len(_SEAL_PREFIX) + 64].decode("ascii", errors="replace")
+    return digest if len(digest) == 64 and all(c in "0123456789abcdef" for c in digest) else None
+
+
+def verify_store(path: str | Path) -> str:
+    """Recompute a sealed store's SHA-256 and compare it with its seal; returns the digest.
+
+    Raises
+    ------
+    InputError
+        The file has no seal, or its contents changed since it was written.
+    """
+    p = assemble.check_exists(path)
+    want = stored_digest(p)
+    if want is None:
+        raise InputError("the store has no integrity seal", source=p, expected="a run store written by write_runs")
+    got = _digest_after_userblock(p)
+    if got != want:
+        raise InputError(
+            f"the file changed since it was written (SHA-256 {got[:12]}... against the sealed {want[:12]}...)",
+            source=p,
+            expected="an unmodified run store",
+        )
+    return got
 
 
 def _key(name: str) -> str:
@@ -209,9 +277,10 @@ def write_runs(
 
     Notes
     -----
-    The new file is written to a temporary file in the same folder, flushed
-    (fsync) and renamed over ``path``; on any failure the previous file is
-    unchanged and the temporary file removed.
+    The new file is written to a temporary file in the same folder, sealed
+    (the SHA-256 of its HDF5 data in its user block, see :func:`verify_store`),
+    flushed (fsync) and renamed over ``path``; on any failure the previous file
+    is unchanged and the temporary file removed.
     """
     import h5py
 
@@ -232,16 +301,18 @@ def write_runs(
         with _open(target) as f:
             _check_store(f, target)
             keep_from = [k for k in f["runs"] if _attr_str(f["runs"][k].attrs.get("run_id", k)) not in ids]
-    with atomic_path(target, suffix=".h5.tmp") as tmp, h5py.File(tmp, "w", track_order=True) as out:
-        out.attrs["format"] = FORMAT_NAME
-        out.attrs["format_version"] = FORMAT_VERSION
-        runs_grp = out.create_group("runs", track_order=True)
-        if keep_from:
-            with h5py.File(target, "r") as old:
-                for key in keep_from:
-                    old.copy(old["runs"][key], runs_grp, name=key)
-        for enc in encoded:
-            _write_run(runs_grp, enc, compression)
+    with atomic_path(target, suffix=".h5.tmp") as tmp:
+        with h5py.File(tmp, "w", track_order=True, userblock_size=USERBLOCK_SIZE) as out:
+            out.attrs["format"] = FORMAT_NAME
+            out.attrs["format_version"] = FORMAT_VERSION
+            runs_grp = out.create_group("runs", track_order=True)
+            if keep_from:
+                with h5py.File(target, "r") as old:
+                    for key in keep_from:
+                        old.copy(old["runs"][key], runs_grp, name=key)
+            for enc in encoded:
+                _write_run(runs_grp, enc, compression)
+        _seal(tmp)  # after h5py closed the file: every byte of it is in the digest
     return target
 
 
@@ -384,52 +455,80 @@ def _with_provenance(run: Run, source: Path, digest: str | None) -> Run:
     return run.replace(meta=meta)
 
 
-def _read(path, run_ids: list[str] | None, hash_source: bool) -> list[Run]:
+def _read(path, run_ids: list[str] | None, hash_source: bool, verify: bool = False) -> list[Run]:
     p = assemble.check_exists(path)
-    # Hash in a second thread while h5py reads: hashlib releases the GIL.
-    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1) if hash_source else None
-    fut = pool.submit(assemble.sha256_file, p) if pool else None
+    sealed = _read_seal(p) if (hash_source or verify) else None
+    if verify and sealed is None:
+        raise InputError("the store has no integrity seal", source=p, expected="a run store written by write_runs")
+    # Hash in a second thread while h5py reads (hashlib releases the GIL): only to verify a seal,
+    # or for a store written before stores were sealed.
+    need_hash = verify or (hash_source and sealed is None)
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1) if need_hash else None
+    fut = None
+    if pool:
+        fut = pool.submit(_digest_after_userblock if verify else assemble.sha256_file, p)
     try:
-        with _open(p) as f:
-            _check_store(f, p)
-            grp = f["runs"]
-            by_id = {_attr_str(grp[k].attrs.get("run_id", urllib.parse.unquote(k))): k for k in grp}
-            if run_ids is None:
-                keys = list(by_id.values())
-            else:
-                missing = [r for r in run_ids if r not in by_id]
-                if missing:
-                    raise InputError(
-                        f"no run {missing[0]!r} in the store",
-                        source=p,
-                        field=f"run {missing[0]!r}",
-                        expected="one of " + (", ".join(by_id) or "(the store is empty)"),
-                    )
-                keys = [by_id[r] for r in run_ids]
-            try:
-                runs = [_read_group(grp[k], p) for k in keys]
-            except (OSError, KeyError, RuntimeError) as exc:
-                raise InputError(f"the file is damaged ({exc})", source=p, expected="a complete HDF5 file") from None
-        digest = fut.result() if fut else None
+        runs = _read_groups(p, run_ids)
+        digest = fut.result() if fut else sealed
     finally:
         if pool:
             pool.shutdown(wait=True)
-    return [_with_provenance(r, p, digest) for r in runs]
+    if verify and digest != sealed:
+        raise InputError(
+            f"the file changed since it was written (SHA-256 {digest[:12]}... against the sealed {sealed[:12]}...)",
+            source=p,
+            expected="an unmodified run store",
+        )
+    return [_with_provenance(r, p, digest if hash_source or verify else None) for r in runs]
 
 
-def read_runs(path: str | Path, *, hash_source: bool = True) -> list[Run]:
+def _read_seal(p: Path) -> str | None:
+    try:
+        return stored_digest(p)
+    except OSError as exc:
+        raise InputError(f"cannot read the file ({exc})", source=p, expected="a readable HDF5 file") from None
+
+
+def _read_groups(p: Path, run_ids: list[str] | None) -> list[Run]:
+    with _open(p) as f:
+        _check_store(f, p)
+        grp = f["runs"]
+        by_id = {_attr_str(grp[k].attrs.get("run_id", urllib.parse.unquote(k))): k for k in grp}
+        if run_ids is None:
+            keys = list(by_id.values())
+        else:
+            missing = [r for r in run_ids if r not in by_id]
+            if missing:
+                raise InputError(
+                    f"no run {missing[0]!r} in the store",
+                    source=p,
+                    field=f"run {missing[0]!r}",
+                    expected="one of " + (", ".join(by_id) or "(the store is empty)"),
+                )
+            keys = [by_id[r] for r in run_ids]
+        try:
+            return [_read_group(grp[k], p) for k in keys]
+        except (OSError, KeyError, RuntimeError) as exc:
+            raise InputError(f"the file is damaged ({exc})", source=p, expected="a complete HDF5 file") from None
+
+
+def read_runs(path: str | Path, *, hash_source: bool = True, verify: bool = False) -> list[Run]:
     """All runs of a run store, in the order they were written.
 
     ``run.meta["source_files"]``/``["source_hashes"]`` name the store file and
-    its SHA-256 (skip the hash with ``hash_source=False``); provenance the run
-    carried when written is kept in ``run.meta["derived_from"]``.
+    its SHA-256: the digest sealed into the store when it was written (no
+    hashing on read; a store without a seal is hashed), or none with
+    ``hash_source=False``.  ``verify=True`` recomputes the digest and raises
+    :class:`~correlate.errors.InputError` when the file no longer matches its
+    seal.  Provenance the run carried when written is kept in
+    ``run.meta["derived_from"]``.
     """
-    return _read(path, None, hash_source)
+    return _read(path, None, hash_source, verify)
 
 
-def read_run(path: str | Path, run_id: str, *, hash_source: bool = True) -> Run:
-    """One run of a run store, by id."""
-    return _read(path, [run_id], hash_source)[0]
+def read_run(path: str | Path, run_id: str, *, hash_source: bool = True, verify: bool = False) -> Run:
+    """One run of a run store, by id (``hash_source``, ``verify``: :func:`read_runs`)."""
+    return _read(path, [run_id], hash_source, verify)[0]
 
 
 def list_runs(path: str | Path) -> list[str]:

@@ -17,12 +17,8 @@ from .model import EFFECTS, Effect, Model, Parameter, register_effect
 from .prepared import PreparedSimulator, prepare
 from .simulate import simulate
 
-#: Rock fields on plane surfaces (``surfaces.<name>.rocks``, docs/simulator.md); the sweep engine checks it.
-SUPPORTS_ROCKS = True
-
 __all__ = [
     "EFFECTS",
-    "SUPPORTS_ROCKS",
     "Config",
     "Effect",
     "Model",

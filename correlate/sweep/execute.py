@@ -63,43 +63,62 @@ def run_batch(task, items: Sequence[tuple[int, int, dict]], outputs=()) -> list[
         columns.  A failure never raises; an interrupt (``KeyboardInterrupt``,
         ``SystemExit``) does.
     """
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    if hasattr(task, "batch") and len(items) > 1:
+        # the task runs the whole batch at once (SimulatorTask: parallel threads); time shared evenly
+        t0 = time.perf_counter()
+        results = task.batch([(dict(inputs), int(seed)) for _, seed, inputs in items])
+        each = (time.perf_counter() - t0) / len(items)
+        return [
+            _record(sample_id, inputs, result, outputs, each, worker)
+            for (sample_id, _, inputs), result in zip(items, results)
+        ]
+    records = []
+    for sample_id, seed, inputs in items:
+        t0 = time.perf_counter()
+        try:
+            result = task(dict(inputs), int(seed))
+        except Exception as exc:  # noqa: BLE001  a failed sample is recorded, never stops the sweep
+            result = exc
+        records.append(_record(sample_id, inputs, result, outputs, time.perf_counter() - t0, worker))
+    return records
+
+
+def _record(sample_id, inputs, result, outputs, elapsed, worker) -> dict[str, Any]:
+    """The record of one sample from its task result (a Run, a dict of outputs, or the exception it raised)."""
     from ..data import Run
     from .outputs import evaluate
     from .tasks import EXTRA_KEY
 
-    worker = f"{socket.gethostname()}:{os.getpid()}"
-    records = []
-    for sample_id, seed, inputs in items:
-        t0 = time.perf_counter()
-        rec: dict[str, Any] = {"sample_id": int(sample_id), "status": OK, "error": ""}
-        try:
-            result = task(dict(inputs), int(seed))
-            if isinstance(result, Run):
-                values = evaluate(result, list(outputs)) if outputs else {}
-                values.update(result.meta.get(EXTRA_KEY, {}))
-                if not values:
-                    raise ParameterError(
-                        "the task returned a Run but the spec keeps no outputs", expected="[[outputs]] tables"
-                    )
-            elif isinstance(result, dict):
-                values = result
-            else:
-                raise TypeError(f"the task returned {type(result).__name__}, expected a Run or a dict")
-            values = {str(k): _plain(v) for k, v in values.items()}
-            bad = [k for k, v in values.items() if isinstance(v, float) and not math.isfinite(v)]
-            if bad:
-                raise ValueError(f"output {bad[0]!r} is not finite ({values[bad[0]]})")
-            clash = [k for k in values if k in rec or k in inputs or k in ("seed", "elapsed_s", "worker")]
-            if clash:
-                raise ValueError(f"output name {clash[0]!r} is an input or reserved column name")
-            rec.update(values)
-        except Exception as exc:  # noqa: BLE001  a failed sample is recorded, never stops the sweep
-            rec["status"] = FAILED
-            rec["error"] = f"{type(exc).__name__}: {exc}"
-        rec["elapsed_s"] = time.perf_counter() - t0
-        rec["worker"] = worker
-        records.append(rec)
-    return records
+    rec: dict[str, Any] = {"sample_id": int(sample_id), "status": OK, "error": ""}
+    try:
+        if isinstance(result, Exception):
+            raise result
+        if isinstance(result, Run):
+            values = evaluate(result, list(outputs)) if outputs else {}
+            values.update(result.meta.get(EXTRA_KEY, {}))
+            if not values:
+                raise ParameterError(
+                    "the task returned a Run but the spec keeps no outputs", expected="[[outputs]] tables"
+                )
+        elif isinstance(result, dict):
+            values = result
+        else:
+            raise TypeError(f"the task returned {type(result).__name__}, expected a Run or a dict")
+        values = {str(k): _plain(v) for k, v in values.items()}
+        bad = [k for k, v in values.items() if isinstance(v, float) and not math.isfinite(v)]
+        if bad:
+            raise ValueError(f"output {bad[0]!r} is not finite ({values[bad[0]]})")
+        clash = [k for k in values if k in rec or k in inputs or k in ("seed", "elapsed_s", "worker")]
+        if clash:
+            raise ValueError(f"output name {clash[0]!r} is an input or reserved column name")
+        rec.update(values)
+    except Exception as exc:  # noqa: BLE001  a failed sample is recorded, never stops the sweep
+        rec["status"] = FAILED
+        rec["error"] = f"{type(exc).__name__}: {exc}"
+    rec["elapsed_s"] = elapsed
+    rec["worker"] = worker
+    return rec
 
 
 class _Job:

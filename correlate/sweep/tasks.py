@@ -26,6 +26,11 @@ EXTRA_KEY = "sweep_extra"
 class SimulatorTask:
     """Simulate one configuration with the sample's inputs as overrides.
 
+    The configuration is prepared once per worker process (:func:`correlate.sim.prepare`:
+    parsed, validated and assembled with the model and the fixed overrides); every sample
+    is then a run of that prepared simulator with the sample's inputs as its overrides, and
+    a batch of samples is one :meth:`~correlate.sim.PreparedSimulator.run_many`.
+
     Parameters
     ----------
     configuration : str
@@ -40,7 +45,7 @@ class SimulatorTask:
         Draw a rock field per sample and pass it as its override (default
         ``config.surfaces.ground.rocks``).
     options : dict, optional
-        More keyword arguments of ``correlate.sim.simulate``.
+        Keyword arguments of ``PreparedSimulator.run`` (``t_end``, ``sample_rate``, ``run_id``).
     """
 
     def __init__(
@@ -59,26 +64,13 @@ class SimulatorTask:
         self.rocks = rocks
         self.options = dict(options or {})
         self._model_obj = None
-        self._config_obj = None
-        self._takes_seed = None
+        self._prepared = None
 
     def __getstate__(self):
         state = dict(self.__dict__)
         # built again on the worker, once per process
-        state["_model_obj"] = state["_config_obj"] = state["_takes_seed"] = None
+        state["_model_obj"] = state["_prepared"] = None
         return state
-
-    def _config(self, sim):
-        """The configuration read and parsed once per process (the preset or
-        file is not read again for every sample); each sample's overrides are
-        applied to a copy of its raw form by ``simulate``.  A simulator without
-        ``load_config`` gets the name, as before."""
-        if self._config_obj is None:
-            load = getattr(sim, "load_config", None)
-            if load is None:
-                return self.configuration
-            self._config_obj = load(self.configuration)
-        return self._config_obj
 
     @staticmethod
     def _sim():
@@ -86,19 +78,12 @@ class SimulatorTask:
             return importlib.import_module("correlate.sim")
         except ImportError as exc:
             raise SolverError(
-                f"the simulator is not available ({exc})", source="correlate.sim", expected="correlate.sim.simulate"
+                f"the simulator is not available ({exc})", source="correlate.sim", expected="correlate.sim.prepare"
             ) from None
 
     def _model(self, sim):
         if self._model_obj is None and (self.model is not None or self.effects):
-            Model = getattr(sim, "Model", None)
-            if Model is None or not hasattr(Model, "named"):
-                raise SolverError(
-                    "the simulator has no Model.named to build the model from",
-                    source="correlate.sim",
-                    field=f"model {self.model!r}",
-                )
-            model = Model.named(self.model) if self.model is not None else Model()
+            model = sim.Model.named(self.model) if self.model is not None else sim.Model()
             for eff in self.effects:
                 if isinstance(eff, str):
                     name, params = eff, {}
@@ -115,82 +100,60 @@ class SimulatorTask:
             self._model_obj = model
         return self._model_obj
 
-    @staticmethod
-    def rocks_supported(sim) -> bool:
-        """Whether the simulator takes a rock field: its ``SUPPORTS_ROCKS`` flag,
-        else a ``rocks`` key anywhere in its configuration schema."""
-        flag = getattr(sim, "SUPPORTS_ROCKS", None)
-        if flag is not None:
-            return bool(flag)
-        from pydantic import BaseModel
-
-        try:
-            cfg = importlib.import_module("correlate.sim.config")
-        except ImportError:
-            return False
-        return any(
-            isinstance(obj, type) and issubclass(obj, BaseModel) and "rocks" in obj.model_fields
-            for obj in vars(cfg).values()
-        )
+    def prepared(self):
+        """The prepared simulator of this task in this process (configuration, model, fixed overrides)."""
+        if self._prepared is None:
+            sim = self._sim()
+            self._prepared = sim.prepare(self.configuration, self._model(sim), self.overrides)
+        return self._prepared
 
     def check(self) -> None:
-        """Fail early, in the calling process, when the simulator cannot run
-        this task at all (no simulator, unknown model)."""
-        sim = self._sim()
-        if not hasattr(sim, "simulate"):
-            raise SolverError("correlate.sim has no simulate()", source="correlate.sim")
-        self._model(sim)
-        if self.rocks is not None and not self.rocks_supported(sim):
-            raise ParameterError(
-                f"the simulator does not support rock fields yet, so the [rocks] table cannot be passed to it "
-                f"(as the override {self.rocks.override!r})",
-                source=str(self.configuration),
-                field="key rocks",
-                expected="a spec without [rocks], or a simulator with rock support",
-            )
+        """Fail early, in the calling process, when the simulator cannot run this task at all
+        (unknown model or effect, a configuration or fixed override that does not validate)."""
+        self.prepared()
 
-    def __call__(self, inputs: dict[str, Any], seed: int) -> Run:
-        sim = self._sim()
-        overrides = dict(self.overrides)
-        rock_values = {k: v for k, v in inputs.items() if k.startswith("rocks.")}
-        overrides.update({k: v for k, v in inputs.items() if not k.startswith("rocks.")})
+    def sample_overrides(self, inputs: dict[str, Any], seed: int) -> tuple[dict[str, Any], dict[str, float]]:
+        """(the sample's overrides, the rock-field summary columns)."""
+        overrides = {k: v for k, v in inputs.items() if not k.startswith("rocks.")}
         extra: dict[str, float] = {}
         if self.rocks is not None:
             from .rocks import summarize
 
-            rocks = self.rocks.generate(seed, rock_values)
+            rocks = self.rocks.generate(seed, {k: v for k, v in inputs.items() if k.startswith("rocks.")})
             overrides[self.rocks.override] = rocks
             extra = summarize(rocks)
-        kwargs = dict(self.options)
-        if self._takes_seed is None:
-            self._takes_seed = "seed" in inspect.signature(sim.simulate).parameters
-        if self._takes_seed:
-            kwargs.setdefault("seed", int(seed))
-        try:
-            run = sim.simulate(self._config(sim), self._model(sim), overrides=overrides, **kwargs)
-        except CorrelateError as exc:
-            # only an error about the rock key itself (not e.g. a configuration whose name holds "rocks")
-            field = str(getattr(exc, "field", "") or "")
-            if (
-                self.rocks is not None
-                and ("rocks" in field or self.rocks.override in field)
-                and not getattr(sim, "SUPPORTS_ROCKS", False)
-            ):
-                raise ParameterError(
-                    "this simulator does not support rock fields: it rejected the override "
-                    f"{self.rocks.override!r} ({exc.problem})",
-                    source=str(self.configuration),
-                    field=f"override '{self.rocks.override}'",
-                    expected="a simulator that accepts a rock list, or a spec without [rocks]",
-                ) from None
-            raise
+        return overrides, extra
+
+    @staticmethod
+    def _finish(run, extra) -> Run:
         if not isinstance(run, Run):
-            raise SolverError(
-                f"correlate.sim.simulate returned {type(run).__name__}, not a Run", source="correlate.sim"
-            )
+            raise SolverError(f"the simulator returned {type(run).__name__}, not a Run", source="correlate.sim")
         if extra:
             run.meta[EXTRA_KEY] = {**run.meta.get(EXTRA_KEY, {}), **extra}
         return run
+
+    def __call__(self, inputs: dict[str, Any], seed: int) -> Run:
+        overrides, extra = self.sample_overrides(inputs, seed)
+        return self._finish(self.prepared().run(overrides, **self.options), extra)
+
+    def batch(self, samples: list[tuple[dict[str, Any], int]]) -> list:
+        """Run a batch of (inputs, seed) samples in parallel threads; a Run or the exception per sample.
+
+        A batch with a failing sample is run again one sample at a time, so that only that
+        sample fails.
+        """
+        prepared = [self.sample_overrides(inputs, seed) for inputs, seed in samples]
+        try:
+            runs = self.prepared().run_many([ov for ov, _ in prepared], **self.options)
+            return [self._finish(run, extra) for run, (_, extra) in zip(runs, prepared)]
+        except CorrelateError:
+            out = []
+            for inputs, seed in samples:
+                try:
+                    out.append(self(dict(inputs), int(seed)))
+                except Exception as exc:  # noqa: BLE001  recorded per sample by run_batch
+                    out.append(exc)
+            return out
 
     def __repr__(self) -> str:
         return f"SimulatorTask({self.configuration!r}, model={self.model!r})"

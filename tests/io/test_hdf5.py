@@ -208,3 +208,54 @@ def test_names_hdf5_cannot_spell(tmp_path):
     back = hdf5.read_runs(hdf5.write_runs(tmp_path / "odd.h5", run))[0]
     assert back.id == "." and back.names == [".", "a/b %"]
     np.testing.assert_array_equal(back["a/b %"].values, [3.0])
+
+
+def test_store_is_sealed_when_written_and_read_takes_the_seal(tmp_path, drop_run, monkeypatch):
+    import hashlib
+
+    path = hdf5.write_runs(tmp_path / "sealed.h5", drop_run)
+    data = path.read_bytes()
+    # independent check: hashlib over everything after the 512-byte HDF5 user block
+    want = hashlib.sha256(data[hdf5.USERBLOCK_SIZE :]).hexdigest()
+    assert hdf5.stored_digest(path) == want
+    assert h5py.File(path).userblock_size == hdf5.USERBLOCK_SIZE
+    # the default read does not hash the file: it takes the seal
+    monkeypatch.setattr(hdf5, "_digest_after_userblock", lambda p: pytest.fail("hashed on a default read"))
+    monkeypatch.setattr(hdf5.assemble, "sha256_file", lambda p: pytest.fail("hashed on a default read"))
+    run = hdf5.read_run(path, drop_run.id)
+    assert run.meta["source_hashes"] == {str(path.resolve()): want}
+    assert hdf5.read_run(path, drop_run.id, hash_source=False).meta["source_hashes"] == {}
+    monkeypatch.undo()
+    assert hdf5.verify_store(path) == want
+    assert hdf5.read_run(path, drop_run.id, verify=True).meta["source_hashes"] == {str(path.resolve()): want}
+
+
+def test_a_changed_store_fails_verification(tmp_path, drop_run):
+    path = hdf5.write_runs(tmp_path / "t.h5", drop_run)
+    data = bytearray(path.read_bytes())
+    values = drop_run["P1"].values.tobytes()
+    at = bytes(data).find(values[:64])
+    assert at > hdf5.USERBLOCK_SIZE
+    data[at + 3] ^= 0xFF  # one byte of the channel data changed after the store was sealed
+    path.write_bytes(bytes(data))
+    with pytest.raises(InputError, match="changed since it was written") as exc:
+        hdf5.verify_store(path)
+    assert str(path) in str(exc.value)
+    with pytest.raises(InputError, match="changed since it was written"):
+        hdf5.read_runs(path, verify=True)
+
+
+def test_store_without_a_seal_is_hashed_on_read(tmp_path, drop_run):
+    import hashlib
+
+    path = hdf5.write_runs(tmp_path / "old.h5", drop_run)
+    data = bytearray(path.read_bytes())
+    data[: hdf5.USERBLOCK_SIZE] = bytes(hdf5.USERBLOCK_SIZE)  # as a store written before seals
+    path.write_bytes(bytes(data))
+    assert hdf5.stored_digest(path) is None
+    run = hdf5.read_run(path, drop_run.id)
+    assert run.meta["source_hashes"] == {str(path.resolve()): hashlib.sha256(path.read_bytes()).hexdigest()}
+    with pytest.raises(InputError, match="no integrity seal"):
+        hdf5.verify_store(path)
+    with pytest.raises(InputError, match="no integrity seal"):
+        hdf5.read_run(path, drop_run.id, verify=True)

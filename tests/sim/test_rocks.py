@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from correlate.errors import ParameterError, SchemaError, SolverError
-from correlate.sim import SUPPORTS_ROCKS, load_config, simulate
 from correlate.sim import kernel as kn
+from correlate.sim import load_config, simulate
 from correlate.sim.simulate import assemble_problem
 
 G = 9.80665
@@ -81,10 +81,6 @@ def evaluate_state(prob):
     kn.stage_flows(0.0, y, dy, prob.Kr, Sr)
     kn.stage_forces(0.0, y, prob.Kr, Sr)
     return S
-
-
-def test_the_simulator_declares_rock_support():
-    assert SUPPORTS_ROCKS is True
 
 
 @pytest.mark.parametrize("height", [0.25, 0.4])  # a hemisphere and a sphere partly buried

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from correlate.data import Channel, Run
-from correlate.errors import ParameterError
 from correlate.sweep import SerialExecutor, SimulatorTask, parse_spec, run_sweep
 from correlate.sweep.engine import make_task
 from correlate.sweep.rocks import RockField
@@ -22,9 +21,9 @@ ROCKS = {
 }
 
 
-def fake_sim(supports_rocks):
-    """A stand-in for correlate.sim that records what it was called with."""
-    calls = []
+def fake_sim():
+    """A stand-in for correlate.sim that records what it was prepared and run with."""
+    calls, prepares = [], []
 
     class Model:
         def __init__(self, name="core", effects=()):
@@ -37,14 +36,24 @@ def fake_sim(supports_rocks):
         def with_effect(self, name, **params):
             return Model(self.name, self.effects + ((name, params),))
 
-    def simulate(config, model=None, *, overrides=None):
-        calls.append({"config": config, "model": model, "overrides": dict(overrides or {})})
-        if "config.surfaces.ground.rocks" in (overrides or {}) and not supports_rocks:
-            raise ParameterError("model has no effect 'ground'", field="parameter 'config.surfaces.ground.rocks'")
-        v = float((overrides or {}).get("config.impact.speed", 1.0))
-        return Run("sim", [Channel("accel_sphere_x", "acceleration", np.array([0.0, 3.0 * v, 0.0]), dt=1e-3)])
+    class Prepared:
+        def __init__(self, config, model, overrides):
+            self.config, self.model, self.overrides = config, model, dict(overrides or {})
 
-    return types.SimpleNamespace(simulate=simulate, Model=Model, SUPPORTS_ROCKS=supports_rocks), calls
+        def run(self, overrides=None, **kw):
+            ov = {**self.overrides, **dict(overrides or {})}
+            calls.append({"config": self.config, "model": self.model, "overrides": ov})
+            v = float(ov.get("config.impact.speed", 1.0))
+            return Run("sim", [Channel("accel_sphere_x", "acceleration", np.array([0.0, 3.0 * v, 0.0]), dt=1e-3)])
+
+        def run_many(self, list_of_overrides, **kw):
+            return [self.run(ov, **kw) for ov in list_of_overrides]
+
+    def prepare(config, model=None, overrides=None):
+        prepares.append(config)
+        return Prepared(config, model, overrides)
+
+    return types.SimpleNamespace(prepare=prepare, Model=Model), calls, prepares
 
 
 def spec(rocks=None, effects=()):
@@ -67,7 +76,7 @@ def spec(rocks=None, effects=()):
 
 
 def test_adapter_passes_inputs_and_fixed_overrides(tmp_path, monkeypatch):
-    sim, calls = fake_sim(True)
+    sim, calls, _ = fake_sim()
     monkeypatch.setattr(SimulatorTask, "_sim", staticmethod(lambda: sim))
     s = spec(effects=["heat_loss", {"name": "porosity", "area": 1e-4}])
     res = run_sweep(s, out=tmp_path / "r", executor=SerialExecutor())
@@ -84,25 +93,13 @@ def test_adapter_passes_inputs_and_fixed_overrides(tmp_path, monkeypatch):
 
 
 def test_rock_field_goes_to_the_simulator_as_ground_rocks(tmp_path, monkeypatch):
-    sim, calls = fake_sim(True)
+    sim, calls, _ = fake_sim()
     monkeypatch.setattr(SimulatorTask, "_sim", staticmethod(lambda: sim))
     res = run_sweep(spec(rocks=ROCKS), out=tmp_path / "r", executor=SerialExecutor())
     field = RockField.model_validate(ROCKS)
     for call, (_, row) in zip(calls, res.frame.iterrows()):
         assert call["overrides"]["config.surfaces.ground.rocks"] == field.generate(int(row["seed"]))
         assert row["rocks.count"] == len(call["overrides"]["config.surfaces.ground.rocks"])
-
-
-def test_simulator_without_rock_support_says_so_before_running(tmp_path, monkeypatch):
-    sim, calls = fake_sim(False)
-    monkeypatch.setattr(SimulatorTask, "_sim", staticmethod(lambda: sim))
-    with pytest.raises(ParameterError, match="does not support rock fields.*'config.surfaces.ground.rocks'"):
-        run_sweep(spec(rocks=ROCKS), out=tmp_path / "r", executor=SerialExecutor())
-    assert calls == []
-    # and if it is only found out while running, each sample says it clearly
-    task = make_task(spec(rocks=ROCKS))
-    with pytest.raises(ParameterError, match="does not support rock fields: it rejected the override"):
-        task({"config.impact.speed": 10.0}, 1)
 
 
 def _has_preset(name):
@@ -135,38 +132,30 @@ def test_small_sweep_of_the_real_simulator_matches_direct_calls(tmp_path):
     assert f["stroke"].is_monotonic_increasing
 
 
-@pytest.mark.skipif(not _has_preset("afrl-sphere"), reason="the simulator's afrl-sphere preset is not there yet")
-def test_real_simulator_rock_support_is_stated_before_running(tmp_path):
+def test_a_batch_of_the_real_simulator_runs_in_threads_and_isolates_failures():
     from correlate import sim
 
-    s = spec(rocks=ROCKS)
-    task = make_task(s)
-    if SimulatorTask.rocks_supported(sim):
-        task.check()  # supported: nothing to refuse
-    else:
-        with pytest.raises(ParameterError, match="does not support rock fields yet"):
-            run_sweep(s, out=tmp_path / "r", executor=SerialExecutor())
-        assert not (tmp_path / "r").exists()
+    task = make_task(spec())
+    samples = [({"config.impact.speed": v}, k) for k, v in enumerate((9.0, 11.0, 10.0))]
+    runs = task.batch(samples)
+    for (inputs, _), run in zip(samples, runs):
+        direct = sim.simulate("afrl-sphere", "afrl-baseline", overrides={"config.ambient.pressure": 1.0e5, **inputs})
+        assert np.array_equal(run["accel_sphere_x"].values, direct["accel_sphere_x"].values)
+    # a sample the simulator rejects fails alone
+    out = task.batch([({"config.impact.speed": 9.0}, 0), ({"config.impact.speed": -1.0}, 1)])
+    assert isinstance(out[0], Run) and isinstance(out[1], Exception)
 
 
-def test_configuration_is_read_once_per_process_not_per_sample(tmp_path, monkeypatch):
-    sim, calls = fake_sim(True)
-    loads = []
-
-    def load_config(name, overrides=None):
-        loads.append(name)
-        return types.SimpleNamespace(name=name)  # stands for the parsed Config
-
-    sim.load_config = load_config
+def test_configuration_is_prepared_once_per_process_not_per_sample(tmp_path, monkeypatch):
+    sim, calls, prepares = fake_sim()
     monkeypatch.setattr(SimulatorTask, "_sim", staticmethod(lambda: sim))
     task = make_task(spec())
     res = run_sweep(spec(), out=tmp_path / "r", executor=SerialExecutor(), task=task)
     assert (res.frame["status"] == "ok").all()
-    assert loads == ["afrl-sphere"]
-    # every sample gets the one parsed configuration, with its own overrides
-    assert all(c["config"] is calls[0]["config"] for c in calls) and calls[0]["config"].name == "afrl-sphere"
+    assert prepares == ["afrl-sphere"]
+    # every sample is a run of the one prepared simulator, with its own overrides
     assert [c["overrides"]["config.impact.speed"] for c in calls] == res.frame["config.impact.speed"].tolist()
-    # the parsed configuration stays on the worker: a pickled task carries only its name
+    # the prepared simulator stays on the worker: a pickled task carries only its name
     import pickle
 
-    assert pickle.loads(pickle.dumps(task))._config_obj is None
+    assert pickle.loads(pickle.dumps(task))._prepared is None
