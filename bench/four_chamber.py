@@ -120,7 +120,9 @@ def solve_python(rtol: float = 1e-7, method: str = "RK45") -> dict:
     from scipy.integrate import solve_ivp
 
     y0 = _initial_state()
-    atol = np.array([1e-6, 1e-5] + [1e-7 * y0[2 + 2 * i] if k == 0 else 1e-7 * y0[3 + 2 * i] for i in range(4) for k in (0, 1)])
+    atol = np.array(
+        [1e-6, 1e-5] + [1e-7 * y0[2 + 2 * i] if k == 0 else 1e-7 * y0[3 + 2 * i] for i in range(4) for k in (0, 1)]
+    )
     n = int(math.floor(T_END * FS + 1e-9)) + 1
     ts = np.arange(n) / FS
     sol = solve_ivp(rhs, (0.0, T_END), y0, method=method, rtol=rtol, atol=atol, t_eval=ts, max_step=1e-3)
