@@ -659,15 +659,27 @@ class Study:
             overrides={rid: self.manifest_overrides(rid) for rid in ids},
         )
 
-        def predict_run(run_id: str, params: dict) -> Run:
+        def split(params: Mapping[str, float]) -> tuple[dict, dict]:
             sensor = {k: v for k, v in params.items() if k.startswith("sensor.")}
-            physics = {k: v for k, v in params.items() if k not in sensor}
-            run = simulate_run(run_id, physics)
+            return {k: v for k, v in params.items() if k not in sensor}, sensor
+
+        def finish(run_id: str, run: Run, params: Mapping[str, float], sensor: Mapping[str, float]) -> Run:
             keep = [c for c in run if c.name in needed[run_id] or c.quantity == "acceleration"]
             run = self.reduce_like_test(self.apply_sensors(run.replace(channels=keep), sensor))
             made_with = {**self.manifest_overrides(run_id), **params}
             return run.replace(meta={**run.meta, "parameters": made_with})
 
+        def predict_run(run_id: str, params: dict) -> Run:
+            physics, sensor = split(params)
+            return finish(run_id, simulate_run(run_id, physics), params, sensor)
+
+        def many(run_id: str, list_of_params: Sequence[Mapping[str, float]]) -> list[Run]:
+            # a batch of one run's parameter sets in parallel threads (finite differences, screening steps)
+            parts = [split(p) for p in list_of_params]
+            runs = simulate_run.many(run_id, [physics for physics, _ in parts])
+            return [finish(run_id, r, p, s) for r, p, (_, s) in zip(runs, list_of_params, parts)]
+
+        predict_run.many = many
         return predict_run
 
     def _sensor_parameter(self, name: str) -> FitParameter:

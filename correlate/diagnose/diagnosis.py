@@ -28,8 +28,9 @@
    ``missing_effect``  it removes at least :data:`EXPLAINED_FULL` of the excess
    ``partial``         it removes :data:`EXPLAINED_PARTIAL` to EXPLAINED_FULL
    ``not_in_library``  it removes less, or nothing is accepted while the misfit
-                       stays structured (or measured parameters are pulled
-                       far from their measurements)
+                       stays far above the noise (chi2/n > :data:`STRUCTURED_CHI2`)
+                       or measured parameters are pulled far from their
+                       measurements
    ``tie``             two accepted look-alikes within :data:`TIE_SSE`
    ``instrument``      the best is an instrument candidate (a sensor lag, an
                        offset), not physics
@@ -68,6 +69,8 @@ EXPLAINED_PARTIAL = 0.2
 STRUCTURED_CHI2 = 2.0
 #: Pull of a measured parameter (|fitted - measured| / uncertainty) that counts as evidence.
 PULL_LIMIT = 3.0
+#: Evaluation budget of a refit: this plus 5 per free parameter (Jacobians not counted).
+REFIT_NFEV = 10
 #: At most this many candidates are refitted (best first by the screen and the finite-step probe).
 MAX_REFITS = 12
 NO_EFFECT = "no missing effect found at this noise level"
@@ -270,12 +273,18 @@ def _start_values(cand: EffectCandidate, step: dict[str, float]) -> dict[str, fl
     return out
 
 
-def _trial_values(cand: EffectCandidate) -> dict[str, float]:
-    """The candidate at its typical size (one scale into its admissible range), for the finite-step probe."""
+#: Sizes of the finite-step probe, in units of each parameter's scale (its typical size).
+PROBE_SIZES = (0.3, 1.0, 3.0)
+#: A candidate whose screen or probe promises less than this share of the best refit's drop is not refitted.
+PRUNE = 0.3
+
+
+def _trial_values(cand: EffectCandidate, size: float = 1.0) -> dict[str, float]:
+    """The candidate at ``size`` times its typical size into its admissible range."""
     out = {}
     for q in cand.parameters:
         d = cand.direction(q)
-        v = q.off_value + (d if d != 0 else 1) * q.scale
+        v = q.off_value + (d if d != 0 else 1) * size * q.scale
         lo, hi = q.bounds
         out[q.name] = min(max(v, lo), hi)
     return out
@@ -344,6 +353,8 @@ def refit(
     params = [q.replace(value=start[q.name], free=True) for q in cand.parameters]
     base = problem.with_values(calibration.values)
     ext = base.with_parameters(params)
+    if max_nfev is None:  # it starts at the calibrated point and the screen's step: near its optimum
+        max_nfev = REFIT_NFEV + 5 * len(ext.free_keys)
     try:
         cal = calibrate(ext, max_nfev=max_nfev, scores=False, progress=progress)
     except CorrelateError as exc:
@@ -408,25 +419,31 @@ def _reasons(cand, cal, fitted, ratio, dbic, lr_p, change, val) -> list[str]:
     moved = any(abs(fitted[p.name] - p.off_value) > 1e-3 * p.scale for p in cand.parameters)
     if not moved:
         reasons.append("the effect parameter went back to its off value")
-    if not cal.converged:
-        reasons.append("the refit did not converge")
+    # a refit stopped by its budget is not a reason to reject: its error is an upper bound of what the
+    # effect can do, so the criteria above judge it conservatively
     return reasons
 
 
-def probe(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandidate) -> float:
-    """The finite-step probe: how much the error falls with the candidate at its typical size [weighted SSE].
+def probe(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandidate) -> tuple[float, float]:
+    """The finite-step probe: the largest fall of the error with the candidate at a few finite sizes.
 
-    Screens effects whose sensitivity at the off value is nearly zero, where the
-    score test alone would miss them.  One simulation per run; negative when the
-    trial makes things worse.
+    Screens effects whose sensitivity at the off value is nearly zero (a lag with
+    time constant 0, a threshold), where the score test alone would miss them.
+    :data:`PROBE_SIZES` simulations per run.  Returns ``(drop [weighted SSE], size)``;
+    the drop is negative when every trial makes things worse.
     """
-    trial = _trial_values(cand)
     ext = problem.with_values(calibration.values).with_parameters(cand.off_parameters(free=False))
+    base = ext.values()
+    sets = [{**base, **_trial_values(cand, size)} for size in PROBE_SIZES]
     try:
-        r = ext.residual({**ext.values(), **trial})
+        runs = ext.simulate_many(sets)
     except CorrelateError:
-        return -math.inf
-    return float(calibration.cost_after - r @ r)
+        return -math.inf, 1.0
+    drops = []
+    for size, r in zip(PROBE_SIZES, runs):
+        res = ext.residual_from_runs(r)
+        drops.append((float(calibration.cost_after - res @ res), size))
+    return max(drops)
 
 
 def misfit_of(problem: FitProblem, calibration: CalibrationResult) -> Misfit:
@@ -483,21 +500,26 @@ def diagnose(
     sims0 = problem.n_simulations
     scr = screen(problem, calibration, candidates, progress=lambda d, t, m: progress(d, 2 * len(candidates), m))
     by_name = {c.name: c for c in candidates}
-    probes = {}
+    probes, sizes = {}, {}
     for s in scr.scores:
         if s.error is None and not (s.admissible and s.predicted_drop > 0):
-            probes[s.name] = probe(problem, calibration, by_name[s.name])
-    chosen = _refit_order(scr, probes, refit_top)
+            probes[s.name], sizes[s.name] = probe(problem, calibration, by_name[s.name])
+    chosen, promise = _refit_order(scr, probes, refit_top)
     total = len(candidates) + len(chosen) + (1 if cross_check else 0)
     val_before = float(validate(calibration.values)) if validate is not None else None
     refits: list[Refit] = []
+    best_drop = 0.0
     for i, name in enumerate(chosen):
+        if i >= 3 and promise[name] < PRUNE * best_drop:
+            continue  # it cannot come near the best refit: its refit would not change the verdict
         progress(len(candidates) + i, total, f"refitting with {name}")
         s = scr.score(name)
-        start = s.step if (s.admissible and s.predicted_drop > 0) else {}
-        if not start:  # admitted by the finite-step probe: start at the trial size
-            cand = by_name[name]
-            start = {k: v - q.off_value for q in cand.parameters for k, v in _trial_values(cand).items() if k == q.name}
+        cand = by_name[name]
+        if s.admissible and s.predicted_drop > 0:
+            start = s.step
+        else:  # admitted by the finite-step probe: start at its best trial size
+            trial = _trial_values(cand, sizes.get(name, 1.0))
+            start = {q.name: trial[q.name] - q.off_value for q in cand.parameters}
         refits.append(
             refit(
                 problem,
@@ -511,6 +533,8 @@ def diagnose(
                 validation_before=val_before,
             )
         )
+        if refits[-1].error is None and math.isfinite(refits[-1].sse_after):
+            best_drop = max(best_drop, refits[-1].sse_before - refits[-1].sse_after)
     refits.sort(
         key=lambda r: (r.error is None, -r.sse_after if math.isfinite(r.sse_after) else -math.inf), reverse=True
     )
@@ -535,8 +559,9 @@ def diagnose(
     )
 
 
-def _refit_order(scr: Screen, probes: dict[str, float], refit_top: int | None) -> list[str]:
-    """Candidates to refit, best first: admissible by the score test, or by the finite-step probe."""
+def _refit_order(scr: Screen, probes: dict[str, float], refit_top: int | None) -> tuple[list[str], dict[str, float]]:
+    """Candidates to refit, best first (admissible by the score test, or by the finite-step probe), and
+    what each promises (predicted or probed drop of the weighted SSE)."""
     gain = {}
     for s in scr.scores:
         if s.error is not None:
@@ -550,7 +575,7 @@ def _refit_order(scr: Screen, probes: dict[str, float], refit_top: int | None) -
     floor = 0.1 * MIN_DROP * scr.sse
     order = order[:3] + [n for n in order[3:] if gain[n] >= floor]
     limit = MAX_REFITS if refit_top is None else refit_top
-    return order[:limit]
+    return order[:limit], gain
 
 
 def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, progress, total) -> dict:
@@ -692,7 +717,7 @@ def _not_in_library(misfit: Misfit, best: Refit | None, explained: float | None)
 
 def _no_accepted(refits: list[Refit], misfit: Misfit) -> dict:
     best = next((r for r in refits if r.error is None), None)
-    if misfit.pulled or (misfit.structured and misfit.chi2 > STRUCTURED_CHI2):
+    if misfit.pulled or misfit.chi2 > STRUCTURED_CHI2:
         return _not_in_library(misfit, best, None if best is None else misfit.explained_by(best.sse_after))
     best_txt = ""
     if best is not None:
