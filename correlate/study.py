@@ -317,10 +317,35 @@ class Study:
         return out
 
     def manifest_overrides(self, run_id: str) -> dict[str, float]:
-        """The run's configuration overrides as the manifest gives them."""
+        """The run's configuration overrides: the manifest's, and the pre-contact lead of a pre-trigger.
+
+        When a run's record starts before contact and the fit window takes that part in
+        (``[model] window`` starting before 0, or no window), the model starts where the record
+        starts: ``config.impact.lead`` is the record's pre-trigger length (free fall, and the gas
+        state before contact, which may already be cooling or leaking), unless the manifest sets it.
+        """
         if self.campaign is None or run_id not in self.campaign.run_ids:
             return {}
-        return self.campaign.run_spec(run_id).override_values
+        out = self.campaign.run_spec(run_id).override_values
+        lead = self.pre_trigger(run_id)
+        if lead > 0 and "config.impact.lead" not in out:
+            out["config.impact.lead"] = lead
+        return out
+
+    def pre_trigger(self, run_id: str) -> float:
+        """Length [s] of the run's record before contact that the fit uses (0 when it uses none)."""
+        window = self.campaign.manifest.model.window if self.campaign is not None else None
+        config = self.configurations.get(run_id)
+        if config is None or config.impact is None or (window is not None and window[0] >= 0):
+            return 0.0
+        starts = [float(c.time[0]) for c in self.measured[run_id] if c.n > 1]
+        start = min(starts) if starts else 0.0
+        if window is not None:
+            start = max(start, window[0])
+        if start >= 0:
+            return 0.0
+        dt = 1.0 / config.output.sample_rate
+        return round(-start / dt) * dt  # on the model's sample grid, so that contact stays a sample
 
     def roles(self, run_ids: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
         """``(runs to fit: role fit or any, runs held out: role validate)``."""

@@ -194,6 +194,21 @@ def _initial_velocity(cfg: Config, b, axis) -> np.ndarray:
     return v
 
 
+def _before_contact(cfg: Config, b, axis, x_c: np.ndarray, v_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity of the impact body ``lead`` seconds before it reaches (x_c, v_c) in free fall.
+
+    x(-L) = x_c - v_c L + g L^2 / 2,  v(-L) = v_c - g L, with g the gravity along the body's
+    freedom (projected on its axis for motion = "axis"; none for a fixed body).
+    """
+    g = np.asarray(cfg.gravity, dtype=float)
+    if b.motion == "fixed":
+        return x_c, v_c
+    if b.motion == "axis":
+        g = (g @ axis) * axis
+    lead = float(cfg.impact.lead)
+    return x_c - v_c * lead + 0.5 * g * lead**2, v_c - g * lead
+
+
 def _bodies(cfg: Config) -> _Bodies:
     bodies = _Bodies(
         index={"world": 0},
@@ -215,8 +230,12 @@ def _bodies(cfg: Config) -> _Bodies:
         bodies.modes.append({"free": 0, "fixed": 1, "axis": 2}[b.motion])
         ax = np.asarray(b.axis if b.axis is not None else (0, 0, 1.0), dtype=float)
         bodies.axes.append(ax / np.linalg.norm(ax))
-        bodies.pos.append(b.position)
-        bodies.vel.append(_initial_velocity(cfg, b, bodies.axes[-1]))
+        v0 = _initial_velocity(cfg, b, bodies.axes[-1])
+        x0 = np.asarray(b.position, dtype=float)
+        if cfg.impact is not None and cfg.impact.body == b.name and cfg.impact.lead > 0:
+            x0, v0 = _before_contact(cfg, b, bodies.axes[-1], x0, v0)
+        bodies.pos.append(x0)
+        bodies.vel.append(v0)
         bodies.quats.append(quat_from(b))
         bodies.omegas.append(b.angular_velocity if b.motion == "free" else (0.0, 0.0, 0.0))
     bodies.Rs = [rotmat(q) for q in bodies.quats]
@@ -689,7 +708,7 @@ def _global_fields(cfg: Config) -> dict:
 
 #: The configuration sections each part of the kernel data reads (directly or through the parts it uses).
 PART_SECTIONS = {
-    "bodies": frozenset({"bodies", "bags", "impact"}),
+    "bodies": frozenset({"bodies", "bags", "impact", "gravity"}),
     "markers": frozenset({"bodies"}),
     "chambers": frozenset({"bags", "bodies"}),
     "surfaces": frozenset({"surfaces", "bags", "bodies"}),

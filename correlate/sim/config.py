@@ -355,6 +355,9 @@ class Impact(_Strict):
     payload: str | None = None  # body the stroke is measured against (default: the bag's body)
     speed: float | None = Field(None, ge=0)  # sets the body's velocity along 'direction' [m/s]
     direction: Vec3 | None = None  # world direction of travel of 'body'
+    # time [s] simulated before contact: 'body' starts that long before reaching its configured position
+    # and velocity, in free fall (a drop test's pre-trigger record); the output starts at t = -lead
+    lead: float = Field(0.0, ge=0, le=10.0)
 
     @model_validator(mode="after")
     def _check(self):

@@ -61,7 +61,9 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
         raise ParameterError(
             "t_end and sample_rate must be positive", source=cfg.name, expected="t_end > 0 [s], sample_rate > 0 [Hz]"
         )
-    n_out = int(math.floor(t_end * fs + 1e-9)) + 1
+    # a pre-contact lead starts the record (and the integration) at t = -lead; contact stays at t = 0
+    lead = float(cfg.impact.lead) if cfg.impact is not None else 0.0
+    n_out = int(math.floor((t_end + lead) * fs + 1e-9)) + 1
     if n_out > 5_000_000:
         raise ParameterError(
             f"{n_out} output samples requested",
@@ -69,7 +71,7 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
             field="parameter 'sample_rate'",
             expected="at most 5 million samples per channel",
         )
-    ts = np.arange(n_out, dtype=np.float64) / fs
+    ts = np.arange(n_out, dtype=np.float64) / fs - lead
     obs = np.zeros((n_out, prob.n_obs))
     _, S = prob.workspace()
     y = prob.y0.copy()
@@ -78,7 +80,7 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
     yev = np.full((2, y.size), np.nan)
     hmax = cfg.solver.hmax if cfg.solver.hmax is not None else min(1e-3, 0.5 * t_end)
     h = min(1e-5, hmax)
-    t = 0.0
+    t = -lead
     iout = 0
     steps = 0
     if cfg.impact is not None:
