@@ -39,7 +39,9 @@ SIGNATURES: dict[str, tuple[str, str]] = {
     ),
     "fabric_mass": (
         "the fabric on the contact side is arrested inelastically at contact",
-        "early force spike missed; rebound too high in the model",
+        "early force spike missed; the payload's velocity drops across the contact instant (an "
+        "impulse, seen in the accelerometer integrated over the first milliseconds and against the "
+        "light-gate speed); rebound too high in the model",
     ),
     "gas_inertia": (
         "the gas is not at uniform pressure: pressure waves travel at the speed of sound",
@@ -91,7 +93,9 @@ SEPARATIONS: dict[frozenset, str] = {
     "separation (damping leaves it untouched)",
     frozenset(
         {"fabric_mass", "structural_damping"}
-    ): "sample the first milliseconds of contact at a higher rate: only the fabric mass gives an early spike",
+    ): "look at the contact instant: only an inelastic arrest of the fabric changes the velocity across it "
+    "(integrate the accelerometer over the first milliseconds from the free-fall record, or compare with the "
+    "light-gate speed) and gives an early force spike; damping acts in proportion to the stroke rate",
     frozenset(
         {"fabric_elasticity", "added_mass"}
     ): "drop at two ambient pressures: added mass scales with air density, elasticity does not",
