@@ -39,6 +39,7 @@ COMMAND_MODULES = [
     "calibrate",
     "diagnose",
     "add_effect",
+    "loop",
     "ladder",
     "pathfinder",
     "sweep",

@@ -95,6 +95,14 @@ class StepResult:
     step: LadderStep
     validation: Validation | None
     failure_map: FailureMap | None = None
+    validation_before: dict | None = None  # summary of the held-out runs under the previous rung
+
+    @property
+    def validated(self) -> bool | None:
+        """Whether the held-out runs improved on the previous rung (None without held-out runs)."""
+        if self.validation is None or self.validation_before is None:
+            return None
+        return self.validation.summary["sse"] < self.validation_before["sse"]
 
     @property
     def report(self) -> str:
@@ -111,6 +119,8 @@ class StepResult:
             "report": self.report,
             "ladder_step": self.step.index,
             "validation": None if self.validation is None else self.validation.to_dict(),
+            "validation_before": self.validation_before,
+            "validated": self.validated,
         }
         if self.failure_map is not None:
             out["failure_map"] = self.failure_map.to_dict()
@@ -145,6 +155,35 @@ class DiagnosisResult:
         return str(self.diagnosis)
 
 
+@dataclasses.dataclass
+class LoopResult:
+    """What :meth:`Study.run_loop` did: each rung's verdict and the effect it added, and why it stopped."""
+
+    rungs: list[dict]
+    stopped: str
+    ladder: dict
+
+    @property
+    def added(self) -> list[str]:
+        return [r["added"] for r in self.rungs if "added" in r and "undone" not in r]
+
+    def to_dict(self) -> dict:
+        return {"rungs": self.rungs, "added": self.added, "stopped": self.stopped, "ladder": self.ladder["ladder"]}
+
+    def __str__(self) -> str:
+        lines = ["The loop, rung by rung:"]
+        for i, r in enumerate(self.rungs, 1):
+            line = f"  {i}. diagnosis: {r['verdict']}"
+            if "added" in r:
+                line += f"; added {r['added']} (ladder step {r['ladder_step']})"
+                if r.get("validated") is not None:
+                    line += ", held-out runs " + ("better" if r["validated"] else "worse: undone")
+            lines.append(line)
+        lines.append(f"Stopped: {self.stopped}")
+        lines.append("Effects added: " + (", ".join(self.added) or "none"))
+        return "\n".join(lines)
+
+
 @dataclasses.dataclass(frozen=True)
 class FitSetup:
     """What one loop step fits: the problem of every run, the fit subset, the free parameters.
@@ -165,6 +204,8 @@ class FitSetup:
         The held-out runs (role validate).
     free : list of str
         The free parameters (flat names).
+    sensors : list of str
+        Sensor parameters the ladder added (instrument rungs), kept free.
     """
 
     model: Model
@@ -174,6 +215,7 @@ class FitSetup:
     fit: FitProblem
     held: list[str]
     free: list[str]
+    sensors: list[str] = dataclasses.field(default_factory=list)
 
 
 # --- the study -----------------------------------------------------------------------------------
@@ -779,6 +821,8 @@ class Study:
         for d in model.parameters():
             if d["name"].partition(".")[0] in added and d["off_value"] is not None and d["name"] not in free:
                 free.append(d["name"])
+        sensors = list(last.meta.get("model", {}).get("sensors", [])) if last is not None else []
+        free += [s for s in sensors if s not in free]
         full = self.problem(model, free, channels=channels, stride=stride)
         if last is not None:
             done = {k: d["value"] for k, d in last.parameters.items() if d.get("value") is not None}
@@ -787,7 +831,7 @@ class Study:
                 full = full.with_values(start)
         fit_ids, held = self.roles(list(full.measured))
         fit = full.subset(fit_ids) if held else full
-        return FitSetup(model, added, base, full, fit, held, free)
+        return FitSetup(model, added, base, full, fit, held, free, sensors)
 
     # --- the loop ----------------------------------------------------------------------------------
     def validation(self, full: FitProblem, calibration: CalibrationResult, held: Sequence[str]) -> Validation | None:
@@ -806,10 +850,11 @@ class Study:
         info = {
             "base": setup.base,
             "added": list(added),
+            "sensors": list(setup.sensors),
             "values": {**{d["name"]: d["value"] for d in setup.model.parameters()}, **res.values},
         }
         val = self.validation(setup.full, res, setup.held)
-        meta: dict[str, Any] = {"model": info}
+        meta: dict[str, Any] = {"model": info, "misfit": {"chi2_per_n": res.cost_after / res.n, "n": res.n}}
         if val is not None:
             meta["validation"] = val.to_dict()
         step = self.ladder.append(
@@ -936,11 +981,12 @@ class Study:
         setup = self.setup(free=free, channels=channels, stride=stride)
         label = f"+ {effect}"
         lad = self.ladder
+        before = (lad.last.meta.get("validation") or {}).get("summary") if lad.last is not None else None
         try:
-            cands = {c.name: c for c in effect_candidates(setup.model)}
+            cands = {c.name: c for c in effect_candidates(setup.model) + self.instrument_candidates(setup)}
             if effect not in cands:
                 raise SchemaError(
-                    f"effect {effect!r} is not a library effect the model lacks",
+                    f"effect {effect!r} is not a library effect or instrument term the model lacks",
                     field="effect",
                     expected="one of " + ", ".join(cands),
                 )
@@ -956,8 +1002,41 @@ class Study:
             lad.record_failure(label, str(exc), effect_added=effect)
             raise
         setup = dataclasses.replace(setup, full=setup.full.with_parameters([q.replace(free=False) for q in start]))
-        step, val = self._record(setup, res, label=label, added=[*setup.added, effect], effect_added=effect)
-        return StepResult(res, step, val)
+        if cand.kind == "instrument":
+            setup = dataclasses.replace(setup, sensors=[*setup.sensors, *cand.names])
+            added = list(setup.added)
+        else:
+            added = [*setup.added, effect]
+        step, val = self._record(setup, res, label=label, added=added, effect_added=effect)
+        return StepResult(res, step, val, validation_before=before)
+
+    def run_loop(self, *, max_rungs: int = 4, progress: Progress = None) -> LoopResult:
+        """The whole loop, as an engineer would run it: diagnose, add what is missing, recalibrate, repeat.
+
+        Starts with the calibrated baseline when the ladder is empty.  After each diagnosis it adds
+        the effect (or instrument term) named by a ``missing_effect``, ``partial`` or ``instrument``
+        verdict and recalibrates.  It stops when the diagnosis finds nothing more (``none``), cannot
+        tell (``tie``), or the misfit is outside the library (``not_in_library``); when a rung makes
+        the held-out runs worse (that rung is undone); or after ``max_rungs`` rungs.
+        """
+        rungs: list[dict] = []
+        if not self.ladder.steps:
+            self.calibrate(label="baseline", progress=progress)
+        for _ in range(max_rungs):
+            d = self.diagnose(progress=progress).diagnosis
+            rung = {"verdict_kind": d.kind, "effects": list(d.effects), "verdict": d.verdict}
+            rungs.append(rung)
+            if d.kind not in ("missing_effect", "partial", "instrument"):
+                return LoopResult(rungs, f"the diagnosis says {d.kind}: {d.verdict}", self.ladder_summary())
+            previous = self.ladder.last.index
+            step = self.add_effect(d.accepted, progress=progress)
+            rung.update(added=d.accepted, ladder_step=step.step.index, validated=step.validated)
+            if step.validated is False:
+                rung["undone"] = self.undo(previous)
+                return LoopResult(
+                    rungs, f"adding {d.accepted} made the held-out runs worse: undone", self.ladder_summary()
+                )
+        return LoopResult(rungs, f"stopped after {max_rungs} rungs", self.ladder_summary())
 
     def undo(self, index: int) -> int:
         """Go back to ladder step ``index`` by adding a new step that restores its model.
