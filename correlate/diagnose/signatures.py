@@ -39,7 +39,9 @@ SIGNATURES: dict[str, tuple[str, str]] = {
     ),
     "fabric_mass": (
         "the fabric on the contact side is arrested inelastically at contact",
-        "early force spike missed; rebound too high in the model",
+        "early force spike missed; the payload's velocity drops across the contact instant (an "
+        "impulse, seen in the accelerometer integrated over the first milliseconds and against the "
+        "light-gate speed); rebound too high in the model",
     ),
     "gas_inertia": (
         "the gas is not at uniform pressure: pressure waves travel at the speed of sound",
@@ -53,6 +55,17 @@ SIGNATURES: dict[str, tuple[str, str]] = {
     "added_mass": (
         "ambient air moves with the bodies (added mass, drag)",
         "all forces offset; rebound too high at 1 atm; the peak force grows",
+    ),
+    # instrument candidates: what the sensor, not the physics, does
+    "sensor_lag": (
+        "the sensor lags the quantity it measures (a thermocouple in the gas, a first-order time constant)",
+        "the measured signal is smoothed and late against the model: peaks lower and later, the same "
+        "end value; the other channels are unaffected",
+    ),
+    "sensor_offset": (
+        "the transducer reads with a constant offset",
+        "the same difference before contact, during the impact and after: a constant shift of one "
+        "channel, the other channels unaffected",
     ),
 }
 
@@ -80,7 +93,9 @@ SEPARATIONS: dict[frozenset, str] = {
     "separation (damping leaves it untouched)",
     frozenset(
         {"fabric_mass", "structural_damping"}
-    ): "sample the first milliseconds of contact at a higher rate: only the fabric mass gives an early spike",
+    ): "look at the contact instant: only an inelastic arrest of the fabric changes the velocity across it "
+    "(integrate the accelerometer over the first milliseconds from the free-fall record, or compare with the "
+    "light-gate speed) and gives an early force spike; damping acts in proportion to the stroke rate",
     frozenset(
         {"fabric_elasticity", "added_mass"}
     ): "drop at two ambient pressures: added mass scales with air density, elasticity does not",
