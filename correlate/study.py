@@ -544,6 +544,27 @@ class Study:
                     ov[name] = float(v)
         return overrides
 
+    def current_model_of(self, run_id: str) -> dict[str, Any]:
+        """What the current model of one run is, for a tool that simulates it elsewhere (a sweep):
+        ``{"configuration", "model" (base name), "effects" (added), "overrides"}`` with every fitted
+        effect parameter (``"<effect>.<param>"``) and configuration value (``"config.*"``)."""
+        camp = self._campaign("the current model")
+        if run_id not in self.run_ids:
+            raise SchemaError(
+                f"no run {run_id!r} in the campaign",
+                source=camp.manifest_path,
+                expected="one of " + ", ".join(self.run_ids),
+            )
+        model, added, base = self._model_of(self.ladder.last)
+        overrides = {k: v for k, v in self.current_overrides()[run_id].items() if k.startswith("config.")}
+        overrides.update({d["name"]: d["value"] for d in model.parameters() if d["value"] is not None})
+        return {
+            "configuration": self.configuration_source(run_id),
+            "model": base,
+            "effects": added,
+            "overrides": overrides,
+        }
+
     # --- simulation: the one rule --------------------------------------------------------------
     def reduce_like_test(self, run: Run) -> Run:
         """A simulated run reduced exactly as the measured runs are (the campaign's reduction)."""
@@ -1014,10 +1035,12 @@ class Study:
         """The whole loop, as an engineer would run it: diagnose, add what is missing, recalibrate, repeat.
 
         Starts with the calibrated baseline when the ladder is empty.  After each diagnosis it adds
-        the effect (or instrument term) named by a ``missing_effect``, ``partial`` or ``instrument``
-        verdict and recalibrates.  It stops when the diagnosis finds nothing more (``none``), cannot
-        tell (``tie``), or the misfit is outside the library (``not_in_library``); when a rung makes
-        the held-out runs worse (that rung is undone); or after ``max_rungs`` rungs.
+        the effect (or instrument term) named by a ``missing_effect`` or ``instrument`` verdict and
+        recalibrates.  It stops when the diagnosis finds nothing more (``none``), cannot tell
+        (``tie``), finds only a partial explanation (``partial``: adding it would pile up effects
+        that absorb a misfit they do not explain; the engineer decides), or the misfit is outside the
+        library (``not_in_library``); when a rung makes the held-out runs worse (that rung is
+        undone); or after ``max_rungs`` rungs.
         """
         rungs: list[dict] = []
         if not self.ladder.steps:
@@ -1026,7 +1049,7 @@ class Study:
             d = self.diagnose(progress=progress).diagnosis
             rung = {"verdict_kind": d.kind, "effects": list(d.effects), "verdict": d.verdict}
             rungs.append(rung)
-            if d.kind not in ("missing_effect", "partial", "instrument"):
+            if d.kind not in ("missing_effect", "instrument"):
                 return LoopResult(rungs, f"the diagnosis says {d.kind}: {d.verdict}", self.ladder_summary())
             previous = self.ladder.last.index
             step = self.add_effect(d.accepted, progress=progress)

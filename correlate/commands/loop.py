@@ -7,8 +7,8 @@ HELP = "run the whole loop: diagnose, add the missing effect, recalibrate, repea
 DESCRIPTION = """Run the correlation loop on a campaign as an engineer would: calibrate the
 baseline (when the ladder is empty), diagnose, add the effect the diagnosis
 names, recalibrate, and diagnose again.  It stops when nothing more is missing,
-when the diagnosis cannot tell two effects apart, when the misfit is outside the
-library, when a rung makes the held-out runs (role validate) worse (that rung is
+when the diagnosis cannot tell two effects apart, when the best candidate only
+partly explains the misfit, when the misfit is outside the library, when a rung makes the held-out runs (role validate) worse (that rung is
 undone), or after --max-rungs rungs.  Every rung is recorded in the ladder.
 
 Example:

@@ -20,7 +20,8 @@
      lose (a library form that differs from the truth may cost a run a little;
      an effect that buys one run at the others' expense is not accepted);
    - the held-out runs (role validate), predicted with the refit, improve;
-   - the effect parameter moved off its off value, and the refit converged.
+   - the effect parameter moved off its off value and did not run to the far
+     bound of its plausible range (a form forced onto a misfit it does not fit).
 5. The verdict weighs the best accepted refit against the *structured* misfit,
    the excess of the weighted SSE over what the noise explains (``SSE - n``):
 
@@ -33,7 +34,7 @@
                        measurements
    ``tie``             two accepted look-alikes within :data:`TIE_SSE`
    ``instrument``      the best is an instrument candidate (a sensor lag, an
-                       offset), not physics
+                       offset) that removes at least EXPLAINED_FULL: not physics
    ``none``            nothing accepted, the misfit is what the noise explains
    ==================  ========================================================
 """
@@ -419,6 +420,15 @@ def _reasons(cand, cal, fitted, ratio, dbic, lr_p, change, val) -> list[str]:
     moved = any(abs(fitted[p.name] - p.off_value) > 1e-3 * p.scale for p in cand.parameters)
     if not moved:
         reasons.append("the effect parameter went back to its off value")
+    # an effect that runs to the far end of its plausible range is forcing a form that does not fit
+    bounded = [
+        p.name
+        for p in cand.parameters
+        for b in p.bounds
+        if math.isfinite(b) and b != p.off_value and abs(fitted[p.name] - b) <= 1e-6 * max(p.scale, abs(b))
+    ]
+    if bounded:
+        reasons.append("ran to the bound of its plausible range: " + ", ".join(bounded))
     # a refit stopped by its budget is not a reason to reject: its error is an upper bound of what the
     # effect can do, so the criteria above judge it conservatively
     return reasons
@@ -610,7 +620,7 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
             "text": f"missing effect: {' or '.join(names)} (they look alike at this noise level)",
             "explanation": sc.explanation + f" To separate them: {seps}." + refit_text + released,
         }
-    if win.kind == "instrument":
+    if win.kind == "instrument" and explained >= EXPLAINED_FULL:
         kind, text = "instrument", f"an instrument effect, not the physics: {win.name}"
     elif explained >= EXPLAINED_FULL:
         kind, text = "missing_effect", f"missing effect: {win.name}"

@@ -53,6 +53,10 @@ class SweepSection(BaseModel):
     #: Instead of the simulator: any task ``"package.module:callable"``
     #: called as ``task(inputs, seed)``; ``[task]`` holds its keyword arguments.
     task: str | None = None
+    #: Instead of a configuration: a campaign folder (relative to the spec file) and one of its runs;
+    #: the sweep varies around that run's CURRENT model (the last step of the campaign's ladder).
+    campaign: str | None = None
+    run: str | None = None
     model: str | None = None
     effects: list[str | dict[str, Any]] = Field(default_factory=list)
     method: Literal[METHODS] = "monte-carlo"  # type: ignore[valid-type]
@@ -67,8 +71,13 @@ class SweepSection(BaseModel):
 
     @model_validator(mode="after")
     def _check(self):
-        if (self.configuration is None) == (self.task is None):
-            raise ValueError("give either configuration (the simulator) or task (a Python callable)")
+        given = [k for k in ("configuration", "task", "campaign") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give either configuration (the simulator), campaign + run, or task (a Python callable)")
+        if (self.campaign is None) != (self.run is None):
+            raise ValueError("campaign and run go together: the run of the campaign whose current model is swept")
+        if self.campaign is not None and (self.model is not None or self.effects):
+            raise ValueError("a campaign sweep takes the campaign's current model: no model or effects of its own")
         if self.task is not None and ":" not in self.task:
             raise ValueError(f"task {self.task!r} must be written 'package.module:callable'")
         if self.method == "sobol" and self.samples & (self.samples - 1):
@@ -110,7 +119,7 @@ class SweepSpec(BaseModel):
         if s.method == "grid" and len(grids) != len(varied):
             other = next(k for k in varied if k not in grids)
             raise ValueError(f"method 'grid' needs every input to be a grid; {other!r} is not")
-        if s.configuration is not None and not self.outputs:
+        if (s.configuration is not None or s.campaign is not None) and not self.outputs:
             raise ValueError("a simulator sweep needs at least one [[outputs]] table")
         if self.task and s.task is None:
             raise ValueError("a [task] table only applies with sweep.task")
@@ -256,6 +265,8 @@ def parse_spec(data: dict, source: str | Path | None = None) -> SweepSpec:
         raise SchemaError(exc.problem, source=source, field=exc.field, expected=exc.expected) from None
     _check_units(spec, source)
     spec = spec.model_copy(update={"source": None if source is None else str(source)})
+    if spec.sweep.campaign is not None:
+        spec = _from_campaign(spec, source)
     if spec.sweep.configuration is not None and source is not None:
         # a configuration file is found relative to the spec that names it
         cfg = Path(spec.sweep.configuration)
@@ -265,6 +276,28 @@ def parse_spec(data: dict, source: str | Path | None = None) -> SweepSpec:
                 sweep = spec.sweep.model_copy(update={"configuration": str(cand.resolve())})
                 spec = spec.model_copy(update={"sweep": sweep})
     return spec
+
+
+def _from_campaign(spec: SweepSpec, source) -> SweepSpec:
+    """Resolve ``campaign`` + ``run`` into the run's configuration, the campaign's current model and its
+    fitted values (:meth:`correlate.study.Study.current_model_of`); the spec's overrides win."""
+    from ..study import Study
+
+    folder = Path(spec.sweep.campaign)
+    if not folder.is_absolute() and source is not None:
+        folder = Path(source).parent / folder
+    try:
+        now = Study.open(folder).current_model_of(spec.sweep.run)
+    except CorrelateError as exc:
+        raise SchemaError(exc.message, source=source, field="key sweep.campaign", expected=exc.expected) from None
+    if now["configuration"] is None:
+        raise SchemaError(
+            f"run {spec.sweep.run!r} of the campaign has no configuration", source=source, field="key sweep.run"
+        )
+    sweep = spec.sweep.model_copy(
+        update={"configuration": str(now["configuration"]), "model": now["model"], "effects": list(now["effects"])}
+    )
+    return spec.model_copy(update={"sweep": sweep, "overrides": {**now["overrides"], **spec.overrides}})
 
 
 def _check_units(spec: SweepSpec, source) -> None:

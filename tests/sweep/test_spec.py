@@ -160,3 +160,31 @@ def test_input_file_is_not_modified(tmp_path):
     before = p.read_bytes()
     load_spec(p)
     assert p.read_bytes() == before
+
+
+# --- a sweep around a campaign's current model (correlate.study.Study) ---------------------------
+def _campaign_spec(folder, run="drop01", **extra):
+    return {
+        "sweep": {"campaign": str(folder), "run": run, "method": "monte-carlo", "samples": 2, "seed": 1, **extra},
+        "inputs": {"config.impact.speed": {"distribution": "uniform", "low": 3.5, "high": 4.5}},
+        "outputs": [{"name": "stroke", "feature": "stroke"}],
+    }
+
+
+def test_a_campaign_sweep_takes_the_current_model(tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from correlate.sweep import parse_spec
+
+    src = Path(__file__).resolve().parents[2] / "test_data" / "hidden_heat_loss"
+    folder = tmp_path / "camp"
+    shutil.copytree(src, folder, ignore=shutil.ignore_patterns(".correlate"))
+    spec = parse_spec(_campaign_spec(folder))
+    assert spec.sweep.configuration.endswith("plate_drop.toml") and spec.sweep.model == "core"
+    assert spec.overrides["config.bags.bag.pressure"] == 110000.0  # drop01's own override
+    # a run the campaign does not have, and a campaign sweep with a model of its own, are refused
+    with pytest.raises(SchemaError, match="no run 'drop99'"):
+        parse_spec(_campaign_spec(folder, run="drop99"))
+    with pytest.raises(SchemaError, match="current model"):
+        parse_spec(_campaign_spec(folder, model="core"))
