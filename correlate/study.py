@@ -938,6 +938,11 @@ class Study:
             progress=progress,
             validate=self._validator(setup, candidates),
         )
+        if d.kind in ("partial", "not_in_library") and setup.added:
+            d.explanation += (
+                " The model already has " + ", ".join(setup.added) + ": part of what remains may be the "
+                "difference between that effect's library form and the physics of the test."
+            )
         return DiagnosisResult(d, setup.model.name, setup.free, res, failure_map(setup.fit, res.runs_after))
 
     def instrument_candidates(self, setup: FitSetup) -> list[EffectCandidate]:

@@ -250,3 +250,15 @@ def test_model_table_errors_name_the_key(tmp_path):
     with pytest.raises(SchemaError) as exc:
         calibrate_campaign(camp)
     assert "model.windw" in str(exc.value)
+
+
+def test_the_loop_adds_the_hidden_effect_and_stops(tmp_path):
+    # the leak's truth form (linear Darcy flow) differs from the library's (orifice flow): after the
+    # leak, what is left is that difference, which the loop must not absorb into more effects
+    from correlate.study import Study
+
+    folder = tmp_path / "hidden_leak"
+    shutil.copytree(DATA / "hidden_leak", folder, ignore=shutil.ignore_patterns(".correlate"))
+    result = Study.open(folder).run_loop(max_rungs=3)
+    assert result.added == ["porosity_leak"], str(result)
+    assert result.rungs[-1]["verdict_kind"] in ("none", "partial", "not_in_library"), str(result)
