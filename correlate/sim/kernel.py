@@ -157,33 +157,79 @@ def apply_contact_force(K, S, k, Fn):
 
 
 @njit(cache=True)
+def _rotation(q0, q1, q2, q3):
+    """Rotation matrix (row by row, 9 scalars) of a quaternion w-x-y-z, normalised (as quat_to_R)."""
+    n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    q0 /= n
+    q1 /= n
+    q2 /= n
+    q3 /= n
+    return (
+        1.0 - 2.0 * (q2 * q2 + q3 * q3),
+        2.0 * (q1 * q2 - q0 * q3),
+        2.0 * (q1 * q3 + q0 * q2),
+        2.0 * (q1 * q2 + q0 * q3),
+        1.0 - 2.0 * (q1 * q1 + q3 * q3),
+        2.0 * (q2 * q3 - q0 * q1),
+        2.0 * (q1 * q3 - q0 * q2),
+        2.0 * (q2 * q3 + q0 * q1),
+        1.0 - 2.0 * (q1 * q1 + q2 * q2),
+    )
+
+
+@njit(cache=True)
+def _body_points(body, local, R3, xb, vb, wb, out_x, out_v):
+    """World position and velocity of points given in their bodies' frames (body_point, row by row)."""
+    for m in range(body.shape[0]):
+        b = body[m]
+        for i in range(3):
+            out_x[m, i] = xb[b, i] + R3[b, i, 0] * local[m, 0] + R3[b, i, 1] * local[m, 1] + R3[b, i, 2] * local[m, 2]
+        rx = out_x[m, 0] - xb[b, 0]
+        ry = out_x[m, 1] - xb[b, 1]
+        rz = out_x[m, 2] - xb[b, 2]
+        out_v[m, 0] = vb[b, 0] + wb[b, 1] * rz - wb[b, 2] * ry
+        out_v[m, 1] = vb[b, 1] + wb[b, 2] * rx - wb[b, 0] * rz
+        out_v[m, 2] = vb[b, 2] + wb[b, 0] * ry - wb[b, 1] * rx
+
+
+@njit(cache=True)
 def stage_kinematics(t, y, K, S):
-    nb = K.b_mass.shape[0]
-    for b in range(nb):
+    """Body rotations, positions, velocities; marker, lobe and surface points; forces cleared."""
+    R3 = S.R
+    xb = S.xb
+    vb = S.vb
+    wb = S.wb
+    F = S.F
+    Tq = S.Tq
+    for b in range(K.b_mass.shape[0]):
         o = body_offset(b)
         q = o + BODY_Q
-        quat_to_R(y[q], y[q + 1], y[q + 2], y[q + 3], S.R[b])
-        R = S.R[b]
+        (
+            R3[b, 0, 0], R3[b, 0, 1], R3[b, 0, 2],
+            R3[b, 1, 0], R3[b, 1, 1], R3[b, 1, 2],
+            R3[b, 2, 0], R3[b, 2, 1], R3[b, 2, 2],
+        ) = _rotation(y[q], y[q + 1], y[q + 2], y[q + 3])  # fmt: skip
         for i in range(3):
-            S.xb[b, i] = y[o + BODY_X + i]
-            S.vb[b, i] = y[o + BODY_V + i]
+            xb[b, i] = y[o + BODY_X + i]
+            vb[b, i] = y[o + BODY_V + i]
         # world angular velocity w = R w_body
         w = o + BODY_W
         for i in range(3):
-            S.wb[b, i] = R[i, 0] * y[w] + R[i, 1] * y[w + 1] + R[i, 2] * y[w + 2]
-            S.F[b, i] = 0.0
-            S.Tq[b, i] = 0.0
-    for m in range(K.mk_body.shape[0]):
-        body_point(S, K.mk_body[m], K.mk_local[m], S.mk_x[m], S.mk_v[m])
-    for l in range(K.lb_body.shape[0]):
-        body_point(S, K.lb_body[l], K.lb_local[l], S.lb_x[l], S.lb_v[l])
-    for s in range(K.sf_body.shape[0]):
-        b = K.sf_body[s]
-        body_point(S, b, K.sf_point[s], S.sf_x[s], S.sf_v[s])
-        R = S.R[b]
+            wb[b, i] = R3[b, i, 0] * y[w] + R3[b, i, 1] * y[w + 1] + R3[b, i, 2] * y[w + 2]
+            F[b, i] = 0.0
+            Tq[b, i] = 0.0
+    _body_points(K.mk_body, K.mk_local, R3, xb, vb, wb, S.mk_x, S.mk_v)
+    _body_points(K.lb_body, K.lb_local, R3, xb, vb, wb, S.lb_x, S.lb_v)
+    sf_body = K.sf_body
+    sf_normal = K.sf_normal
+    sf_n = S.sf_n
+    sf_F = S.sf_F
+    _body_points(sf_body, K.sf_point, R3, xb, vb, wb, S.sf_x, S.sf_v)
+    for s in range(sf_body.shape[0]):
+        b = sf_body[s]
         for i in range(3):
-            S.sf_n[s, i] = R[i, 0] * K.sf_normal[s, 0] + R[i, 1] * K.sf_normal[s, 1] + R[i, 2] * K.sf_normal[s, 2]
-            S.sf_F[s, i] = 0.0
+            sf_n[s, i] = R3[b, i, 0] * sf_normal[s, 0] + R3[b, i, 1] * sf_normal[s, 1] + R3[b, i, 2] * sf_normal[s, 2]
+            sf_F[s, i] = 0.0
 
 
 @njit(cache=True)
@@ -291,166 +337,214 @@ def stage_rocks(K, S, gap):
 @njit(cache=True)
 def _reset_geometry(K, S):
     """Nominal volumes, zero rates and compliances, unit factors (effects change them every evaluation)."""
-    for c in range(K.ch_V0.shape[0]):
-        S.Vg[c] = K.ch_V0[c]
-        S.dVg[c] = 0.0
-        S.C[c] = 0.0
-    for i in range(K.or_a.shape[0]):
-        S.or_cdf[i] = 1.0
-    for i in range(K.vt_chamber.shape[0]):
-        S.vt_cdf[i] = 1.0
-    for i in range(K.td_k.shape[0]):
-        S.td_kf[i] = 1.0
-        S.td_c[i] = K.td_c[i]
+    ch_V0 = K.ch_V0
+    Vg = S.Vg
+    dVg = S.dVg
+    C = S.C
+    for c in range(ch_V0.shape[0]):
+        Vg[c] = ch_V0[c]
+        dVg[c] = 0.0
+        C[c] = 0.0
+    or_cdf = S.or_cdf
+    for i in range(or_cdf.shape[0]):
+        or_cdf[i] = 1.0
+    vt_cdf = S.vt_cdf
+    for i in range(vt_cdf.shape[0]):
+        vt_cdf[i] = 1.0
+    td_kf = S.td_kf
+    td_c = S.td_c
+    td_c0 = K.td_c
+    for i in range(td_kf.shape[0]):
+        td_kf[i] = 1.0
+        td_c[i] = td_c0[i]
 
 
 @njit(cache=True)
-def _contact_plane(K, S, k, l, s, gap):
-    """Lobe ``l`` against plane ``s`` (contact ``k``): cap geometry, volume loss, slip.  Returns the event gap [m]."""
-    R = K.lb_R[l]
-    c = K.lb_chamber[l]
-    # distance of the lobe centre along the surface normal
-    d = 0.0
-    dd = 0.0
-    for i in range(3):
-        d += (S.lb_x[l, i] - S.sf_x[s, i]) * S.sf_n[s, i]
-    for i in range(3):
-        S.cs_n[k, i] = S.sf_n[s, i]
-        S.cs_pt[k, i] = S.lb_x[l, i] - d * S.sf_n[s, i]
-    # rate of d: lobe velocity minus velocity of the plane's material point under the lobe
-    point_velocity(S, K.sf_body[s], S.cs_pt[k], S.cs_vt[k])
-    for i in range(3):
-        dd += (S.lb_v[l, i] - S.cs_vt[k, i]) * S.sf_n[s, i]
-    h = R - d
-    if K.cs_event[k] and h > -gap:
-        gap = -h
-    if h > 0.0:
-        A = cap_area(h, R)
-        S.Vg[c] -= cap_volume(h, R)
-        S.dVg[c] -= A * (-dd)
-        S.cs_h[k] = h
-        S.cs_hdot[k] = -dd
-        S.cs_A[k] = A
-        S.cs_Adot[k] = 2.0 * PI * (R - h) * (-dd)
-        S.cs_dVdh[k] = A
-    # tangential relative velocity at the contact point
-    vn = 0.0
-    for i in range(3):
-        S.cs_vt[k, i] = S.lb_v[l, i] - S.cs_vt[k, i]
-    for i in range(3):
-        vn += S.cs_vt[k, i] * S.sf_n[s, i]
-    for i in range(3):
-        S.cs_vt[k, i] -= vn * S.sf_n[s, i]
-    return gap
+def _rigid_velocity(vx, vy, vz, wx, wy, wz, rx, ry, rz):
+    """Velocity v + w x r [m/s] of a point at r from a body's centre (scalars only: no reference counting)."""
+    return vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx
 
 
 @njit(cache=True)
-def _contact_sphere(K, S, k, l, s, gap):
-    """Lobe ``l`` against rigid sphere ``s`` (contact ``k``): lens geometry, volume loss, slip.  Returns the gap [m]."""
-    R = K.lb_R[l]
-    c = K.lb_chamber[l]
-    Rs = K.sf_R[s]
-    dx = S.lb_x[l, 0] - S.sf_x[s, 0]
-    dy = S.lb_x[l, 1] - S.sf_x[s, 1]
-    dz = S.lb_x[l, 2] - S.sf_x[s, 2]
-    d = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if d < 1e-12:
-        d = 1e-12
-    S.cs_n[k, 0] = dx / d
-    S.cs_n[k, 1] = dy / d
-    S.cs_n[k, 2] = dz / d
-    vr0 = S.lb_v[l, 0] - S.sf_v[s, 0]
-    vr1 = S.lb_v[l, 1] - S.sf_v[s, 1]
-    vr2 = S.lb_v[l, 2] - S.sf_v[s, 2]
-    dd = (vr0 * dx + vr1 * dy + vr2 * dz) / d
-    if K.cs_event[k] and (R + Rs - d) > -gap:
-        gap = d - R - Rs
-    h1, h2, a2, x1, dx1 = lens(d, R, Rs)
-    for i in range(3):
-        S.cs_pt[k, i] = S.lb_x[l, i] - x1 * S.cs_n[k, i]
-    if a2 > 0.0 and d < R + Rs:
-        A = PI * a2
-        S.Vg[c] -= cap_volume(h1, R) + cap_volume(h2, Rs)
-        S.dVg[c] -= A * (-dd)
-        S.cs_h[k] = R + Rs - d
-        S.cs_hdot[k] = -dd
-        S.cs_A[k] = A
-        # d(pi a^2)/dt with a^2 = R^2 - x1^2
-        S.cs_Adot[k] = -2.0 * PI * x1 * dx1 * dd
-        S.cs_dVdh[k] = A
-    point_velocity(S, K.sf_body[s], S.cs_pt[k], S.cs_vt[k])
+def _tangential(lx, ly, lz, px, py, pz, nx, ny, nz):
+    """Tangential part (to the unit normal n) of the relative velocity l - p [m/s]."""
+    t0 = lx - px
+    t1 = ly - py
+    t2 = lz - pz
     vn = 0.0
-    for i in range(3):
-        S.cs_vt[k, i] = S.lb_v[l, i] - S.cs_vt[k, i]
-        vn += S.cs_vt[k, i] * S.cs_n[k, i]
-    for i in range(3):
-        S.cs_vt[k, i] -= vn * S.cs_n[k, i]
-    return gap
+    vn += t0 * nx
+    vn += t1 * ny
+    vn += t2 * nz
+    return t0 - vn * nx, t1 - vn * ny, t2 - vn * nz
 
 
 @njit(cache=True)
 def stage_lobe_surfaces(K, S, gap):
     """Fixed lobe-surface pairs (planes and rigid spheres; the rock slots after them are stage_rocks').
 
-    Returns the event gap [m]: the smallest clearance of an event contact (negative in contact).
+    Plane: distance d of the lobe centre along the normal, cap of height h = R - d; sphere: the lens
+    of the lobe and the rigid sphere.  Every field is read once per call and the per-pair work is
+    inline or in scalar helpers: a structure field read or an array passed to a function costs
+    reference counting, which cost more than the geometry.  Returns the event gap [m]: the smallest
+    clearance of an event contact (negative in contact).
     """
-    ncs = K.cs_lobe.shape[0] if K.rb_lobe.shape[0] == 0 else K.rb_cs0[0]
+    lb_x = S.lb_x
+    lb_v = S.lb_v
+    sf_x = S.sf_x
+    sf_n = S.sf_n
+    sf_v = S.sf_v
+    xb = S.xb
+    vb = S.vb
+    wb = S.wb
+    cs_n = S.cs_n
+    cs_pt = S.cs_pt
+    cs_vt = S.cs_vt
+    cs_A = S.cs_A
+    cs_h = S.cs_h
+    cs_hdot = S.cs_hdot
+    cs_Adot = S.cs_Adot
+    cs_dVdh = S.cs_dVdh
+    Vg = S.Vg
+    dVg = S.dVg
+    lb_R = K.lb_R
+    lb_chamber = K.lb_chamber
+    cs_event = K.cs_event
+    sf_body = K.sf_body
+    sf_R = K.sf_R
+    sf_kind = K.sf_kind
+    cs_lobe = K.cs_lobe
+    cs_surf = K.cs_surf
+    ncs = cs_lobe.shape[0] if K.rb_lobe.shape[0] == 0 else K.rb_cs0[0]
     for k in range(ncs):
-        l = K.cs_lobe[k]
-        s = K.cs_surf[k]
-        S.cs_A[k] = 0.0
-        S.cs_h[k] = 0.0
-        S.cs_hdot[k] = 0.0
-        if K.sf_kind[s] == 0:
-            gap = _contact_plane(K, S, k, l, s, gap)
+        l = cs_lobe[k]
+        s = cs_surf[k]
+        b = sf_body[s]
+        R = lb_R[l]
+        c = lb_chamber[l]
+        cs_A[k] = 0.0
+        cs_h[k] = 0.0
+        cs_hdot[k] = 0.0
+        if sf_kind[s] == 0:
+            # plane: distance of the lobe centre along the surface normal
+            d = 0.0
+            for i in range(3):
+                d += (lb_x[l, i] - sf_x[s, i]) * sf_n[s, i]
+            for i in range(3):
+                cs_n[k, i] = sf_n[s, i]
+                cs_pt[k, i] = lb_x[l, i] - d * sf_n[s, i]
+            # rate of d: lobe velocity minus velocity of the plane's material point under the lobe
+            px, py, pz = _rigid_velocity(
+                vb[b, 0], vb[b, 1], vb[b, 2], wb[b, 0], wb[b, 1], wb[b, 2],
+                cs_pt[k, 0] - xb[b, 0], cs_pt[k, 1] - xb[b, 1], cs_pt[k, 2] - xb[b, 2],
+            )  # fmt: skip
+            dd = 0.0
+            dd += (lb_v[l, 0] - px) * sf_n[s, 0]
+            dd += (lb_v[l, 1] - py) * sf_n[s, 1]
+            dd += (lb_v[l, 2] - pz) * sf_n[s, 2]
+            h = R - d
+            if cs_event[k] and h > -gap:
+                gap = -h
+            if h > 0.0:
+                A = cap_area(h, R)
+                Vg[c] -= cap_volume(h, R)
+                dVg[c] -= A * (-dd)
+                cs_h[k] = h
+                cs_hdot[k] = -dd
+                cs_A[k] = A
+                cs_Adot[k] = 2.0 * PI * (R - h) * (-dd)
+                cs_dVdh[k] = A
         else:
-            gap = _contact_sphere(K, S, k, l, s, gap)
-        if S.cs_A[k] == 0.0:
-            S.cs_Adot[k] = 0.0
-            S.cs_dVdh[k] = 0.0
+            # rigid sphere: lens intersection with the lobe
+            Rs = sf_R[s]
+            dx = lb_x[l, 0] - sf_x[s, 0]
+            dy = lb_x[l, 1] - sf_x[s, 1]
+            dz = lb_x[l, 2] - sf_x[s, 2]
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d < 1e-12:
+                d = 1e-12
+            cs_n[k, 0] = dx / d
+            cs_n[k, 1] = dy / d
+            cs_n[k, 2] = dz / d
+            dd = ((lb_v[l, 0] - sf_v[s, 0]) * dx + (lb_v[l, 1] - sf_v[s, 1]) * dy + (lb_v[l, 2] - sf_v[s, 2]) * dz) / d
+            if cs_event[k] and (R + Rs - d) > -gap:
+                gap = d - R - Rs
+            h1, h2, a2, x1, dx1 = lens(d, R, Rs)
+            for i in range(3):
+                cs_pt[k, i] = lb_x[l, i] - x1 * cs_n[k, i]
+            if a2 > 0.0 and d < R + Rs:
+                A = PI * a2
+                Vg[c] -= cap_volume(h1, R) + cap_volume(h2, Rs)
+                dVg[c] -= A * (-dd)
+                cs_h[k] = R + Rs - d
+                cs_hdot[k] = -dd
+                cs_A[k] = A
+                # d(pi a^2)/dt with a^2 = R^2 - x1^2
+                cs_Adot[k] = -2.0 * PI * x1 * dx1 * dd
+                cs_dVdh[k] = A
+            px, py, pz = _rigid_velocity(
+                vb[b, 0], vb[b, 1], vb[b, 2], wb[b, 0], wb[b, 1], wb[b, 2],
+                cs_pt[k, 0] - xb[b, 0], cs_pt[k, 1] - xb[b, 1], cs_pt[k, 2] - xb[b, 2],
+            )  # fmt: skip
+        # tangential relative velocity at the contact point
+        cs_vt[k, 0], cs_vt[k, 1], cs_vt[k, 2] = _tangential(
+            lb_v[l, 0], lb_v[l, 1], lb_v[l, 2], px, py, pz, cs_n[k, 0], cs_n[k, 1], cs_n[k, 2]
+        )
+        if cs_A[k] == 0.0:
+            cs_Adot[k] = 0.0
+            cs_dVdh[k] = 0.0
     return gap
 
 
 @njit(cache=True)
 def stage_lobe_lobe(K, S):
     """Lobes of different bags: each loses its cap beyond the intersection plane."""
-    for k in range(K.cl_i.shape[0]):
-        i1 = K.cl_i[k]
-        i2 = K.cl_j[k]
-        R1 = K.lb_R[i1]
-        R2 = K.lb_R[i2]
-        dx = S.lb_x[i2, 0] - S.lb_x[i1, 0]
-        dy = S.lb_x[i2, 1] - S.lb_x[i1, 1]
-        dz = S.lb_x[i2, 2] - S.lb_x[i1, 2]
+    cl_i = K.cl_i
+    cl_j = K.cl_j
+    lb_R = K.lb_R
+    lb_chamber = K.lb_chamber
+    lb_x = S.lb_x
+    lb_v = S.lb_v
+    cl_a2 = S.cl_a2
+    cl_u = S.cl_u
+    cl_d = S.cl_d
+    cl_ddot = S.cl_ddot
+    cl_dx1 = S.cl_dx1
+    cl_pt = S.cl_pt
+    Vg = S.Vg
+    dVg = S.dVg
+    for k in range(cl_i.shape[0]):
+        i1 = cl_i[k]
+        i2 = cl_j[k]
+        R1 = lb_R[i1]
+        R2 = lb_R[i2]
+        dx = lb_x[i2, 0] - lb_x[i1, 0]
+        dy = lb_x[i2, 1] - lb_x[i1, 1]
+        dz = lb_x[i2, 2] - lb_x[i1, 2]
         d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        S.cl_a2[k] = 0.0
+        cl_a2[k] = 0.0
         if d >= R1 + R2 or d < 1e-9:
             continue
         u0 = dx / d
         u1 = dy / d
         u2 = dz / d
-        S.cl_u[k, 0] = u0
-        S.cl_u[k, 1] = u1
-        S.cl_u[k, 2] = u2
-        dd = (
-            (S.lb_v[i2, 0] - S.lb_v[i1, 0]) * u0
-            + (S.lb_v[i2, 1] - S.lb_v[i1, 1]) * u1
-            + (S.lb_v[i2, 2] - S.lb_v[i1, 2]) * u2
-        )
+        cl_u[k, 0] = u0
+        cl_u[k, 1] = u1
+        cl_u[k, 2] = u2
+        dd = (lb_v[i2, 0] - lb_v[i1, 0]) * u0 + (lb_v[i2, 1] - lb_v[i1, 1]) * u1 + (lb_v[i2, 2] - lb_v[i1, 2]) * u2
         h1, h2, a2, x1, dx1 = lens(d, R1, R2)
-        S.cl_a2[k] = a2
-        S.cl_d[k] = d
-        S.cl_ddot[k] = dd
-        S.cl_dx1[k] = dx1
+        cl_a2[k] = a2
+        cl_d[k] = d
+        cl_ddot[k] = dd
+        cl_dx1[k] = dx1
         for i in range(3):
-            S.cl_pt[k, i] = S.lb_x[i1, i] + x1 * S.cl_u[k, i]
-        c1 = K.lb_chamber[i1]
-        c2 = K.lb_chamber[i2]
+            cl_pt[k, i] = lb_x[i1, i] + x1 * cl_u[k, i]
+        c1 = lb_chamber[i1]
+        c2 = lb_chamber[i2]
         A = PI * a2
-        S.Vg[c1] -= cap_volume(h1, R1)
-        S.Vg[c2] -= cap_volume(h2, R2)
-        S.dVg[c1] += A * dx1 * dd
-        S.dVg[c2] += A * (1.0 - dx1) * dd
+        Vg[c1] -= cap_volume(h1, R1)
+        Vg[c2] -= cap_volume(h2, R2)
+        dVg[c1] += A * dx1 * dd
+        dVg[c2] += A * (1.0 - dx1) * dd
 
 
 @njit(cache=True)
@@ -487,8 +581,10 @@ def stage_geometry(t, y, K, S):
     if K.rb_lobe.shape[0] > 0:
         gap = stage_rocks(K, S, gap)
     S.gap[0] = gap
-    stage_lobe_lobe(K, S)
-    stage_deployment(K, S)
+    if K.cl_i.shape[0] > 0:
+        stage_lobe_lobe(K, S)
+    if K.dp_chamber.shape[0] > 0:
+        stage_deployment(K, S)
 
 
 @njit(cache=True)
@@ -497,83 +593,117 @@ def stage_gas_state(t, y, K, S):
     nb = K.b_mass.shape[0]
     cv = K.gas[1]
     g = K.gas[3]
-    Rg = K.gas[2]
+    ch_pref = K.ch_pref
+    Sm = S.m
+    SU = S.U
+    SC = S.C
+    SVg = S.Vg
+    SV = S.V
+    Sp = S.p
+    Spf = S.pf
+    ST = S.T
+    Srho = S.rho
+    Smdot = S.mdot
+    Sedot = S.edot
     ok = True
-    for c in range(K.ch_V0.shape[0]):
+    for c in range(ch_pref.shape[0]):
         o = chamber_offset(nb, c)
         m = y[o + CH_M]
         U = y[o + CH_U]
-        S.m[c] = m
-        S.U[c] = U
+        Sm[c] = m
+        SU[c] = U
         if not (m > 0.0 and U > 0.0):
             ok = False
-        C = S.C[c]
+        C = SC[c]
         if C == 0.0:
-            V = S.Vg[c]
+            V = SVg[c]
             p = (g - 1.0) * U / V
         else:
-            b = S.Vg[c] - C * K.ch_pref[c]
+            b = SVg[c] - C * ch_pref[c]
             p = 2.0 * (g - 1.0) * U / (b + math.sqrt(b * b + 4.0 * C * (g - 1.0) * U))
-            V = S.Vg[c] + C * (p - K.ch_pref[c])
+            V = SVg[c] + C * (p - ch_pref[c])
         if not (V > 0.0):
             ok = False
-        S.V[c] = V
-        S.p[c] = p
-        S.pf[c] = p
-        S.T[c] = U / (m * cv)
-        S.rho[c] = m / V
-        S.mdot[c] = 0.0
-        S.edot[c] = 0.0
+        SV[c] = V
+        Sp[c] = p
+        Spf[c] = p
+        ST[c] = U / (m * cv)
+        Srho[c] = m / V
+        Smdot[c] = 0.0
+        Sedot[c] = 0.0
     if not ok:
         S.flag[0] = 1
-    _ = Rg
 
 
 @njit(cache=True)
-def stage_flows(t, y, dy, K, S):
-    """Orifice, vent and inflator flows; mass and energy balances of the chambers."""
-    nb = K.b_mass.shape[0]
-    cp = K.gas[0]
-    g = K.gas[3]
+def _orifice_flows(K, S, cp, g):
+    """Orifices between chambers, in both directions."""
+    or_a = K.or_a
+    or_b = K.or_b
+    or_cda = K.or_cda
+    or_cdf = S.or_cdf
+    or_mdot = S.or_mdot
+    Sp = S.p
+    Srho = S.rho
+    ST = S.T
+    mdot = S.mdot
+    edot = S.edot
+    for i in range(or_a.shape[0]):
+        a = or_a[i]
+        b = or_b[i]
+        cda = or_cda[i] * or_cdf[i]
+        if Sp[a] >= Sp[b]:
+            md = orifice_mdot(cda, Sp[a], Srho[a], Sp[b], g)
+            h = cp * ST[a]
+        else:
+            md = -orifice_mdot(cda, Sp[b], Srho[b], Sp[a], g)
+            h = cp * ST[b]
+        or_mdot[i] = md
+        mdot[a] -= md
+        mdot[b] += md
+        edot[a] -= h * md
+        edot[b] += h * md
+
+
+@njit(cache=True)
+def _vent_flows(t, K, S, cp, g):
+    """Vents to the ambient (in either direction), opened by time or pressure with a linear ramp."""
     pa = K.amb[0]
     Ta = K.amb[1]
     rhoa = K.amb[2]
-    for i in range(K.or_a.shape[0]):
-        a = K.or_a[i]
-        b = K.or_b[i]
-        cda = K.or_cda[i] * S.or_cdf[i]
-        if S.p[a] >= S.p[b]:
-            md = orifice_mdot(cda, S.p[a], S.rho[a], S.p[b], g)
-            h = cp * S.T[a]
-        else:
-            md = -orifice_mdot(cda, S.p[b], S.rho[b], S.p[a], g)
-            h = cp * S.T[b]
-        S.or_mdot[i] = md
-        S.mdot[a] -= md
-        S.mdot[b] += md
-        S.edot[a] -= h * md
-        S.edot[b] += h * md
-    for i in range(K.vt_chamber.shape[0]):
-        c = K.vt_chamber[i]
-        topen = S.vt_topen[i]
-        if K.vt_ramp[i] > 0.0:
-            f = (t - topen) / K.vt_ramp[i]
+    vt_chamber = K.vt_chamber
+    vt_ramp = K.vt_ramp
+    vt_cda = K.vt_cda
+    vt_topen = S.vt_topen
+    vt_cdf = S.vt_cdf
+    vt_mdot = S.vt_mdot
+    Sp = S.p
+    for i in range(vt_chamber.shape[0]):
+        c = vt_chamber[i]
+        topen = vt_topen[i]
+        if vt_ramp[i] > 0.0:
+            f = (t - topen) / vt_ramp[i]
             if f < 0.0:
                 f = 0.0
             elif f > 1.0:
                 f = 1.0
         else:
             f = 1.0 if t >= topen else 0.0
-        cda = K.vt_cda[i] * S.vt_cdf[i] * f
-        if S.p[c] >= pa:
-            md = orifice_mdot(cda, S.p[c], S.rho[c], pa, g)
+        cda = vt_cda[i] * vt_cdf[i] * f
+        if Sp[c] >= pa:
+            md = orifice_mdot(cda, Sp[c], S.rho[c], pa, g)
             h = cp * S.T[c]
         else:
-            md = -orifice_mdot(cda, pa, rhoa, S.p[c], g)
+            md = -orifice_mdot(cda, pa, rhoa, Sp[c], g)
             h = cp * Ta
-        S.vt_mdot[i] = md
+        vt_mdot[i] = md
         S.mdot[c] -= md
         S.edot[c] -= h * md
+
+
+@njit(cache=True)
+def _inflator_flows(t, K, S, cp):
+    """Inflators: tabulated mass flow and gas temperature, linearly interpolated, zero outside the table."""
     for i in range(K.if_chamber.shape[0]):
         c = K.if_chamber[i]
         o = K.if_off[i]
@@ -585,85 +715,233 @@ def stage_flows(t, y, dy, K, S):
         S.if_mdot[i] = md
         S.mdot[c] += md
         S.edot[c] += cp * Tin * md
-    for c in range(K.ch_V0.shape[0]):
+
+
+@njit(cache=True)
+def stage_flows(t, y, dy, K, S):
+    """Orifice, vent and inflator flows; mass and energy balances of the chambers."""
+    nb = K.b_mass.shape[0]
+    cp = K.gas[0]
+    g = K.gas[3]
+    if K.or_a.shape[0] > 0:
+        _orifice_flows(K, S, cp, g)
+    if K.vt_chamber.shape[0] > 0:
+        _vent_flows(t, K, S, cp, g)
+    if K.if_chamber.shape[0] > 0:
+        _inflator_flows(t, K, S, cp)
+    Sp = S.p
+    SC = S.C
+    SV = S.V
+    SdVg = S.dVg
+    Sdp = S.dp
+    Smdot = S.mdot
+    Sedot = S.edot
+    for c in range(Sp.shape[0]):
         o = chamber_offset(nb, c)
-        p = S.p[c]
-        H = S.edot[c]
-        C = S.C[c]
-        dp = ((g - 1.0) * H - g * p * S.dVg[c]) / (S.V[c] + g * p * C)
-        dV = S.dVg[c] + C * dp
-        S.dp[c] = dp
-        dy[o + CH_M] = S.mdot[c]
+        p = Sp[c]
+        H = Sedot[c]
+        C = SC[c]
+        dp = ((g - 1.0) * H - g * p * SdVg[c]) / (SV[c] + g * p * C)
+        dV = SdVg[c] + C * dp
+        Sdp[c] = dp
+        dy[o + CH_M] = Smdot[c]
         dy[o + CH_U] = H - p * dV
 
 
 @njit(cache=True)
-def stage_forces(t, y, K, S):
-    """Pressure contact forces, tendon forces and deployment forces on the bodies."""
-    pa = K.amb[0]
-    for k in range(K.cs_lobe.shape[0]):
-        S.cs_Fn[k] = 0.0
-        if S.cs_A[k] == 0.0:
+def _moment(rx, ry, rz, fx, fy, fz):
+    """Moment r x f [N m] of a force f [N] at r [m] from a body's centre (as apply_force)."""
+    return ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx
+
+
+@njit(cache=True)
+def _add_force(F, Tq, xb, b, fx, fy, fz, px, py, pz):
+    """apply_force on the workspace arrays (for the few calls per evaluation; loops use _moment inline)."""
+    F[b, 0] += fx
+    F[b, 1] += fy
+    F[b, 2] += fz
+    mx, my, mz = _moment(px - xb[b, 0], py - xb[b, 1], pz - xb[b, 2], fx, fy, fz)
+    Tq[b, 0] += mx
+    Tq[b, 1] += my
+    Tq[b, 2] += mz
+
+
+@njit(cache=True)
+def _contact_forces(K, S, pa):
+    """Pressure force of every lobe-surface contact (and the wrapped skin beyond its depth)."""
+    F = S.F
+    Tq = S.Tq
+    xb = S.xb
+    cs_A = S.cs_A
+    cs_Fn = S.cs_Fn
+    cs_h = S.cs_h
+    cs_n = S.cs_n
+    cs_pt = S.cs_pt
+    sf_F = S.sf_F
+    pf = S.pf
+    cs_lobe = K.cs_lobe
+    cs_surf = K.cs_surf
+    lb_chamber = K.lb_chamber
+    lb_body = K.lb_body
+    sf_body = K.sf_body
+    sf_wrap_h = K.sf_wrap_h
+    sf_wrap_k = K.sf_wrap_k
+    for k in range(cs_lobe.shape[0]):
+        cs_Fn[k] = 0.0
+        if cs_A[k] == 0.0:
             continue
-        l = K.cs_lobe[k]
-        s = K.cs_surf[k]
-        c = K.lb_chamber[l]
-        Fn = (S.pf[c] - pa) * S.cs_A[k]
-        over = S.cs_h[k] - K.sf_wrap_h[s]
+        l = cs_lobe[k]
+        s = cs_surf[k]
+        c = lb_chamber[l]
+        Fn = (pf[c] - pa) * cs_A[k]
+        over = cs_h[k] - sf_wrap_h[s]
         if over > 0.0:
-            Fn += K.sf_wrap_k[s] * over  # the skin wrapped over the surface carries it
-        S.cs_Fn[k] = Fn
-        apply_contact_force(K, S, k, Fn)
-    for k in range(K.cl_i.shape[0]):
-        S.cl_Fn[k] = 0.0
-        if S.cl_a2[k] == 0.0:
+            Fn += sf_wrap_k[s] * over  # the skin wrapped over the surface carries it
+        cs_Fn[k] = Fn
+        # apply_contact_force: on the lobe's body, the opposite on the surface's, the reaction recorded
+        fx = Fn * cs_n[k, 0]
+        fy = Fn * cs_n[k, 1]
+        fz = Fn * cs_n[k, 2]
+        bb = lb_body[l]
+        F[bb, 0] += fx
+        F[bb, 1] += fy
+        F[bb, 2] += fz
+        mx, my, mz = _moment(cs_pt[k, 0] - xb[bb, 0], cs_pt[k, 1] - xb[bb, 1], cs_pt[k, 2] - xb[bb, 2], fx, fy, fz)
+        Tq[bb, 0] += mx
+        Tq[bb, 1] += my
+        Tq[bb, 2] += mz
+        bb = sf_body[s]
+        F[bb, 0] += -fx
+        F[bb, 1] += -fy
+        F[bb, 2] += -fz
+        mx, my, mz = _moment(cs_pt[k, 0] - xb[bb, 0], cs_pt[k, 1] - xb[bb, 1], cs_pt[k, 2] - xb[bb, 2], -fx, -fy, -fz)
+        Tq[bb, 0] += mx
+        Tq[bb, 1] += my
+        Tq[bb, 2] += mz
+        sf_F[s, 0] -= fx
+        sf_F[s, 1] -= fy
+        sf_F[s, 2] -= fz
+
+
+@njit(cache=True)
+def _lobe_lobe_forces(K, S, pa):
+    F = S.F
+    Tq = S.Tq
+    xb = S.xb
+    cl_a2 = S.cl_a2
+    cl_Fn = S.cl_Fn
+    cl_dx1 = S.cl_dx1
+    cl_u = S.cl_u
+    cl_pt = S.cl_pt
+    pf = S.pf
+    cl_i = K.cl_i
+    cl_j = K.cl_j
+    lb_chamber = K.lb_chamber
+    lb_body = K.lb_body
+    for k in range(cl_i.shape[0]):
+        cl_Fn[k] = 0.0
+        if cl_a2[k] == 0.0:
             continue
-        i1 = K.cl_i[k]
-        i2 = K.cl_j[k]
-        c1 = K.lb_chamber[i1]
-        c2 = K.lb_chamber[i2]
-        dx1 = S.cl_dx1[k]
-        Fn = PI * S.cl_a2[k] * ((S.pf[c1] - pa) * dx1 + (S.pf[c2] - pa) * (1.0 - dx1))
-        S.cl_Fn[k] = Fn
-        fx = Fn * S.cl_u[k, 0]
-        fy = Fn * S.cl_u[k, 1]
-        fz = Fn * S.cl_u[k, 2]
-        apply_force(S, K.lb_body[i2], fx, fy, fz, S.cl_pt[k, 0], S.cl_pt[k, 1], S.cl_pt[k, 2])
-        apply_force(S, K.lb_body[i1], -fx, -fy, -fz, S.cl_pt[k, 0], S.cl_pt[k, 1], S.cl_pt[k, 2])
-    for k in range(K.td_k.shape[0]):
-        m1 = K.td_m1[k]
-        m2 = K.td_m2[k]
-        dx = S.mk_x[m2, 0] - S.mk_x[m1, 0]
-        dy = S.mk_x[m2, 1] - S.mk_x[m1, 1]
-        dz = S.mk_x[m2, 2] - S.mk_x[m1, 2]
+        i1 = cl_i[k]
+        i2 = cl_j[k]
+        c1 = lb_chamber[i1]
+        c2 = lb_chamber[i2]
+        dx1 = cl_dx1[k]
+        Fn = PI * cl_a2[k] * ((pf[c1] - pa) * dx1 + (pf[c2] - pa) * (1.0 - dx1))
+        cl_Fn[k] = Fn
+        fx = Fn * cl_u[k, 0]
+        fy = Fn * cl_u[k, 1]
+        fz = Fn * cl_u[k, 2]
+        bb = lb_body[i2]
+        F[bb, 0] += fx
+        F[bb, 1] += fy
+        F[bb, 2] += fz
+        mx, my, mz = _moment(cl_pt[k, 0] - xb[bb, 0], cl_pt[k, 1] - xb[bb, 1], cl_pt[k, 2] - xb[bb, 2], fx, fy, fz)
+        Tq[bb, 0] += mx
+        Tq[bb, 1] += my
+        Tq[bb, 2] += mz
+        bb = lb_body[i1]
+        F[bb, 0] += -fx
+        F[bb, 1] += -fy
+        F[bb, 2] += -fz
+        mx, my, mz = _moment(cl_pt[k, 0] - xb[bb, 0], cl_pt[k, 1] - xb[bb, 1], cl_pt[k, 2] - xb[bb, 2], -fx, -fy, -fz)
+        Tq[bb, 0] += mx
+        Tq[bb, 1] += my
+        Tq[bb, 2] += mz
+
+
+@njit(cache=True)
+def _tendon_forces(K, S):
+    """Tension-only tendons with stiffness factor and damping (set by effects)."""
+    F = S.F
+    Tq = S.Tq
+    xb = S.xb
+    mk_x = S.mk_x
+    mk_v = S.mk_v
+    td_l = S.td_l
+    td_ldot = S.td_ldot
+    td_u = S.td_u
+    td_T = S.td_T
+    td_kf = S.td_kf
+    td_c = S.td_c
+    td_m1 = K.td_m1
+    td_m2 = K.td_m2
+    td_T0 = K.td_T0
+    td_k = K.td_k
+    td_l0 = K.td_l0
+    mk_body = K.mk_body
+    for k in range(td_m1.shape[0]):
+        m1 = td_m1[k]
+        m2 = td_m2[k]
+        dx = mk_x[m2, 0] - mk_x[m1, 0]
+        dy = mk_x[m2, 1] - mk_x[m1, 1]
+        dz = mk_x[m2, 2] - mk_x[m1, 2]
         L = math.sqrt(dx * dx + dy * dy + dz * dz)
         if L < 1e-12:
             L = 1e-12
         u0 = dx / L
         u1 = dy / L
         u2 = dz / L
-        Ld = (
-            (S.mk_v[m2, 0] - S.mk_v[m1, 0]) * u0
-            + (S.mk_v[m2, 1] - S.mk_v[m1, 1]) * u1
-            + (S.mk_v[m2, 2] - S.mk_v[m1, 2]) * u2
-        )
-        S.td_l[k] = L
-        S.td_ldot[k] = Ld
-        S.td_u[k, 0] = u0
-        S.td_u[k, 1] = u1
-        S.td_u[k, 2] = u2
+        Ld = (mk_v[m2, 0] - mk_v[m1, 0]) * u0 + (mk_v[m2, 1] - mk_v[m1, 1]) * u1 + (mk_v[m2, 2] - mk_v[m1, 2]) * u2
+        td_l[k] = L
+        td_ldot[k] = Ld
+        td_u[k, 0] = u0
+        td_u[k, 1] = u1
+        td_u[k, 2] = u2
         # tension only: a slack tendon carries nothing, its damper included
-        T = K.td_T0[k] + K.td_k[k] * S.td_kf[k] * (L - K.td_l0[k])
+        T = td_T0[k] + td_k[k] * td_kf[k] * (L - td_l0[k])
         if T <= 0.0:
             T = 0.0
         else:
-            T += S.td_c[k] * Ld
+            T += td_c[k] * Ld
             if T < 0.0:
                 T = 0.0
-        S.td_T[k] = T
+        td_T[k] = T
         if T > 0.0:
-            apply_force(S, K.mk_body[m1], T * u0, T * u1, T * u2, S.mk_x[m1, 0], S.mk_x[m1, 1], S.mk_x[m1, 2])
-            apply_force(S, K.mk_body[m2], -T * u0, -T * u1, -T * u2, S.mk_x[m2, 0], S.mk_x[m2, 1], S.mk_x[m2, 2])
+            bb = mk_body[m1]
+            F[bb, 0] += T * u0
+            F[bb, 1] += T * u1
+            F[bb, 2] += T * u2
+            mx, my, mz = _moment(
+                mk_x[m1, 0] - xb[bb, 0], mk_x[m1, 1] - xb[bb, 1], mk_x[m1, 2] - xb[bb, 2], T * u0, T * u1, T * u2
+            )
+            Tq[bb, 0] += mx
+            Tq[bb, 1] += my
+            Tq[bb, 2] += mz
+            bb = mk_body[m2]
+            F[bb, 0] += -T * u0
+            F[bb, 1] += -T * u1
+            F[bb, 2] += -T * u2
+            mx, my, mz = _moment(
+                mk_x[m2, 0] - xb[bb, 0], mk_x[m2, 1] - xb[bb, 1], mk_x[m2, 2] - xb[bb, 2], -T * u0, -T * u1, -T * u2
+            )
+            Tq[bb, 0] += mx
+            Tq[bb, 1] += my
+            Tq[bb, 2] += mz
+
+
+@njit(cache=True)
+def _deployment_forces(K, S, pa):
     for j in range(K.dp_chamber.shape[0]):
         c = K.dp_chamber[j]
         bf = K.dp_front[j]
@@ -676,46 +954,68 @@ def stage_forces(t, y, K, S):
         fx = F * K.dp_axis[j, 0]
         fy = F * K.dp_axis[j, 1]
         fz = F * K.dp_axis[j, 2]
-        apply_force(S, bf, fx, fy, fz, S.xb[bf, 0], S.xb[bf, 1], S.xb[bf, 2])
-        apply_force(S, bb, -fx, -fy, -fz, S.xb[bb, 0], S.xb[bb, 1], S.xb[bb, 2])
+        _add_force(S.F, S.Tq, S.xb, bf, fx, fy, fz, S.xb[bf, 0], S.xb[bf, 1], S.xb[bf, 2])
+        _add_force(S.F, S.Tq, S.xb, bb, -fx, -fy, -fz, S.xb[bb, 0], S.xb[bb, 1], S.xb[bb, 2])
+
+
+@njit(cache=True)
+def stage_forces(t, y, K, S):
+    """Pressure contact forces, tendon forces and deployment forces on the bodies."""
+    pa = K.amb[0]
+    _contact_forces(K, S, pa)
+    if K.cl_i.shape[0] > 0:
+        _lobe_lobe_forces(K, S, pa)
+    if K.td_m1.shape[0] > 0:
+        _tendon_forces(K, S)
+    if K.dp_chamber.shape[0] > 0:
+        _deployment_forces(K, S, pa)
 
 
 @njit(cache=True)
 def stage_dynamics(t, y, dy, K, S):
     """Newton-Euler equations of the rigid bodies (free, fixed or on one axis)."""
-    nb = K.b_mass.shape[0]
     g = K.grav
-    for b in range(nb):
+    b_mode = K.b_mode
+    b_mass = K.b_mass
+    b_axis = K.b_axis
+    b_inertia = K.b_inertia
+    F = S.F
+    Tq = S.Tq
+    acc = S.acc
+    R3 = S.R
+    for b in range(b_mass.shape[0]):
         o = body_offset(b)
         for i in range(NB_STATE):
             dy[o + i] = 0.0
-        mode = K.b_mode[b]
+        mode = b_mode[b]
         if mode == 1:  # fixed
             for i in range(3):
-                S.acc[b, i] = 0.0
+                acc[b, i] = 0.0
             continue
-        m = K.b_mass[b]
+        m = b_mass[b]
         for i in range(3):
             dy[o + BODY_X + i] = y[o + BODY_V + i]
         if mode == 2:  # translation along one world axis only
-            ax = K.b_axis[b]
-            fa = (S.F[b, 0] / m + g[0]) * ax[0] + (S.F[b, 1] / m + g[1]) * ax[1] + (S.F[b, 2] / m + g[2]) * ax[2]
+            fa = (
+                (F[b, 0] / m + g[0]) * b_axis[b, 0]
+                + (F[b, 1] / m + g[1]) * b_axis[b, 1]
+                + (F[b, 2] / m + g[2]) * b_axis[b, 2]
+            )
             for i in range(3):
-                S.acc[b, i] = fa * ax[i]
-                dy[o + BODY_V + i] = fa * ax[i]
+                acc[b, i] = fa * b_axis[b, i]
+                dy[o + BODY_V + i] = fa * b_axis[b, i]
             continue
         for i in range(3):
-            a = S.F[b, i] / m + g[i]
-            S.acc[b, i] = a
+            a = F[b, i] / m + g[i]
+            acc[b, i] = a
             dy[o + BODY_V + i] = a
-        R = S.R[b]
         # body-frame torque and Euler's equations with principal inertia
-        tb0 = R[0, 0] * S.Tq[b, 0] + R[1, 0] * S.Tq[b, 1] + R[2, 0] * S.Tq[b, 2]
-        tb1 = R[0, 1] * S.Tq[b, 0] + R[1, 1] * S.Tq[b, 1] + R[2, 1] * S.Tq[b, 2]
-        tb2 = R[0, 2] * S.Tq[b, 0] + R[1, 2] * S.Tq[b, 1] + R[2, 2] * S.Tq[b, 2]
-        I0 = K.b_inertia[b, 0]
-        I1 = K.b_inertia[b, 1]
-        I2 = K.b_inertia[b, 2]
+        tb0 = R3[b, 0, 0] * Tq[b, 0] + R3[b, 1, 0] * Tq[b, 1] + R3[b, 2, 0] * Tq[b, 2]
+        tb1 = R3[b, 0, 1] * Tq[b, 0] + R3[b, 1, 1] * Tq[b, 1] + R3[b, 2, 1] * Tq[b, 2]
+        tb2 = R3[b, 0, 2] * Tq[b, 0] + R3[b, 1, 2] * Tq[b, 1] + R3[b, 2, 2] * Tq[b, 2]
+        I0 = b_inertia[b, 0]
+        I1 = b_inertia[b, 1]
+        I2 = b_inertia[b, 2]
         ow = o + BODY_W
         w0 = y[ow]
         w1 = y[ow + 1]
@@ -737,39 +1037,41 @@ def stage_dynamics(t, y, dy, K, S):
 @njit(cache=True)
 def stage_record(t, y, K, S, row):
     """Fill one output row (layout: :func:`correlate.sim.assemble.obs_layout`)."""
-    nb = K.b_mass.shape[0]
+    grav = K.grav
+    acc = S.acc
     j = 0
-    for b in range(nb):
+    for b in range(K.b_mass.shape[0]):
         o = body_offset(b)
         for i in range(3):
-            row[j + OBS_SF + i] = S.acc[b, i] - K.grav[i]  # specific force (what an accelerometer reads)
+            row[j + OBS_SF + i] = acc[b, i] - grav[i]  # specific force (what an accelerometer reads)
             row[j + OBS_V + i] = y[o + BODY_V + i]
             row[j + OBS_X + i] = y[o + BODY_X + i]
         for i in range(4):
             row[j + OBS_Q + i] = y[o + BODY_Q + i]
         j += OBS_BODY
-    for c in range(K.ch_V0.shape[0]):
-        row[j + OBS_P] = S.p[c]
-        row[j + OBS_T] = S.T[c]
-        row[j + OBS_VOL] = S.V[c]
-        row[j + OBS_M] = S.m[c]
+    Sp = S.p
+    ST = S.T
+    SV = S.V
+    Sm = S.m
+    for c in range(Sp.shape[0]):
+        row[j + OBS_P] = Sp[c]
+        row[j + OBS_T] = ST[c]
+        row[j + OBS_VOL] = SV[c]
+        row[j + OBS_M] = Sm[c]
         j += OBS_CHAMBER
-    for k in range(K.td_k.shape[0]):
-        row[j] = S.td_T[k]
+    td_T = S.td_T
+    for k in range(td_T.shape[0]):
+        row[j] = td_T[k]
         j += 1
-    for s in range(K.sf_body.shape[0]):
+    sf_F = S.sf_F
+    for s in range(sf_F.shape[0]):
         for i in range(3):
-            row[j + i] = S.sf_F[s, i]
+            row[j + i] = sf_F[s, i]
         j += 3
-    for i in range(K.vt_chamber.shape[0]):
-        row[j] = S.vt_mdot[i]
-        j += 1
-    for i in range(K.or_a.shape[0]):
-        row[j] = S.or_mdot[i]
-        j += 1
-    for i in range(K.if_chamber.shape[0]):
-        row[j] = S.if_mdot[i]
-        j += 1
+    for src in (S.vt_mdot, S.or_mdot, S.if_mdot):
+        for i in range(src.shape[0]):
+            row[j] = src[i]
+            j += 1
     row[j] = S.gap[0]
 
 
