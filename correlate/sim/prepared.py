@@ -38,6 +38,7 @@ from .assemble import Problem, assemble, reassemble, with_effect_values
 from .codegen import kernel_for
 from .config import Config, load_config
 from .model import Model
+from .structs import make_kernel_data
 
 
 def default_model(cfg: Config) -> Model:
@@ -229,6 +230,9 @@ class PreparedSimulator:
 
         if n <= 1 or len(problems) == 1:
             return [one(k) for k in range(len(problems))]
+        # every thread gets its own kernel-data structure: variants share the arrays, and the
+        # reference counts of one shared structure, hit by both cores at once, serialise them
+        problems = [dataclasses.replace(p, Kr=make_kernel_data(*p.K)) for p in problems]
         with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
             return list(pool.map(one, range(len(problems))))
 
