@@ -14,8 +14,7 @@ the protocol for writing an effect.
 from . import effects  # noqa: F401  (registers the built-in effect library)
 from .config import Config, describe_presets, list_presets, load_config
 from .model import EFFECTS, Effect, Model, Parameter, register_effect
-from .prepared import PreparedSimulator, prepare
-from .simulate import simulate
+from .prepared import PreparedSimulator, prepare, simulate
 
 __all__ = [
     "EFFECTS",

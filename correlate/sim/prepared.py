@@ -36,46 +36,10 @@ from typing import Any
 from ..data import Run
 from .assemble import Problem, assemble, reassemble, with_effect_values
 from .codegen import kernel_for
-from .config import Config, load_config
+from .config import load_config
 from .model import Model
+from .simulate import default_model, resolve_model, run_problem, split_overrides  # noqa: F401  (default_model re-exported)
 from .structs import make_kernel_data
-
-
-def default_model(cfg: Config) -> Model:
-    """The baseline model of a configuration: by its name's family, else the core model."""
-    if cfg.name.startswith("afrl"):
-        return Model.named("afrl-baseline")
-    if cfg.name.startswith("pathfinder"):
-        return Model.named("pathfinder-baseline")
-    return Model.named("core")
-
-
-def resolve_model(cfg: Config, model: Model | str | None) -> Model:
-    if model is None:
-        return default_model(cfg)
-    if isinstance(model, str):
-        return Model.named(model)
-    return model
-
-
-def split_overrides(overrides: Mapping[str, Any] | None) -> tuple[dict, dict]:
-    """(configuration overrides, effect parameter overrides) of the flat namespace."""
-    from ..errors import ParameterError
-
-    cfg, eff = {}, {}
-    for k, v in (overrides or {}).items():
-        if k.startswith("config."):
-            cfg[k] = v
-        elif "." in k:
-            eff[k] = v
-        else:
-            raise ParameterError(
-                f"parameter name {k!r} has no namespace",
-                source="overrides",
-                field=f"parameter '{k}'",
-                expected="'config.<key path>' or '<effect>.<parameter>'",
-            )
-    return cfg, eff
 
 
 @dataclasses.dataclass
@@ -181,8 +145,6 @@ class PreparedSimulator:
         SolverError
             The solve diverged, went stiff or ran out of its step or wall-time budget.
         """
-        from .simulate import run_problem
-
         prob = self.problem_for(overrides)
         return run_problem(
             prob, parameters=self.all_overrides(overrides), run_id=run_id, t_end=t_end, sample_rate=sample_rate
@@ -211,8 +173,6 @@ class PreparedSimulator:
         workers : int, optional
             Threads (default: the CPUs this process may use, at most the number of variants).
         """
-        from .simulate import run_problem
-
         items = [dict(o or {}) for o in list_of_overrides]
         problems = [self.problem_for(o) for o in items]
         if not problems:
@@ -262,3 +222,45 @@ def prepare(config, model: Model | str | None = None, overrides: Mapping[str, An
     >>> runs = sim.run_many([{"fabric_elasticity.k": k} for k in (0.8, 1.0, 1.2)])  # doctest: +SKIP
     """
     return PreparedSimulator(config, model, overrides)
+
+
+def simulate(
+    config_or_name,
+    model: Model | str | None = None,
+    *,
+    overrides: dict[str, Any] | None = None,
+    t_end: float | None = None,
+    sample_rate: float | None = None,
+    run_id: str | None = None,
+) -> Run:
+    """Simulate a configuration with a model.
+
+    Parameters
+    ----------
+    config_or_name : str, Path, dict or Config
+        A preset name, a TOML file, a raw dict or a loaded configuration.
+    model : Model or str, optional
+        Default: the configuration's baseline ("pathfinder-baseline",
+        "afrl-baseline" or "core").
+    overrides : dict, optional
+        ``{"config.<key path>": value, "<effect>.<param>": value}``.
+    t_end : float, optional
+        End time [s] (default: the configuration's ``end.t_end``).
+    sample_rate : float, optional
+        Output sample rate [Hz].
+
+    Returns
+    -------
+    Run
+        ``meta["kind"] == "simulated"``; ``meta["features"]`` holds the
+        headline features (impact/rebound velocity, peaks, stroke, contact time).
+
+    Raises
+    ------
+    SchemaError, ParameterError
+        Bad configuration or parameter.
+    SolverError
+        The solve diverged, went stiff, produced non-finite values or ran out
+        of its step or wall-time budget.
+    """
+    return prepare(config_or_name, model, overrides).run(t_end=t_end, sample_rate=sample_rate, run_id=run_id)

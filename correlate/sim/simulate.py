@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -26,7 +27,6 @@ from .assemble import Problem, assemble
 from .codegen import kernel_for
 from .config import Config, list_presets, load_config  # noqa: F401  (re-exported)
 from .model import Model
-from .prepared import default_model, prepare, resolve_model, split_overrides  # noqa: F401  (re-exported)
 
 _WARM: set[int] = set()
 
@@ -36,6 +36,41 @@ _STATUS_TEXT = {
     kn.ST_VOLUME: "a chamber volume or gas mass collapsed to zero or below",
     kn.ST_CONTACTS: "more rocks touch one lobe at once than surfaces.<name>.max_rock_contacts allows",
 }
+
+
+def default_model(cfg: Config) -> Model:
+    """The baseline model of a configuration: by its name's family, else the core model."""
+    if cfg.name.startswith("afrl"):
+        return Model.named("afrl-baseline")
+    if cfg.name.startswith("pathfinder"):
+        return Model.named("pathfinder-baseline")
+    return Model.named("core")
+
+
+def resolve_model(cfg: Config, model: Model | str | None) -> Model:
+    if model is None:
+        return default_model(cfg)
+    if isinstance(model, str):
+        return Model.named(model)
+    return model
+
+
+def split_overrides(overrides: Mapping[str, Any] | None) -> tuple[dict, dict]:
+    """(configuration overrides, effect parameter overrides) of the flat namespace."""
+    cfg, eff = {}, {}
+    for k, v in (overrides or {}).items():
+        if k.startswith("config."):
+            cfg[k] = v
+        elif "." in k:
+            eff[k] = v
+        else:
+            raise ParameterError(
+                f"parameter name {k!r} has no namespace",
+                source="overrides",
+                field=f"parameter '{k}'",
+                expected="'config.<key path>' or '<effect>.<parameter>'",
+            )
+    return cfg, eff
 
 
 def assemble_problem(config_or_name, model: Model | str | None = None, *, overrides=None) -> Problem:
@@ -421,45 +456,3 @@ def run_problem(
     }
     rid = run_id or f"sim-{cfg.name}"
     return Run(rid, channels, configuration=cfg.name, scalars=scalars, meta=meta)
-
-
-def simulate(
-    config_or_name,
-    model: Model | str | None = None,
-    *,
-    overrides: dict[str, Any] | None = None,
-    t_end: float | None = None,
-    sample_rate: float | None = None,
-    run_id: str | None = None,
-) -> Run:
-    """Simulate a configuration with a model.
-
-    Parameters
-    ----------
-    config_or_name : str, Path, dict or Config
-        A preset name, a TOML file, a raw dict or a loaded configuration.
-    model : Model or str, optional
-        Default: the configuration's baseline ("pathfinder-baseline",
-        "afrl-baseline" or "core").
-    overrides : dict, optional
-        ``{"config.<key path>": value, "<effect>.<param>": value}``.
-    t_end : float, optional
-        End time [s] (default: the configuration's ``end.t_end``).
-    sample_rate : float, optional
-        Output sample rate [Hz].
-
-    Returns
-    -------
-    Run
-        ``meta["kind"] == "simulated"``; ``meta["features"]`` holds the
-        headline features (impact/rebound velocity, peaks, stroke, contact time).
-
-    Raises
-    ------
-    SchemaError, ParameterError
-        Bad configuration or parameter.
-    SolverError
-        The solve diverged, went stiff, produced non-finite values or ran out
-        of its step or wall-time budget.
-    """
-    return prepare(config_or_name, model, overrides).run(t_end=t_end, sample_rate=sample_rate, run_id=run_id)
