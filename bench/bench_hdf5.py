@@ -5,16 +5,17 @@ workbench layout to a temporary file in /tmp, then times, in one process and
 alternating to share the page cache fairly:
 
 - bare h5py: open the file and ``ds[()]`` every channel dataset;
-- ``correlate.io.hdf5.read_run(path, run_id, hash_source=False)``: the same
-  plus attributes, JSON metadata and Channel construction;
-- ``read_run(path, run_id)``: with the SHA-256 of the file for provenance
-  (computed in a second thread while h5py reads), cold: the in-process digest
-  cache is cleared first, as in a fresh process;
-- the same with the digest cache warm (a file read again in one process, as
-  the streamlit app does).
+- ``correlate.io.hdf5.read_run(path, run_id)``, the default: the same plus
+  attributes, JSON metadata, Channel construction and the provenance SHA-256,
+  which is the seal written into the store's user block when it was written
+  (no hashing on read);
+- ``read_run(path, run_id, hash_source=False)``: no digest at all;
+- ``read_run(path, run_id, verify=True)``: recomputes the SHA-256 (in a
+  second thread while h5py reads) and checks it against the seal.
 
-Prints the best of ``--repeat`` times and the ratios to bare h5py; the aim is
-a ratio within 1.5.  The temporary file is deleted at the end.
+Prints the best and the median of ``--repeat`` times (variants alternating)
+and the ratios of the best times to bare h5py; the aim is a ratio within 1.3
+for the default read.  The temporary file is deleted at the end.
 
 Usage::
 
@@ -36,7 +37,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from correlate.data import Channel, Run
-from correlate.io import assemble, hdf5
+from correlate.io import hdf5
 
 
 def bare_read(path: Path) -> list[np.ndarray]:
@@ -84,9 +85,9 @@ def main(argv=None) -> int:
         bare_read(path)  # warm the page cache once so every variant reads from memory
         times = {
             "bare h5py ds[()]": [],
+            "read_run (default, sealed)": [],
             "read_run(hash_source=False)": [],
-            "read_run (sha256, cold)": [],
-            "read_run (sha256, cached)": [],
+            "read_run(verify=True)": [],
         }
         for _ in range(args.repeat):
             for label in times:
@@ -94,26 +95,24 @@ def main(argv=None) -> int:
                 t = time.perf_counter()
                 if label.startswith("bare"):
                     out = bare_read(path)
-                    n = len(out)
                 elif "False" in label:
                     out = hdf5.read_run(path, "bench", hash_source=False)
-                    n = len(out)
-                elif "cold" in label:
-                    assemble.clear_hash_cache()
-                    gc.collect()
-                    t = time.perf_counter()
-                    out = hdf5.read_run(path, "bench")
-                    n = len(out)
+                elif "verify" in label:
+                    out = hdf5.read_run(path, "bench", verify=True)
                 else:
                     out = hdf5.read_run(path, "bench")
-                    n = len(out)
                 times[label].append(time.perf_counter() - t)
-                assert n == args.channels
+                assert len(out) == args.channels
                 del out
         base = min(times["bare h5py ds[()]"])
+        print(f"load average (1 min) {os.getloadavg()[0]:.2f}")
         for label, ts in times.items():
             best = min(ts)
-            print(f"{label:32s} best {best:7.3f} s  ({size_mb / best:6.0f} MB/s)  ratio {best / base:5.2f}")
+            med = sorted(ts)[len(ts) // 2]
+            print(
+                f"{label:32s} best {best:7.3f} s  median {med:7.3f} s  ({size_mb / best:6.0f} MB/s)  "
+                f"ratio {best / base:5.2f}"
+            )
     finally:
         path.unlink(missing_ok=True)
     return 0

@@ -337,26 +337,17 @@ def stage_rocks(K, S, gap):
 @njit(cache=True)
 def _reset_geometry(K, S):
     """Nominal volumes, zero rates and compliances, unit factors (effects change them every evaluation)."""
-    ch_V0 = K.ch_V0
-    Vg = S.Vg
-    dVg = S.dVg
-    C = S.C
-    for c in range(ch_V0.shape[0]):
-        Vg[c] = ch_V0[c]
-        dVg[c] = 0.0
-        C[c] = 0.0
-    or_cdf = S.or_cdf
-    for i in range(or_cdf.shape[0]):
-        or_cdf[i] = 1.0
-    vt_cdf = S.vt_cdf
-    for i in range(vt_cdf.shape[0]):
-        vt_cdf[i] = 1.0
-    td_kf = S.td_kf
-    td_c = S.td_c
-    td_c0 = K.td_c
-    for i in range(td_kf.shape[0]):
-        td_kf[i] = 1.0
-        td_c[i] = td_c0[i]
+    for c in range(K.ch_V0.shape[0]):
+        S.Vg[c] = K.ch_V0[c]
+        S.dVg[c] = 0.0
+        S.C[c] = 0.0
+    for i in range(K.or_a.shape[0]):
+        S.or_cdf[i] = 1.0
+    for i in range(K.vt_chamber.shape[0]):
+        S.vt_cdf[i] = 1.0
+    for i in range(K.td_k.shape[0]):
+        S.td_kf[i] = 1.0
+        S.td_c[i] = K.td_c[i]
 
 
 @njit(cache=True)
@@ -593,117 +584,83 @@ def stage_gas_state(t, y, K, S):
     nb = K.b_mass.shape[0]
     cv = K.gas[1]
     g = K.gas[3]
-    ch_pref = K.ch_pref
-    Sm = S.m
-    SU = S.U
-    SC = S.C
-    SVg = S.Vg
-    SV = S.V
-    Sp = S.p
-    Spf = S.pf
-    ST = S.T
-    Srho = S.rho
-    Smdot = S.mdot
-    Sedot = S.edot
+    Rg = K.gas[2]
     ok = True
-    for c in range(ch_pref.shape[0]):
+    for c in range(K.ch_V0.shape[0]):
         o = chamber_offset(nb, c)
         m = y[o + CH_M]
         U = y[o + CH_U]
-        Sm[c] = m
-        SU[c] = U
+        S.m[c] = m
+        S.U[c] = U
         if not (m > 0.0 and U > 0.0):
             ok = False
-        C = SC[c]
+        C = S.C[c]
         if C == 0.0:
-            V = SVg[c]
+            V = S.Vg[c]
             p = (g - 1.0) * U / V
         else:
-            b = SVg[c] - C * ch_pref[c]
+            b = S.Vg[c] - C * K.ch_pref[c]
             p = 2.0 * (g - 1.0) * U / (b + math.sqrt(b * b + 4.0 * C * (g - 1.0) * U))
-            V = SVg[c] + C * (p - ch_pref[c])
+            V = S.Vg[c] + C * (p - K.ch_pref[c])
         if not (V > 0.0):
             ok = False
-        SV[c] = V
-        Sp[c] = p
-        Spf[c] = p
-        ST[c] = U / (m * cv)
-        Srho[c] = m / V
-        Smdot[c] = 0.0
-        Sedot[c] = 0.0
+        S.V[c] = V
+        S.p[c] = p
+        S.pf[c] = p
+        S.T[c] = U / (m * cv)
+        S.rho[c] = m / V
+        S.mdot[c] = 0.0
+        S.edot[c] = 0.0
     if not ok:
         S.flag[0] = 1
+    _ = Rg
 
 
 @njit(cache=True)
-def _orifice_flows(K, S, cp, g):
-    """Orifices between chambers, in both directions."""
-    or_a = K.or_a
-    or_b = K.or_b
-    or_cda = K.or_cda
-    or_cdf = S.or_cdf
-    or_mdot = S.or_mdot
-    Sp = S.p
-    Srho = S.rho
-    ST = S.T
-    mdot = S.mdot
-    edot = S.edot
-    for i in range(or_a.shape[0]):
-        a = or_a[i]
-        b = or_b[i]
-        cda = or_cda[i] * or_cdf[i]
-        if Sp[a] >= Sp[b]:
-            md = orifice_mdot(cda, Sp[a], Srho[a], Sp[b], g)
-            h = cp * ST[a]
-        else:
-            md = -orifice_mdot(cda, Sp[b], Srho[b], Sp[a], g)
-            h = cp * ST[b]
-        or_mdot[i] = md
-        mdot[a] -= md
-        mdot[b] += md
-        edot[a] -= h * md
-        edot[b] += h * md
-
-
-@njit(cache=True)
-def _vent_flows(t, K, S, cp, g):
-    """Vents to the ambient (in either direction), opened by time or pressure with a linear ramp."""
+def stage_flows(t, y, dy, K, S):
+    """Orifice, vent and inflator flows; mass and energy balances of the chambers."""
+    nb = K.b_mass.shape[0]
+    cp = K.gas[0]
+    g = K.gas[3]
     pa = K.amb[0]
     Ta = K.amb[1]
     rhoa = K.amb[2]
-    vt_chamber = K.vt_chamber
-    vt_ramp = K.vt_ramp
-    vt_cda = K.vt_cda
-    vt_topen = S.vt_topen
-    vt_cdf = S.vt_cdf
-    vt_mdot = S.vt_mdot
-    Sp = S.p
-    for i in range(vt_chamber.shape[0]):
-        c = vt_chamber[i]
-        topen = vt_topen[i]
-        if vt_ramp[i] > 0.0:
-            f = (t - topen) / vt_ramp[i]
+    for i in range(K.or_a.shape[0]):
+        a = K.or_a[i]
+        b = K.or_b[i]
+        cda = K.or_cda[i] * S.or_cdf[i]
+        if S.p[a] >= S.p[b]:
+            md = orifice_mdot(cda, S.p[a], S.rho[a], S.p[b], g)
+            h = cp * S.T[a]
+        else:
+            md = -orifice_mdot(cda, S.p[b], S.rho[b], S.p[a], g)
+            h = cp * S.T[b]
+        S.or_mdot[i] = md
+        S.mdot[a] -= md
+        S.mdot[b] += md
+        S.edot[a] -= h * md
+        S.edot[b] += h * md
+    for i in range(K.vt_chamber.shape[0]):
+        c = K.vt_chamber[i]
+        topen = S.vt_topen[i]
+        if K.vt_ramp[i] > 0.0:
+            f = (t - topen) / K.vt_ramp[i]
             if f < 0.0:
                 f = 0.0
             elif f > 1.0:
                 f = 1.0
         else:
             f = 1.0 if t >= topen else 0.0
-        cda = vt_cda[i] * vt_cdf[i] * f
-        if Sp[c] >= pa:
-            md = orifice_mdot(cda, Sp[c], S.rho[c], pa, g)
+        cda = K.vt_cda[i] * S.vt_cdf[i] * f
+        if S.p[c] >= pa:
+            md = orifice_mdot(cda, S.p[c], S.rho[c], pa, g)
             h = cp * S.T[c]
         else:
-            md = -orifice_mdot(cda, pa, rhoa, Sp[c], g)
+            md = -orifice_mdot(cda, pa, rhoa, S.p[c], g)
             h = cp * Ta
-        vt_mdot[i] = md
+        S.vt_mdot[i] = md
         S.mdot[c] -= md
         S.edot[c] -= h * md
-
-
-@njit(cache=True)
-def _inflator_flows(t, K, S, cp):
-    """Inflators: tabulated mass flow and gas temperature, linearly interpolated, zero outside the table."""
     for i in range(K.if_chamber.shape[0]):
         c = K.if_chamber[i]
         o = K.if_off[i]
@@ -715,36 +672,15 @@ def _inflator_flows(t, K, S, cp):
         S.if_mdot[i] = md
         S.mdot[c] += md
         S.edot[c] += cp * Tin * md
-
-
-@njit(cache=True)
-def stage_flows(t, y, dy, K, S):
-    """Orifice, vent and inflator flows; mass and energy balances of the chambers."""
-    nb = K.b_mass.shape[0]
-    cp = K.gas[0]
-    g = K.gas[3]
-    if K.or_a.shape[0] > 0:
-        _orifice_flows(K, S, cp, g)
-    if K.vt_chamber.shape[0] > 0:
-        _vent_flows(t, K, S, cp, g)
-    if K.if_chamber.shape[0] > 0:
-        _inflator_flows(t, K, S, cp)
-    Sp = S.p
-    SC = S.C
-    SV = S.V
-    SdVg = S.dVg
-    Sdp = S.dp
-    Smdot = S.mdot
-    Sedot = S.edot
-    for c in range(Sp.shape[0]):
+    for c in range(K.ch_V0.shape[0]):
         o = chamber_offset(nb, c)
-        p = Sp[c]
-        H = Sedot[c]
-        C = SC[c]
-        dp = ((g - 1.0) * H - g * p * SdVg[c]) / (SV[c] + g * p * C)
-        dV = SdVg[c] + C * dp
-        Sdp[c] = dp
-        dy[o + CH_M] = Smdot[c]
+        p = S.p[c]
+        H = S.edot[c]
+        C = S.C[c]
+        dp = ((g - 1.0) * H - g * p * S.dVg[c]) / (S.V[c] + g * p * C)
+        dV = S.dVg[c] + C * dp
+        S.dp[c] = dp
+        dy[o + CH_M] = S.mdot[c]
         dy[o + CH_U] = H - p * dV
 
 
