@@ -1,8 +1,7 @@
 """Adapters between the calibration core and :mod:`correlate.sim` (and campaigns).
 
-Nothing in the numerical core imports this module; it imports
-:mod:`correlate.sim` lazily so that calibration works (with any
-``predict_run``) when the simulator is absent.
+The numerical core (problem, calibration, scores) works with any
+``predict_run``; this module is where it meets the simulator.
 
 Parameter names are the simulator's flat namespace: ``"<effect>.<param>"``
 for effect parameters (set through ``overrides`` when the model has the
@@ -16,6 +15,7 @@ import math
 import threading
 from collections.abc import Mapping, Sequence
 
+from .. import sim
 from ..data import Run
 from ..errors import ParameterError, SchemaError
 from .parameters import FitParameter
@@ -23,16 +23,7 @@ from .problem import FitProblem
 from .targets import ChannelTarget
 
 
-def _sim():
-    from .. import sim
-
-    return sim
-
-
 def _registry() -> dict:
-    sim = _sim()
-    from ..sim import effects as _effects  # noqa: F401  (registers the built-in library)
-
     return dict(sim.EFFECTS)
 
 
@@ -127,7 +118,6 @@ def sim_predictor(
     of one run's parameter sets in parallel threads (``run_many``); FitProblem uses
     it for finite-difference Jacobians and screening steps.
     """
-    sim = _sim()
     reg = _registry()
     overrides = {k: dict(v) for k, v in (overrides or {}).items()}
     prepared: dict[tuple, object] = {}

@@ -74,12 +74,10 @@ class SimulatorTask:
 
     @staticmethod
     def _sim():
-        try:
-            return importlib.import_module("correlate.sim")
-        except ImportError as exc:
-            raise SolverError(
-                f"the simulator is not available ({exc})", source="correlate.sim", expected="correlate.sim.prepare"
-            ) from None
+        """The simulator module (a seam: tests give a stand-in that records its calls)."""
+        from .. import sim
+
+        return sim
 
     def _model(self, sim):
         if self._model_obj is None and (self.model is not None or self.effects):
