@@ -31,22 +31,22 @@ def bench_toy() -> dict:
 
 
 def bench_real(campaign: str = "hidden_heat_loss") -> dict:
+    import tempfile
     from pathlib import Path
 
     from correlate.calibrate.simulator import effect_candidates
-    from correlate.calibrate.workflow import _load, _problem, model_settings
-    from correlate.sim import Model
+    from correlate.study import Study
 
     path = Path(__file__).resolve().parents[1] / "test_data" / campaign
-    camp, measured, configs, overrides = _load(path, store=Path("/tmp") / "bench_calibrate_store.h5")
-    ms = model_settings(camp)
-    model = Model.named(ms.get("base", "core"))
-    prob = _problem(camp, measured, configs, overrides, model, ms["free"], ms.get("channels"), 1, ms.get("window"))
-    prob.simulate()  # compile outside the timings
-    return {
-        "simulator": f"correlate.sim, campaign test_data/{campaign} (all 4 runs, stride 1)",
-        **_time_stages(prob, effect_candidates(model)),
-    }
+    with tempfile.TemporaryDirectory() as tmp:
+        study = Study.open(path, store=Path(tmp) / "bench_calibrate_store.h5")
+        setup = study.setup(stride=1)
+        prob = setup.fit
+        prob.simulate()  # compile outside the timings
+        return {
+            "simulator": f"correlate.sim, campaign test_data/{campaign} (fit runs, stride 1)",
+            **_time_stages(prob, effect_candidates(setup.model)),
+        }
 
 
 def _time_stages(prob, cands) -> dict:
