@@ -224,6 +224,8 @@ def _setup(rng, d: Drop, temperature: bool, sensor: dict) -> dict:
     fit_temperature = temperature and (bool(rng.random() < 0.5) or sensor.get("kind") == "thermocouple_lag")
     if fit_temperature:
         channels.append("Tgas1")
+    if speed_mode == "fixed" and not (pressure_measured or free_vent or free_orifice):
+        speed_mode = "tied"  # something must be free to calibrate
     return {
         "speed": speed_mode,
         "pressure_measured": pressure_measured,
@@ -241,14 +243,23 @@ def _check_drop(d: Drop) -> bool:
     return bool(r["stroke"].max() < 0.6 * R0 and np.all(np.isfinite(r["p"])))
 
 
-def draw(seed: int, index: int, cls: str | None = None) -> CampaignPlan:
-    """One random campaign (deterministic in ``seed`` and ``index``)."""
+def draw(
+    seed: int, index: int, cls: str | None = None, *, small: bool = False, hidden: dict | None = None
+) -> CampaignPlan:
+    """One random campaign (deterministic in ``seed`` and ``index``).
+
+    ``small``: one chamber of one lobe, three runs of 0.1 s, accelerometer and P1 fitted, the
+    light gate tied (the fixed subset of the test suite).  ``hidden``: these truth effects
+    (name -> parameters) instead of the drawn ones.
+    """
     rng = np.random.default_rng([seed, index])
     cls = cls or TEMPLATE[index % len(TEMPLATE)]
     p_amb = float(rng.choice([rng.uniform(500.0, 1000.0), rng.uniform(2e4, 1.013e5)]))
     T0 = float(rng.uniform(280.0, 300.0))
     dp0 = float(rng.uniform(6e3, 25e3))
     chambers = _chambers(rng, p_amb + dp0, T0)
+    if small:
+        chambers = [Chamber(chambers[0].radii[:1], chambers[0].centres[:1], p_amb + dp0, T0)]
     V0 = chambers[0].volume
     vent = (float(rng.uniform(2e-4, 12e-4) * (V0 / 0.1) ** (2 / 3)), 0.65) if rng.random() < 0.7 else None
     orifices = [(0, j, float(rng.uniform(5e-4, 40e-4)), 0.6) for j in range(1, len(chambers))]
@@ -258,7 +269,8 @@ def draw(seed: int, index: int, cls: str | None = None) -> CampaignPlan:
         "E": float(rng.uniform(1.5e8, 4e8)),
         "nu": 0.4,
     }
-    hidden, sensor = _hidden(rng, cls, vent is not None)
+    hidden_drawn, sensor = _hidden(rng, cls, vent is not None)
+    hidden = dict(hidden_drawn if hidden is None else hidden)
     _finish_hidden(hidden, dp0, T0)
     temperature = bool(rng.random() < 0.5) or sensor.get("kind") == "thermocouple_lag"
     speed = float(rng.uniform(3.0, 8.0))
@@ -267,7 +279,8 @@ def draw(seed: int, index: int, cls: str | None = None) -> CampaignPlan:
     h = 0.4 * R0
     cap = math.pi * h * h * (3 * R0 - h) / 3 * len(chambers[0].radii)
     mass = float(np.clip(2.0 * rng.uniform(1.0, 2.0) * dp0 * cap / speed**2, 5.0, 120.0))
-    t_post = float(rng.uniform(0.12, 0.20))
+    t_post = float(rng.uniform(0.12, 0.20)) if not small else 0.10
+    temperature = temperature and not small
     base = Drop(mass, speed, chambers, orifices, vent, p_amb, T0, fabric, T_PRE, t_post, dict(hidden))
     for _ in range(8):  # slow down until the bag holds the fastest run
         fast = _variant(base, speed * 1.15, 1.0)
@@ -287,9 +300,11 @@ def draw(seed: int, index: int, cls: str | None = None) -> CampaignPlan:
         offsets={sensor["channel"]: sensor["offset"]} if sensor.get("kind") == "transducer_offset" else {},
     )
     setup = _setup(rng, base, temperature, sensor)
+    if small:
+        setup.update(speed="tied", pressure_measured=False, free_orifice_cd=False, channels=["accel_plate_z", "P1"])
     true_vent_cd = 0.65 * float(rng.uniform(0.85, 1.1)) if setup["free_vent_cd"] else 0.65
     true_or_cd = 0.6 * float(rng.uniform(0.9, 1.1)) if setup["free_orifice_cd"] else 0.6
-    runs = _runs(rng, base, speed, dp0, p_amb, true_vent_cd, true_or_cd, setup)
+    runs = _runs(rng, base, speed, dp0, p_amb, true_vent_cd, true_or_cd, setup, 3 if small else None)
     nominal = _nominal_config(base, fabric, t_post, temperature)
     return CampaignPlan(f"blind{index:03d}", cls, hidden, sensor, runs, nominal, ins, setup, temperature)
 
@@ -315,8 +330,9 @@ def _variant(base: Drop, speed: float, p_scale: float, vent_cd=None, or_cd=None)
     )
 
 
-def _runs(rng, base, speed, dp0, p_amb, vent_cd, or_cd, setup) -> list[RunPlan]:
-    n_runs = int(rng.choice([3, 4], p=[0.6, 0.4]))
+def _runs(rng, base, speed, dp0, p_amb, vent_cd, or_cd, setup, n_runs=None) -> list[RunPlan]:
+    n_drawn = int(rng.choice([3, 4], p=[0.6, 0.4]))
+    n_runs = n_runs or n_drawn
     grid = [(0.85, 1.0), (1.15, 1.0), (1.0, 1.35), (0.9, 1.35)][:n_runs]
     validate = int(rng.integers(n_runs))
     runs = []
@@ -387,6 +403,9 @@ def manifest(plan: CampaignPlan) -> dict:
         free.append("config.vents.vent.cd")
     if s["free_orifice_cd"]:
         free.append("config.orifices.o2.cd")
+    if s["pressure_measured"]:
+        # a gauge reading given with its uncertainty is fitted with that prior (per run)
+        free += [f"config.bags.c{i + 1}.pressure" for i in range(len(plan.runs[0].drop.chambers))]
     model = {"base": "core", "free": free, "channels": s["channels"]}
     t_post = plan.runs[0].drop.t_post
     if s["window"] is not None:

@@ -121,8 +121,8 @@ def nozzle_flow(cda, pu, rhou, pd, gamma):
     q_crit = (2.0 / (gamma + 1.0)) ** (gamma / (gamma - 1.0))
     q = np.clip(pd / pu, q_crit, 1.0)
     x = 1.0 - q ** ((gamma - 1.0) / gamma)
-    # smooth sqrt near equal pressures (the flow is continuous and its slope finite there)
-    s = x / np.sqrt(x + 1e-9)
+    # smooth sqrt near equal pressures: finite slope (not stiff); changes the flow only below ~4e-5 p_u of drop
+    s = x / np.sqrt(x + 1e-5)
     return cda * np.sqrt(2.0 * gamma / (gamma - 1.0) * pu * rhou) * q ** (1.0 / gamma) * s
 
 
