@@ -8,16 +8,18 @@ Three measurements, each side by side in one process:
 2. **TDMS**: a 100-channel x 1,000,000-sample file (float64, waveform timing,
    800 MB) written with npTDMS's TdmsWriter; npTDMS's own read
    (``TdmsFile.read`` and ``channel[:]`` of every channel) against
-   ``correlate.io.read`` (which also checks every channel, builds Channels and
-   hashes the file in a second thread).
+   ``correlate.io.read`` (which also checks every channel and builds Channels;
+   the file's SHA-256 is deferred until provenance is asked for).
 3. **MDF4**: the same data written with asammdf (one channel group);
    asammdf's own read (``MDF(path)`` and ``iter_channels()``, samples and
    timestamps of every channel) against ``correlate.io.read``.
 
 For 2 and 3 the reads alternate (reference, ours, reference, ...) so that
 both see the same page cache; the best of ``--repeat`` is reported with the
-ratio, once with a cold SHA-256 (the in-process digest cache cleared, as in a
-fresh process) and once warm.  The aim is a ratio within 1.5.  The big files
+ratio, once for the default read (digest deferred) and once for a read
+followed by ``source_hashes`` (what a report or a run store asks; the
+in-process digest cache cleared, as in a fresh process).  The aim is a ratio
+within 1.5 for the default read.  The big files
 are generated in a temporary folder and deleted at the end.
 
 Usage::
@@ -40,7 +42,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from correlate.io import assemble, read
+from correlate.io import assemble, read, source_hashes
 from correlate.io.mme import KEY_WIDTH, write_mme
 from correlate.synthetic import AnalyticDrop
 
@@ -107,22 +109,23 @@ def asammdf_read(path: Path) -> int:
     return sum(s.size for s, _ in signals)
 
 
-def ours(path: Path, *, cold: bool) -> int:
-    if cold:
-        assemble.clear_hash_cache()
+def ours(path: Path, *, provenance: bool) -> int:
+    assemble.clear_hash_cache()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         run = read(path)
+    if provenance:
+        assert len(source_hashes(run)) == 1
     return sum(ch.n for ch in run)
 
 
 def side_by_side(label: str, path: Path, reference, ref_name: str, repeat: int) -> None:
-    times = {"ref": [], "cold": [], "warm": []}
+    times = {"ref": [], "read": [], "hashed": []}
     for _ in range(repeat):
         for key, fn in (
             ("ref", reference),
-            ("cold", lambda p: ours(p, cold=True)),
-            ("warm", lambda p: ours(p, cold=False)),
+            ("read", lambda p: ours(p, provenance=False)),
+            ("hashed", lambda p: ours(p, provenance=True)),
         ):
             gc.collect()
             t = time.perf_counter()
@@ -132,8 +135,8 @@ def side_by_side(label: str, path: Path, reference, ref_name: str, repeat: int) 
     best = {k: min(v) for k, v in times.items()}
     print(
         f"{label} ({path.stat().st_size / 1e6:.0f} MB): {ref_name} {best['ref']:.3f} s; "
-        f"correlate.io.read {best['cold']:.3f} s ({best['cold'] / best['ref']:.2f}x) with a cold SHA-256, "
-        f"{best['warm']:.3f} s ({best['warm'] / best['ref']:.2f}x) with the digest cached"
+        f"correlate.io.read {best['read']:.3f} s ({best['read'] / best['ref']:.2f}x, digest deferred); "
+        f"read + source_hashes {best['hashed']:.3f} s ({best['hashed'] / best['ref']:.2f}x, cold SHA-256)"
     )
 
 

@@ -319,7 +319,7 @@ class Campaign:
         spec = self.run_spec(run_id)
         channels: dict = {}
         scalars: dict[str, Scalar] = {}
-        sources, hashes = [], {}
+        sources, hashes, pending = [], {}, {}
         for f in spec.files:
             fs = FileSpec(path=f) if isinstance(f, str) else f
             options: dict[str, Any] = {}
@@ -344,6 +344,7 @@ class Campaign:
             scalars.update(part.scalars)
             sources.extend(part.meta.get("source_files", [str(self.root / fs.path)]))
             hashes.update(part.meta.get("source_hashes", {}))
+            pending.update(part.meta.get("source_pending", {}))
         for name, s in spec.scalars.items():
             try:
                 scalars[name] = Scalar.from_unit(
@@ -361,6 +362,7 @@ class Campaign:
             "campaign": self.name,
             "source_files": sources,
             "source_hashes": hashes,
+            **({"source_pending": pending} if pending else {}),
             **spec.meta,
         }
         if spec.description:

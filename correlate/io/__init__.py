@@ -19,7 +19,9 @@ Every reader accepts the options ``channel_map`` ({name in file: canonical
 name}), ``units`` ({name in file: unit}), ``quantities``, ``run_id``,
 ``configuration`` and ``uniform_tolerance``, plus its own (see each reader).
 Every run records ``meta["source_files"]`` and the SHA-256 of each in
-``meta["source_hashes"]``; every channel records ``original_name``,
+``meta["source_hashes"]`` (the TDMS and MDF readers defer it until
+:func:`source_hashes` asks, as a report or a run store does: hashing a large
+binary file costs more than reading it); every channel records ``original_name``,
 ``original_unit`` and ``source_file``.
 """
 
@@ -31,6 +33,7 @@ from typing import Any
 from ..data import Run
 from ..errors import CorrelateError, InputError, ParameterError
 from . import assemble
+from .assemble import source_hashes
 
 #: The supported formats: name -> extensions and description.
 FORMATS: dict[str, dict[str, Any]] = {
@@ -198,4 +201,4 @@ def read(path: str | Path, format: str | None = None, **options) -> Run:
         raise InputError(f"cannot read ({exc.strerror or exc})", source=p, expected="a readable file") from None
 
 
-__all__ = ["FORMATS", "detect_format", "read"]
+__all__ = ["FORMATS", "detect_format", "read", "source_hashes"]

@@ -9,7 +9,6 @@ here so that every format behaves alike.
 
 from __future__ import annotations
 
-import concurrent.futures
 import contextlib
 import dataclasses
 import hashlib
@@ -71,16 +70,39 @@ def sha256_file(path: str | Path, chunk: int = 1 << 22, *, cache: bool = True) -
     return digest
 
 
-def hash_in_background(path: Path) -> concurrent.futures.Future:
-    """Start :func:`sha256_file` in a second thread (hashlib releases the GIL while it hashes).
+def cached_digest(path: str | Path) -> str | None:
+    """The digest of ``path`` if it was hashed in this process and has not changed since, else None."""
+    return _HASH_CACHE.get(_stat_key(Path(path)))
 
-    A reader starts it before parsing a file and takes ``.result()`` at the
-    end, so the digest costs no wall time on a second core.
+
+#: What :func:`source_hashes` records for a file that changed or went away after it was read.
+CHANGED_SINCE_READ = "unknown: the file changed or went away after it was read"
+
+
+def source_hashes(run: Run) -> dict[str, str]:
+    """The SHA-256 of every file a run was read from, computed now for those a reader left pending.
+
+    The large binary readers (TDMS, MDF) do not hash while they read: hashing an
+    800 MB file costs more than reading it.  They record each file's inode, size
+    and modification time in ``meta["source_pending"]`` instead, and the digest is
+    taken here, when provenance is asked for (a report, a run store).  A file
+    that changed since it was read gets :data:`CHANGED_SINCE_READ`, never the
+    digest of bytes that were not the ones read.  The digests found are kept in
+    ``run.meta["source_hashes"]``.
     """
-    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="sha256")
-    future = pool.submit(sha256_file, path)
-    pool.shutdown(wait=False)
-    return future
+    pending = run.meta.get("source_pending") or {}
+    if not pending:
+        return dict(run.meta.get("source_hashes") or {})
+    known = run.meta.setdefault("source_hashes", {})
+    for path, stat in list(pending.items()):
+        try:
+            now = list(_stat_key(Path(path))[1:])
+        except OSError:
+            now = None
+        known[path] = sha256_file(path) if now == list(stat) else CHANGED_SINCE_READ
+        del pending[path]
+    run.meta.pop("source_pending", None)
+    return dict(known)
 
 
 def clear_hash_cache() -> None:
@@ -454,7 +476,7 @@ def build_run(
     channels: Sequence[Channel],
     *,
     source,
-    hashes: Mapping[str, str],
+    hashes: Mapping[str, str | None],
     options: Mapping[str, Any],
     fmt: str,
     configuration: str | None = None,
@@ -465,6 +487,9 @@ def build_run(
 
     ``meta["source_files"]`` lists the files read and ``meta["source_hashes"]``
     maps each to its SHA-256, so that a result can be traced to the exact bytes.
+    A digest given as None is deferred: the file's inode, size and modification
+    time go to ``meta["source_pending"]`` and :func:`source_hashes` takes the
+    digest when it is asked for.
     """
     seen: dict[str, str] = {}
     for ch in channels:
@@ -479,7 +504,10 @@ def build_run(
     run_meta = {"kind": "measured", "format": fmt}
     run_meta.update(meta or {})
     run_meta["source_files"] = list(hashes)
-    run_meta["source_hashes"] = dict(hashes)
+    run_meta["source_hashes"] = {k: v for k, v in hashes.items() if v is not None}
+    pending = {k: list(_stat_key(Path(k))[1:]) for k, v in hashes.items() if v is None}
+    if pending:
+        run_meta["source_pending"] = pending
     rid = options.get("run_id") or run_id
     cfg = options.get("configuration") or configuration
     return Run(rid, channels, configuration=cfg, scalars=scalars, meta=run_meta)

@@ -209,6 +209,7 @@ def _encode_run(run: Run) -> dict[str, Any]:
     chans = []
     for ch in run:
         chans.append((ch, _to_json(dict(ch.meta), f"{where}, channel {ch.name!r} metadata")))
+    assemble.source_hashes(run)  # a store is provenance: take the digests a reader deferred
     return {
         "run": run,
         "meta": _to_json(run.meta, f"{where} metadata"),

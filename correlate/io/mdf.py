@@ -130,7 +130,6 @@ def read_mdf(path: str | Path, *, group: int | str | None = None, **options) -> 
         raise InputError("is a folder, not an MDF file", source=p, expected="an .mf4 file")
     if p.stat().st_size == 0:
         raise InputError("the file is empty", source=p, expected="an MDF file")
-    digest = assemble.hash_in_background(p)
     from asammdf import MDF
 
     logging.getLogger("asammdf").setLevel(logging.ERROR)
@@ -149,7 +148,7 @@ def read_mdf(path: str | Path, *, group: int | str | None = None, **options) -> 
         p.stem,
         channels,
         source=p,
-        hashes={str(p.resolve()): digest.result()},
+        hashes={str(p.resolve()): assemble.cached_digest(p)},
         options=opts,
         fmt="mdf",
         meta=collected.meta(),

@@ -303,7 +303,6 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
     if size == 0:
         raise InputError("the file is empty", source=p, expected="a TDMS file")
     _check_lead_in(p, size)
-    digest = assemble.hash_in_background(p)
     tdms = _open_tdms(p)
     groups = tdms.groups()
     if group is not None:
@@ -338,7 +337,7 @@ def read_tdms(path: str | Path, *, group: str | None = None, time_channel: str |
         run_id,
         channels,
         source=p,
-        hashes={str(p.resolve()): digest.result()},
+        hashes={str(p.resolve()): assemble.cached_digest(p)},
         options=opts,
         fmt="tdms",
         scalars=scalars,

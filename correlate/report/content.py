@@ -19,7 +19,7 @@ from typing import Any
 
 from ..campaign import Campaign
 from ..data import Run
-from ..io.assemble import sha256_file
+from ..io.assemble import sha256_file, source_hashes
 from ..reduce.features import drop_features
 from ..sim import EFFECTS
 
@@ -118,7 +118,7 @@ def provenance(campaign: Campaign | None, runs: Sequence[Run], settings: Mapping
         files.insert(0, {"run": "(manifest)", "path": man.name, "size": man.stat().st_size, "sha256": sha256_of(man)})
     else:
         for run in runs:
-            hashes = run.meta.get("source_hashes", {}) or {}
+            hashes = source_hashes(run)
             for src in run.meta.get("source_files", []) or []:
                 files.append(
                     {

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from correlate.errors import InputError, ParameterError
-from correlate.io import FORMATS, detect_format, hdf5, mme, read
+from correlate.io import FORMATS, assemble, detect_format, hdf5, mme, read, source_hashes
 from correlate.io.csv import write_csv
 
 FILES = {  # bundled file -> (format, relative quantisation of its numbers)
@@ -84,9 +86,25 @@ def test_bundled_files_match_the_analytic_test(test_data, generator, name):
         assert got.dt == pytest.approx(ch.dt, rel=1e-9)
         assert got.t0 == pytest.approx(ch.t0, rel=1e-9)
     assert run.scalars["impact_velocity"].value == pytest.approx(exact.scalars["impact_velocity"].value, rel=1e-8)
-    for path, digest in run.meta["source_hashes"].items():
-        assert os.path.isabs(path) and len(digest) == 64
-    assert run.meta["source_files"] == list(run.meta["source_hashes"])
+    digests = source_hashes(run)  # deferred by the TDMS and MDF readers, taken now
+    assert run.meta["source_files"] == list(digests) and "source_pending" not in run.meta
+    for path, digest in digests.items():
+        assert os.path.isabs(path)
+        data = Path(path).read_bytes()
+        # a sealed run store's digest covers its HDF5 data, after the user block that holds the seal
+        covered = data[hdf5.USERBLOCK_SIZE :] if _fmt == "hdf5" else data
+        assert digest == hashlib.sha256(covered).hexdigest()
+
+
+@pytest.mark.parametrize("name", ["a.tdms", "a.mf4"])
+def test_a_deferred_digest_is_never_that_of_other_bytes(tmp_path, drop_run, name):
+    """A file rewritten after it was read gets no digest: the bytes hashed would not be those read."""
+    assemble.clear_hash_cache()
+    copy = write_binary(tmp_path / name, drop_run)
+    run = read(copy)
+    assert str(copy.resolve()) in run.meta["source_pending"]
+    copy.write_bytes(copy.read_bytes() + b"\0")
+    assert source_hashes(run) == {str(copy.resolve()): assemble.CHANGED_SINCE_READ}
 
 
 def test_readers_agree_with_each_other(test_data):
@@ -110,10 +128,25 @@ def test_generator_reproduces_bundled_files(tmp_path, generator, test_data, dige
         assert digest(tmp_path / name) == digest(test_data / name), f"{name} is stale: rerun the generator"
 
 
-def test_reading_never_modifies_input(tmp_path, drop_run, digest):
+def write_binary(path: Path, run) -> Path:
+    """Channel P1 of ``run`` in a TDMS (npTDMS) or MDF4 (asammdf) file, by the suffix of ``path``."""
     from asammdf import MDF, Signal
     from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
+    p1 = run["P1"]
+    if path.suffix == ".tdms":
+        props = {"unit_string": "Pa", "wf_increment": p1.dt}
+        with TdmsWriter(path) as w:
+            w.write_segment([RootObject({}), GroupObject("g"), ChannelObject("g", "P1", p1.values, properties=props)])
+        return path
+    m = MDF()
+    m.append([Signal(p1.values, p1.time, name="P1", unit="Pa")])
+    m.save(path, overwrite=True)
+    m.close()
+    return path
+
+
+def test_reading_never_modifies_input(tmp_path, drop_run, digest):
     files = [
         write_csv(tmp_path / "a.csv", drop_run, units={"P1": "kPa"}),
         hdf5.write_runs(tmp_path / "a.h5", drop_run),
@@ -121,24 +154,7 @@ def test_reading_never_modifies_input(tmp_path, drop_run, digest):
         mme.write_mme(tmp_path / "a.zip", drop_run),
         mme.write_mme(tmp_path / "a.tar.gz", drop_run),
     ]
-    with TdmsWriter(tmp_path / "a.tdms") as w:
-        w.write_segment(
-            [
-                RootObject({}),
-                GroupObject("g"),
-                ChannelObject(
-                    "g",
-                    "P1",
-                    drop_run["P1"].values,
-                    properties={"unit_string": "Pa", "wf_increment": drop_run["P1"].dt},
-                ),
-            ]
-        )
-    m = MDF()
-    m.append([Signal(drop_run["P1"].values, drop_run["P1"].time, name="P1", unit="Pa")])
-    m.save(tmp_path / "a.mf4", overwrite=True)
-    m.close()
-    files += [tmp_path / "a.tdms", tmp_path / "a.mf4"]
+    files += [write_binary(tmp_path / "a.tdms", drop_run), write_binary(tmp_path / "a.mf4", drop_run)]
     stamps = {f: (digest(f), os.stat(f).st_mtime_ns) for f in files}
     listing = sorted(os.listdir(tmp_path))
     for f in files:
