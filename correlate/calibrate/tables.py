@@ -105,6 +105,10 @@ FREE = {
     "fabric_elasticity.k": dict(bounds=(0.0, 20.0), scale=0.5, unit="-"),
     "config.layout.orifice_area": dict(bounds=(1e-3, 1.0), scale=None, unit="m^2"),
     "config.layout.face_penetration": dict(bounds=(0.003, 0.1), scale=None, unit="m"),
+    # the lobes as contact markers: their radius sets how fast the ground patch grows with the stroke; the
+    # real bag's merged lobes flatten into one patch smaller than the sum of the spheres' caps.  Bounds
+    # relative to the preset's radius (the two scales differ by 0.38)
+    "config.layout.lobe_radius": dict(bounds=None, rel_bounds=(0.8, 1.2), scale=None, unit="m"),
 }
 #: Starting values of the effect parameters: the baseline model's (c_skin 200) or small (effects the
 #: baseline lacks start just on, since a least-squares step from the exact off value of a
@@ -291,15 +295,21 @@ def table_problem(table: int, *, free: list[str] | None = None, start: dict | No
 
     raw, _ = read_raw(preset)
     values = dict(START)
-    for key in ("orifice_area", "face_penetration"):
-        values[f"config.layout.{key}"] = float(get_path(raw, f"layout.{key}"))
+    preset_values = {}
+    for key in ("orifice_area", "face_penetration", "lobe_radius"):
+        preset_values[f"config.layout.{key}"] = values[f"config.layout.{key}"] = float(get_path(raw, f"layout.{key}"))
     values.update(start or {})
     params = []
     for name in FREE:
         spec = FREE[name]
         v = float(values[name])
         scale = spec["scale"] if spec["scale"] is not None else 0.3 * v
-        params.append(FitParameter(name, v, spec["bounds"], scale=scale, unit=spec["unit"], free=(name in free)))
+        bounds = spec["bounds"]
+        if bounds is None:  # relative to the preset's value
+            lo, hi = spec["rel_bounds"]
+            bounds = (lo * preset_values[name], hi * preset_values[name])
+            scale = 0.1 * preset_values[name]
+        params.append(FitParameter(name, v, bounds, scale=scale, unit=spec["unit"], free=(name in free)))
     measured = {rid: Run(rid, [], meta={"source": f"the JPL paper Table {table} TEST column"})}
     model = Model.named("pathfinder-baseline")
     predict = sim_predictor({rid: preset}, model, overrides={rid: test_conditions(table, path)})
@@ -461,4 +471,61 @@ def render_report(rep: dict) -> str:
             for k, v in rep["parameters"].items()
         )
     )
+    return "\n".join(lines)
+
+
+#: The four cross-validation directions: fit one table, predict the other of the same scale.
+DIRECTIONS = ((1, 2), (2, 1), (3, 4), (4, 3))
+
+
+def cross_validation(*, max_nfev: int | None = 40, path=None) -> dict:
+    """Every direction of :data:`DIRECTIONS`: :func:`pathfinder_report` of each and a summary.
+
+    Returns
+    -------
+    dict (JSON-serialisable)
+        ``reports``: the four :func:`pathfinder_report` results; ``summary``: one entry per direction
+        with the fitted and the predicted table's MAE [%] of the paper's analysis, our baseline and our
+        calibrated / predicted model; ``wall_time_s``.
+    """
+    import warnings
+
+    from ..errors import CorrelateWarning
+
+    t0 = time.perf_counter()
+    reports = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CorrelateWarning)  # the best values found are reported either way
+        for fit, pred in DIRECTIONS:
+            reports.append(pathfinder_report(fit, pred, max_nfev=max_nfev, path=path))
+    summary = [
+        {
+            "fit_table": r["fit_table"],
+            "predict_table": r["predict_table"],
+            "fit_mae_pct": r["fit"]["mae_pct"],
+            "predict_mae_pct": r["predict"]["mae_pct"],
+        }
+        for r in reports
+    ]
+    return {"reports": reports, "summary": summary, "wall_time_s": time.perf_counter() - t0}
+
+
+def render_cross_validation(cv: dict) -> str:
+    """Markdown of a :func:`cross_validation` result: the summary, then every direction's rows."""
+    lines = [
+        "| direction | fitted table: paper / baseline / calibrated MAE % | "
+        "predicted table: paper / baseline / predicted MAE % |",
+        "|---|---|---|",
+    ]
+    for s in cv["summary"]:
+        f, p = s["fit_mae_pct"], s["predict_mae_pct"]
+        lines.append(
+            f"| T{s['fit_table']} -> T{s['predict_table']} | {f['analysis']:.1f} / {f['baseline']:.1f} / "
+            f"**{f['calibrated']:.1f}** | {p['analysis']:.1f} / {p['baseline']:.1f} / **{p['predicted']:.1f}** |"
+        )
+    lines.append("")
+    lines.append(f"Four cross-validations in {cv['wall_time_s']:.1f} s.")
+    for rep in cv["reports"]:
+        lines += ["", f"### Fit Table {rep['fit_table']}, predict Table {rep['predict_table']}", ""]
+        lines.append(render_report(rep))
     return "\n".join(lines)

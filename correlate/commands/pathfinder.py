@@ -12,6 +12,8 @@ against the test column beside the paper's own analysis column, row by row.
 Examples:
   correlate pathfinder --fit 1 --predict 2      # 0.38 scale: flat -> oblique
   correlate pathfinder --fit 3 --predict 4      # flight system: bottom bag -> side bag
+  correlate pathfinder --all                    # the four cross-validations (1->2, 2->1, 3->4, 4->3):
+                                                # the tables of docs/pathfinder_calibration.md
 """
 
 
@@ -25,6 +27,11 @@ def add_arguments(p):
         help="free parameter (repeat; default correlate.calibrate.tables.FREE less the parameters the "
         "fitted table cannot identify, correlate.calibrate.tables.HELD)",
     )
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="run the four cross-validations (T1->T2, T2->T1, T3->T4, T4->T3) and print every table",
+    )
     p.add_argument("--max-nfev", type=int, default=40, help="most model evaluations of the fit")
     p.add_argument(
         "--tables",
@@ -34,12 +41,16 @@ def add_arguments(p):
 
 
 def run(args) -> dict:
-    from correlate.calibrate.tables import pathfinder_report
+    from correlate.calibrate.tables import cross_validation, pathfinder_report
 
+    if args.all:
+        return cross_validation(max_nfev=args.max_nfev, path=args.tables)
     return pathfinder_report(args.fit, args.predict, free=args.free, max_nfev=args.max_nfev, path=args.tables)
 
 
 def render(result: dict) -> str:
-    from correlate.calibrate.tables import render_report
+    from correlate.calibrate.tables import render_cross_validation, render_report
 
+    if "summary" in result:
+        return render_cross_validation(result)
     return render_report(result)

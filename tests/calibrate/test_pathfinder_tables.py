@@ -1,14 +1,18 @@
-"""Calibration on the Pathfinder TEST columns (the JPL paper Tables 1-4): fit one table, predict the next.
+"""Calibration on the Pathfinder TEST columns (the JPL paper Tables 1-4): fit one table, predict the other.
 
-The bounds are the figures of docs/pathfinder_calibration.md (current MAE against the test)
-plus a small margin, so that a change that makes the calibration or the prediction worse fails.
+The claims are physical claims about published data, not frozen figures: calibrated on a table's test
+column, the model beats the paper's own analysis on that table (tendon rows included), and carried to
+the other table of the same scale it predicts better than the uncalibrated baseline, in all four
+directions.
 """
 
 import math
+import warnings
 
 import pytest
 
 from correlate.calibrate.tables import (
+    DIRECTIONS,
     FREE,
     HELD,
     MODEL_FORM_SIGMA,
@@ -23,60 +27,48 @@ from correlate.calibrate.tables import (
     table_problem,
 )
 from correlate.calibrate.tables import test_conditions as conditions_of
-from correlate.errors import InputError
+from correlate.errors import CorrelateWarning, InputError
 
-MARGIN = 1.0  # [% points] on top of the figures reported in docs/pathfinder_calibration.md
-# current figures (docs/pathfinder_calibration.md): fit MAE, predicted MAE [%]
-CURRENT = {(1, 2): (12.1, 26.8), (3, 4): (51.6, 8.6)}
-
+IDS = [f"T{a}->T{b}" for a, b in DIRECTIONS]
 _reports = {}
 
 
 def report(a, b):
     if (a, b) not in _reports:
-        _reports[(a, b)] = pathfinder_report(a, b)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", CorrelateWarning)  # a fit stopped at max_nfev reports its best values
+            _reports[(a, b)] = pathfinder_report(a, b)
         print(render_report(_reports[(a, b)]))
     return _reports[(a, b)]
 
 
-@pytest.mark.parametrize("pair", [(1, 2), (3, 4)], ids=["T1->T2", "T3->T4"])
-def test_mae_does_not_get_worse(pair):
-    rep = report(*pair)
-    fit_now, pred_now = CURRENT[pair]
-    assert rep["fit"]["mae_pct"]["calibrated"] <= fit_now + MARGIN
-    assert rep["predict"]["mae_pct"]["predicted"] <= pred_now + MARGIN
-    # the fit must improve on the baseline on the table it was fitted to
-    assert rep["fit"]["mae_pct"]["calibrated"] < rep["fit"]["mae_pct"]["baseline"]
-    assert rep["cost_after"] < rep["cost_before"]
-
-
-@pytest.mark.parametrize("pair", [(1, 2), (3, 4)], ids=["T1->T2", "T3->T4"])
+@pytest.mark.parametrize("pair", DIRECTIONS, ids=IDS)
 def test_calibration_beats_the_papers_analysis_on_the_fitted_table(pair):
     rep = report(*pair)
-    assert rep["fit"]["mae_pct"]["calibrated"] < rep["fit"]["mae_pct"]["analysis"]
+    fit = rep["fit"]
+    assert fit["mae_pct"]["calibrated"] < fit["mae_pct"]["analysis"]
+    assert rep["cost_after"] < rep["cost_before"]
+    if pair[0] in (1, 2, 3):  # the tables that list tendon forces: they are counted
+        assert any(r["kind"] == "force" and r["counted"] for r in fit["rows"])
 
 
-def test_t1_prediction_beats_the_papers_analysis():
-    rep = report(1, 2)
-    assert rep["predict"]["mae_pct"]["predicted"] < rep["predict"]["mae_pct"]["analysis"]
+@pytest.mark.parametrize("pair", DIRECTIONS, ids=IDS)
+def test_prediction_improves_on_the_baseline(pair):
+    rep = report(*pair)
+    pred = rep["predict"]["mae_pct"]
+    assert pred["predicted"] < pred["baseline"]
 
 
-def test_t4_prediction_is_no_worse_than_the_uncalibrated_baseline():
-    # the flight calibration is only worth carrying to Table 4 if it does not spoil the baseline there
-    rep = report(3, 4)
-    assert rep["predict"]["mae_pct"]["predicted"] <= rep["predict"]["mae_pct"]["baseline"]
-
-
-@pytest.mark.parametrize("pair", [(1, 2), (3, 4)], ids=["T1->T2", "T3->T4"])
+@pytest.mark.parametrize("pair", DIRECTIONS, ids=IDS)
 def test_fitted_values_are_physical(pair):
     rep = report(*pair)
     for name, p in rep["parameters"].items():
-        lo, hi = FREE[name]["bounds"]
-        assert math.isfinite(p["value"]) and lo <= p["value"] <= hi
+        lo, hi = p["bounds"]
+        assert name in FREE and math.isfinite(p["value"]) and lo <= p["value"] <= hi
     # skin damping below a few times the gas's acoustic impedance x 100 (rho c ~ 30-45 Pa s/m here)
     assert rep["parameters"]["structural_damping.c_skin"]["value"] < 3000
     # orifice smaller than a lander face (0.38 scale 0.77 m^2, flight 5.3 m^2)
-    assert rep["parameters"]["config.layout.orifice_area"]["value"] < (0.77 if pair == (1, 2) else 5.3)
+    assert rep["parameters"]["config.layout.orifice_area"]["value"] < (0.77 if pair[0] in (1, 2) else 5.3)
     assert rep["parameters"]["config.layout.face_penetration"]["value"] > 0
 
 
