@@ -53,6 +53,11 @@ Free parameters (shared by the fit table and the predicted table):
   0.5 m^2 is doubtful); sets the impacted/side-bag pressure split.
 - ``config.layout.face_penetration`` [m]: how deep the lobes sit against the
   lander petals; sets the tendon preloads (the tables' initial tendon forces).
+- ``config.layout.lobe_radius`` [m], within 0.8-1.2 x the preset's: the lobes as
+  contact markers, i.e. how fast the ground patch grows with the stroke (the real
+  bag's merged lobes flatten into one patch smaller than the spheres' caps); what
+  Table 4's stroke and P1 peak, both too low together, ask for
+  (docs/pathfinder_calibration.md).
 
 Parameters a fit table cannot identify are held at the preset's value
 (:data:`HELD`): the Table 3 bottom drop loads the bottom bag's three orifices
