@@ -294,6 +294,7 @@ def _deploying_chamber(cfg: Config, bag, c: int, bodies: _Bodies, dp: dict) -> t
     dp["Vd"].append(d.volume_design)
     dp["Vf"].append(d.volume_folded)
     dp["damp"].append(d.damping)
+    dp["shape"].append(1 if d.shape == "dome" else 0)
     if d.tether_stiffness is not None:
         dp["tether"].append(d.tether_stiffness)
     elif bag.fabric is not None:
@@ -334,7 +335,7 @@ def _chambers(cfg: Config, bodies: _Bodies) -> tuple[dict, list, list, dict]:
     bag_index = {bag.name: i for i, bag in enumerate(cfg.bags)}
     lb_body, lb_local, lb_R, lb_ch, lb_bag = [], [], [], [], []
     ch_V0, ch_wall, ch_pref, ch_comp, ch_sigma, ch_len, ch_T0 = [], [], [], [], [], [], []
-    dp = {k: [] for k in ("chamber", "base", "front", "axis", "depth", "Vd", "Vf", "damp", "tether")}
+    dp = {k: [] for k in ("chamber", "base", "front", "axis", "depth", "Vd", "Vf", "damp", "tether", "shape")}
     for c, bag in enumerate(cfg.bags):
         for lobe in bag.lobes:
             lb_body.append(bodies.index[bag.body])
@@ -378,6 +379,7 @@ def _chambers(cfg: Config, bodies: _Bodies) -> tuple[dict, list, list, dict]:
         "dp_Vfold": _f(dp["Vf"]),
         "dp_damping": _f(dp["damp"]),
         "dp_tether": _f(dp["tether"]),
+        "dp_shape": _i(dp["shape"]),
     }
     return bag_index, lb_bag, ch_T0, fields
 

@@ -136,8 +136,10 @@ class Fabric(_Strict):
 
 
 class Deploy(_Strict):
-    """A bag that unfolds along an axis: V = V_fold + A_f s with A_f = (V_design - V_fold) / depth,
-    held at the design depth by the fabric (tension-only tether of stiffness E t 2 pi r / depth)."""
+    """A bag that unfolds along an axis, held at the design depth by the fabric (tension-only tether of
+    stiffness E t 2 pi r / depth).  ``shape = "prism"``: V = V_fold + A_f s with A_f = (V_design - V_fold) / depth;
+    ``"dome"``: V = V_fold + (V_design - V_fold) xi (2 - xi), xi = s / depth (the front area dV/ds falls from
+    2 A_f at the start to zero at the design depth, as the front of a pillow-shaped bag rounds out)."""
 
     base: str = "world"
     front: str
@@ -148,6 +150,7 @@ class Deploy(_Strict):
     front_mass_fraction: float = Field(0.5, gt=0, le=1)
     damping: float = Field(0.0, ge=0, description="mass-weighted damping of the front [1/s]")
     tether_stiffness: float | None = Field(None, gt=0, description="[N/m]; default from the fabric")
+    shape: Literal["prism", "dome"] = "prism"
 
     @model_validator(mode="after")
     def _check(self):

@@ -552,8 +552,17 @@ def stage_deployment(K, S):
             sd += (S.vb[bf, i] - S.vb[bb, i]) * K.dp_axis[j, i]
         # V = V_fold + A_f s: the front pushes out a prism of the bag's face area
         Af = (K.dp_Vdesign[j] - K.dp_Vfold[j]) / K.dp_depth[j]
-        S.Vg[c] += K.dp_Vfold[j] + Af * s  # ch_V0 is 0 for deploying chambers
-        dVds = Af
+        if K.dp_shape[j] == 1 and s > 0.0:
+            # dome: the front area falls to zero at the design depth (the bag rounds out), V = V_design beyond
+            xi = min(s / K.dp_depth[j], 1.0)
+            S.Vg[c] += K.dp_Vfold[j] + Af * K.dp_depth[j] * xi * (2.0 - xi)
+            dVds = 2.0 * Af * (1.0 - xi)
+        elif K.dp_shape[j] == 1:
+            S.Vg[c] += K.dp_Vfold[j] + 2.0 * Af * s  # folded deeper than the pack: the start slope continued
+            dVds = 2.0 * Af
+        else:
+            S.Vg[c] += K.dp_Vfold[j] + Af * s  # ch_V0 is 0 for deploying chambers
+            dVds = Af
         S.dVg[c] += dVds * sd
         S.dp_s[j] = s
         S.dp_sdot[j] = sd

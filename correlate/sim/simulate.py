@@ -41,7 +41,7 @@ _STATUS_TEXT = {
 def default_model(cfg: Config) -> Model:
     """The baseline model of a configuration: by its name's family, else the core model."""
     if cfg.name.startswith("afrl"):
-        return Model.named("afrl-baseline")
+        return Model.named("afrl-correlated")
     if cfg.name.startswith("pathfinder"):
         return Model.named("pathfinder-baseline")
     return Model.named("core")

@@ -101,6 +101,7 @@ KD_SPEC = (
     ("dp_Vfold", F1, "folded volume [m^3]"),
     ("dp_damping", F1, "mass-weighted damping [1/s]"),
     ("dp_tether", F1, "tether stiffness [N/m]"),
+    ("dp_shape", I1, "volume law: 0 prism, 1 dome"),
     # tendons
     ("td_m1", I1, "start marker"),
     ("td_m2", I1, "end marker"),

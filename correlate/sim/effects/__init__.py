@@ -3,13 +3,14 @@
 Built-in effects (each in the module named after its physics):
 
 - ``heat_loss`` (thermal), ``porosity_leak`` (leakage),
-- ``fabric_elasticity``, ``fabric_mass``, ``skin_compliance`` (fabric),
+- ``fabric_elasticity``, ``fabric_mass``, ``skin_compliance``, ``fabric_damping`` (fabric),
 - ``structural_damping`` (damping),
 - ``gas_inertia``, ``pressure_dependent_cd`` (gas_dynamics),
-- ``ground_friction`` (friction).
+- ``ground_friction`` (friction),
+- ``fold_resistance``, ``wall_patch`` (deployment).
 """
 
-from . import damping, fabric, friction, gas_dynamics, leakage, thermal  # noqa: F401  (register)
+from . import damping, deployment, fabric, friction, gas_dynamics, leakage, thermal  # noqa: F401  (register)
 
 #: name -> (description, [(effect, params), ...])
 NAMED_MODELS = {
@@ -22,7 +23,27 @@ NAMED_MODELS = {
         [("ground_friction", {}), ("structural_damping", {"zeta": 0.05, "c_skin": 200.0})],
     ),
     "afrl-baseline": (
-        "the AFRL report's control-volume model: adiabatic Wang-Nefske gas, elastic fabric of given mass",
-        [("fabric_elasticity", {}), ("fabric_mass", {})],
+        "the AFRL report's control-volume model: adiabatic Wang-Nefske gas, elastic fabric of given mass, a folded "
+        "bag that resists unfolding (fold resistance 40 kPa over 30 mm of front travel, chosen: pressure peak at "
+        "9-10 ms, the report's 8-10 ms) and a contact patch that spreads along a wall in 5 ms (chosen: wall force "
+        "peak at 30 ms, as in the report); docs/afrl_calibration.md",
+        [
+            ("fabric_elasticity", {}),
+            ("fabric_mass", {}),
+            ("fold_resistance", {"p_fold": 4.0e4, "s_fold": 0.03}),
+            ("wall_patch", {"tau": 0.005}),
+        ],
+    ),
+    "afrl-correlated": (
+        "afrl-baseline plus the stiffness-proportional damping of the fabric wrapped over the sphere (beta 0.1 s, "
+        "chosen: sphere rebound 7.9 m/s against the report's 7-8 m/s; the report damps its fabric material model); "
+        "docs/afrl_calibration.md",
+        [
+            ("fabric_elasticity", {}),
+            ("fabric_mass", {}),
+            ("fold_resistance", {"p_fold": 4.0e4, "s_fold": 0.03}),
+            ("wall_patch", {"tau": 0.005}),
+            ("fabric_damping", {"beta": 0.1}),
+        ],
     ),
 }

@@ -1,10 +1,11 @@
-"""Fabric effects: elasticity (volume compliance), mass at contact, skin compliance at tendon junctions."""
+"""Fabric effects: elasticity (volume compliance), mass at contact, skin compliance at tendon junctions,
+damping of the wrapped fabric."""
 
 from __future__ import annotations
 
 from numba import njit
 
-from ..kernel import apply_force
+from ..kernel import apply_contact_force, apply_force
 from ..model import Effect, Parameter, register_effect
 
 
@@ -104,6 +105,51 @@ class SkinCompliance(Effect):
     geometry = skin_geometry
 
 
+@njit(cache=True)
+def wrap_damping_forces(t, y, dy, K, S, P, po, so):
+    beta = P[po]
+    if beta == 0.0:
+        return
+    for k in range(K.cs_lobe.shape[0]):
+        A = S.cs_A[k]
+        if A == 0.0:
+            continue
+        s = K.cs_surf[k]
+        Cm = K.ch_compliance[K.lb_chamber[K.cs_lobe[k]]]
+        if S.cs_h[k] > K.sf_wrap_h[s] and K.sf_wrap_k[s] > 0.0 and Cm > 0.0:
+            # stiffness-proportional: the membrane's stiffness over the patch is A^2 / C_m
+            apply_contact_force(K, S, k, beta * A * A / Cm * S.cs_hdot[k])
+
+
+class FabricDamping(Effect):
+    """Stiffness-proportional damping of the fabric wrapped over a surface.
+
+    Where a surface has a wrapped skin (``wrap_depth``, ``wrap_stiffness``) and
+    has sunk beyond its wrap depth, the stretched fabric adds a force along the
+    contact normal proportional to the membrane's stiffness over the contact
+    patch, ``k_m = A^2 / C_m`` (``C_m = 3 V r (1 - nu) / (2 E t)``, the
+    membrane compliance of ``fabric_elasticity``)::
+
+        F_n += beta (A^2 / C_m) dh/dt      (h > wrap_depth)
+
+    the Rayleigh (stiffness-proportional) form of the damping the AFRL report
+    put in its fabric material model "to reduce the excessive distortions
+    caused by the large amounts of energy input to the bag".  Dissipates
+    ``F_n dh/dt >= 0``: lower rebound, slightly longer contact; a stiffer
+    fabric is damped more.  ``beta = 0`` is the model without it; contacts
+    without a wrapped skin (a wall) are not affected.
+    """
+
+    name = "fabric_damping"
+    source = "the AFRL report (damping in the fabric material model); stiffness-proportional form chosen"
+    equation = "F_n += beta A^2 / C_m dh/dt  (h > wrap_depth)"
+    parameters = (
+        Parameter("beta", "s", 0.1, (0.0, 10.0), 0.0, "linear", "damping time of the wrapped fabric (Rayleigh beta)"),
+    )
+    forces = wrap_damping_forces
+
+
 register_effect(FabricElasticity, builtin=True)
 register_effect(FabricMass, builtin=True)
 register_effect(SkinCompliance, builtin=True)
+register_effect(FabricDamping, builtin=True)
