@@ -41,12 +41,15 @@ from .campaign import Campaign, MeasuredValue
 from .data import Run
 from .diagnose import Diagnosis, diagnose, screen
 from .diagnose.diagnosis import _start_values
+from .discover import Discovery, effect_from_spec, reconstruct, spec_of
+from .discover import discover as _discover
+from .discover import library as _term_library
 from .errors import CorrelateError, InputError, SchemaError
 from .priors import Prior, check_parameter_exists, tied_scalar_prior
 from .reduce.pipeline import ReductionSettings, reduce_run
 from .reduce.sensors import PARAMETERS as SENSOR_PARAMETERS
 from .reduce.sensors import SensorModel
-from .sim import Model, load_config, simulate
+from .sim import EFFECTS, Model, load_config, simulate
 from .sim.config import Config, get_path, read_raw
 
 #: ``progress(done, total, message)`` as the loop reports it.
@@ -495,6 +498,8 @@ class Study:
             name = base or "pathfinder-baseline"
             return Model.named(name), [], name
         info = step.meta["model"]
+        for spec in info.get("discovered", {}).values():
+            effect_from_spec(spec)  # a discovered effect of an earlier session: registered again
         m = Model.named(info["base"])
         for eff in info.get("added", []):
             m = m.with_effect(eff)
@@ -525,12 +530,17 @@ class Study:
         (``name[run_id]``) for their run.  Held-out runs keep their own per-run
         overrides (a prediction, not a fit).
         """
-        overrides = {rid: self.manifest_overrides(rid) for rid in self.run_ids}
         last = self.ladder.last if self.campaign is not None else None
         if last is None or "model" not in last.meta:
-            return overrides
+            return {rid: self.manifest_overrides(rid) for rid in self.run_ids}
         values = dict(last.meta["model"].get("values", {}))
         values.update({k: d["value"] for k, d in last.parameters.items() if d.get("value") is not None})
+        return self._overrides_with(values)
+
+    def _overrides_with(self, values: Mapping[str, float]) -> dict[str, dict[str, float]]:
+        """Run id -> the manifest overrides updated with fitted ``config.*`` / ``sensor.*`` ``values``
+        (shared ones for every run, ``name[run_id]`` for its run)."""
+        overrides = {rid: self.manifest_overrides(rid) for rid in self.run_ids}
         for key, v in values.items():
             if not key.startswith(("config.", "sensor.")) or v is None:
                 continue
@@ -874,6 +884,11 @@ class Study:
             "sensors": list(setup.sensors),
             "values": {**{d["name"]: d["value"] for d in setup.model.parameters()}, **res.values},
         }
+        specs = {
+            e: s.discovered_spec for e in added if (s := EFFECTS.get(e)) is not None and hasattr(s, "discovered_spec")
+        }
+        if specs:
+            info["discovered"] = specs
         val = self.validation(setup.full, res, setup.held)
         meta: dict[str, Any] = {"model": info, "misfit": {"chi2_per_n": res.cost_after / res.n, "n": res.n}}
         if val is not None:
@@ -1065,6 +1080,50 @@ class Study:
                     rungs, f"adding {d.accepted} made the held-out runs worse: undone", self.ladder_summary()
                 )
         return LoopResult(rungs, f"stopped after {max_rungs} rungs", self.ladder_summary())
+
+    # --- discovery of a term the library lacks ------------------------------------------------------
+    def discover(self, *, terms: Sequence[str] = (), progress: Progress = None) -> Discovery:
+        """Discover the term the current model lacks from the residuals of its balances (docs/discovery.md).
+
+        The residuals are taken against the current model with the ladder's last fitted values (the
+        model is calibrated first, without a ladder step, when the ladder is empty), on the runs with
+        role ``fit``; held-out runs stay out.  ``terms`` extends the library (``"force: dp*A*h**2"``).
+        The ladder is not changed.
+        """
+        camp = self._campaign("discovery")
+        setup = self.setup()
+        last = self.ladder.last
+        if last is None or "model" not in last.meta:
+            values = dict(calibrate(setup.fit, progress=progress).values)
+        else:
+            values = dict(last.meta["model"].get("values", {}))
+            values.update({k: d["value"] for k, d in last.parameters.items() if d.get("value") is not None})
+        model = setup.model
+        effect_values = {k: v for k, v in values.items() if "[" not in k and model.has(k.partition(".")[0])}
+        if effect_values:
+            model = model.with_params(**effect_values)
+        overrides = self._overrides_with(values)
+        fit_ids, _ = self.roles(self.run_ids)
+        raw = {r.id: r for r in self.raw_runs}
+        window = tuple(self.settings.window) if self.settings.window else None
+        trajectories = []
+        for rid in fit_ids:
+            config = self.configurations.get(rid)
+            if config is None:
+                raise self.config_errors[rid]
+            files = raw[rid].meta.get("source_files") or [str(camp.manifest_path)]
+            trajectories.append(
+                reconstruct(config, model, overrides[rid], self.measured[rid], raw[rid], window, source=str(files[0]))
+            )
+        lib = _term_library(self.configurations.get(fit_ids[0]) if fit_ids else None, terms, source="--term")
+        return _discover(trajectories, lib, campaign=self.name, model=model.name)
+
+    def add_discovered(self, discovery: Discovery, *, name: str | None = None, progress: Progress = None) -> StepResult:
+        """Make the terms a discovery found an effect (:mod:`correlate.discover.effect`), add it to the
+        current model, recalibrate with its coefficients free and record a ladder step (validated on
+        the held-out runs like any rung)."""
+        effect = effect_from_spec(spec_of(discovery, name))
+        return self.add_effect(effect.name, progress=progress)
 
     def undo(self, index: int) -> int:
         """Go back to ladder step ``index`` by adding a new step that restores its model.

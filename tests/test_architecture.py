@@ -19,7 +19,7 @@ LAYERS = [
     {"io", "reduce"},
     {"sim", "metrics"},
     {"calibrate"},
-    {"diagnose"},
+    {"diagnose", "discover"},
     {"campaign", "priors", "study"},
     {"sweep", "plots", "report", "api"},
     {"app", "commands", "cli"},
