@@ -93,7 +93,7 @@ class BalanceResult:
             "share_explained_held_out": f.cv_share,
             "chi2_held_out": f.cv_chi2,
             "chi2_held_out_without": f.cv_null,
-            "gain_required": required_gain(f.cv_null, max(len(f.support), 1)),
+            "gain_required": required_gain(f.cv_null, max(len(f.support), 1), f.n),
             "runs": {r: {"chi2": m, "chi2_without": z} for r, (m, z) in f.cv_runs.items()},
             "threshold": f.threshold,
             "n": f.n,

@@ -10,20 +10,23 @@ Sequentially thresholded least squares (STLSQ, Brunton, Proctor and Kutz,
 nonlinear dynamical systems", PNAS 2016; PySINDy's :class:`pysindy.STLSQ`)
 keeps the terms whose scaled coefficient exceeds the threshold.
 
-The threshold is chosen by leave-one-run-out cross-validation: for each
-threshold of a grid (from the largest scaled least-squares coefficient down to
-:data:`MIN_THRESHOLD`), fit on all runs but one and score the weighted squared
-error of the run left out; the threshold with the lowest total is taken, a
-sparser model preferred unless a denser one is better by more than
-:data:`MIN_GAIN` chi-square per term.  The result is a discovery only when it
+The threshold is chosen by leave-one-run-out cross-validation: each support
+STLSQ gives on a grid of thresholds (from the largest scaled least-squares
+coefficient down to :data:`MIN_THRESHOLD`), and every subset of one or two
+terms (collinear terms can make STLSQ jump past a one-term model), is fitted
+on all runs but one and scored by the weighted squared error of the run left
+out; the best support of each size is kept, and a denser one is preferred only
+when it lowers the held-out total by more than :data:`MIN_GAIN` chi-square per
+extra term.  The result is a discovery only when it
 predicts *every* held-out run better than no term at all and the total
-held-out chi-square falls by more than :func:`required_gain`: a fit to one
-run, or a gain the noise could give, is not.
+held-out chi-square falls by more than :func:`required_gain` (at least the
+number of bumps): a fit to one run, or a gain the noise could give, is not.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import warnings
 
 import numpy as np
@@ -37,11 +40,14 @@ MIN_GAIN = 9.0  # held-out chi-square a denser model must gain per extra term (3
 RIDGE = 1e-6  # STLSQ ridge on the unit-norm columns (collinear terms stay finite)
 
 
-def required_gain(null_chi2: float, n_terms: int) -> float:
-    """Held-out chi-square a discovery must remove: 25 for its first term, 9 for each further one,
-    and at least 2 % of the chi-square without any term (a term the noise model misses cannot
-    make a discovery of an effect that carries less)."""
-    return max(25.0 + MIN_GAIN * max(n_terms - 1, 0), 0.02 * null_chi2)
+def required_gain(null_chi2: float, n_terms: int, n_bumps: int = 0) -> float:
+    """Held-out chi-square a discovery must remove.
+
+    At least 25 for its first term and 9 for each further one (3 and 5 sigma), 2 % of the chi-square
+    without any term, and the number of bumps: a misfit of the noise's own size in every bump (a noise
+    level misjudged by the channel estimate, the bumps' overlap) is not a discovery.
+    """
+    return max(25.0 + MIN_GAIN * max(n_terms - 1, 0), 0.02 * null_chi2, float(n_bumps))
 
 
 @dataclasses.dataclass
@@ -90,7 +96,7 @@ class Fit:
         if not self.support:
             return False
         every = all(m < z for m, z in self.cv_runs.values())
-        return every and (self.cv_null - self.cv_chi2) > required_gain(self.cv_null, len(self.support))
+        return every and (self.cv_null - self.cv_chi2) > required_gain(self.cv_null, len(self.support), self.n)
 
     @property
     def share(self) -> float:
@@ -120,15 +126,18 @@ def _weighted(balance: Balance) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return X / norms, balance.residual * w, norms
 
 
-def _cv(X, y, runs, threshold) -> tuple[float, dict, int]:
+def _cv_support(X, y, runs, support) -> tuple[float, dict]:
+    """Held-out chi-square of least squares on ``support``, each run left out in turn."""
     per = {}
-    sizes = []
     for r in np.unique(runs):
         held = runs == r
-        xi = _stlsq(X[~held], y[~held], threshold)
-        sizes.append(int(np.count_nonzero(xi)))
-        per[str(r)] = (float(np.sum((y[held] - X[held] @ xi) ** 2)), float(np.sum(y[held] ** 2)))
-    return sum(m for m, _ in per.values()), per, int(np.median(sizes))
+        if support:
+            beta, *_ = np.linalg.lstsq(X[~held][:, support], y[~held], rcond=None)
+            pred = X[held][:, support] @ beta
+        else:
+            pred = 0.0
+        per[str(r)] = (float(np.sum((y[held] - pred) ** 2)), float(np.sum(y[held] ** 2)))
+    return sum(m for m, _ in per.values()), per
 
 
 def _thresholds(X, y) -> np.ndarray:
@@ -137,14 +146,32 @@ def _thresholds(X, y) -> np.ndarray:
     return np.geomspace(top, MIN_THRESHOLD, N_THRESHOLDS)
 
 
+def candidate_supports(X, y) -> dict[tuple[int, ...], float]:
+    """Supports to cross-validate: every STLSQ support along the threshold grid (support -> the largest
+    threshold giving it) and every subset of one or two terms (threshold ``nan``): collinear terms can
+    make STLSQ jump past the one-term model the data hold."""
+    out: dict[tuple[int, ...], float] = {(): np.inf}
+    for lam in _thresholds(X, y):
+        sup = tuple(int(j) for j in np.flatnonzero(_stlsq(X, y, lam)))
+        out.setdefault(sup, float(lam))
+    m = X.shape[1]
+    for size in (1, 2):
+        for sup in itertools.combinations(range(m), size):
+            out.setdefault(sup, np.nan)
+    return out
+
+
 def _choose(path) -> int:
-    """Index of the chosen threshold: start from no term, go denser while each step gains enough."""
-    best = 0
-    for i in range(1, len(path)):
-        _, size, cv, _ = path[i]
-        _, bsize, bcv, _ = path[best]
-        denser_and_better = size > bsize and bcv - cv > MIN_GAIN * (size - bsize)
-        if denser_and_better or (size <= bsize and cv < bcv):
+    """Index of the chosen support: the best of each size, from no term up, a denser one taken only
+    when it lowers the held-out chi-square by more than MIN_GAIN per extra term."""
+    best_of: dict[int, int] = {}
+    for i, (_, sup, cv, _) in enumerate(path):
+        if len(sup) not in best_of or cv < path[best_of[len(sup)]][2]:
+            best_of[len(sup)] = i
+    best = best_of[0]
+    for size in sorted(best_of):
+        i = best_of[size]
+        if path[best][2] - path[i][2] > MIN_GAIN * (size - len(path[best][1])):
             best = i
     return best
 
@@ -153,17 +180,14 @@ def fit_balance(balance: Balance) -> Fit:
     """The sparse, cross-validated fit of one balance (module docstring)."""
     X, y, norms = _weighted(balance)
     runs = balance.runs
-    null_runs = {str(r): float(np.sum(y[runs == r] ** 2)) for r in np.unique(runs)}
-    cv_null = sum(null_runs.values())
-    path = [(np.inf, 0, cv_null, {r: (z, z) for r, z in null_runs.items()})]
-    if len(null_runs) >= 2:
-        for lam in _thresholds(X, y):
-            cv, per, size = _cv(X, y, runs, lam)
-            path.append((float(lam), size, cv, per))
-    i = _choose(path)
-    lam, _, cv, per = path[i]
-    xi = _stlsq(X, y, lam) if np.isfinite(lam) else np.zeros(X.shape[1])
-    support = [int(j) for j in np.flatnonzero(xi)]
+    path = []
+    supports = candidate_supports(X, y) if len(np.unique(runs)) >= 2 else {(): np.inf}
+    for sup, lam in supports.items():
+        cv, per = _cv_support(X, y, runs, list(sup))
+        path.append((lam, sup, cv, per))
+    lam, sup, cv, per = path[_choose(path)]
+    cv_null = path[0][2]
+    support = list(sup)
     coef = np.zeros(X.shape[1])
     cov = np.zeros((len(support), len(support)))
     jack = np.zeros(len(support))
@@ -189,7 +213,7 @@ def fit_balance(balance: Balance) -> Fit:
         chi2,
         float(np.sum(y**2)),
         len(y),
-        [(float(p[0]), p[1], float(p[2])) for p in path],
+        [(float(p[0]), len(p[1]), float(p[2])) for p in path if np.isfinite(p[0]) or not p[1]],
     )
 
 

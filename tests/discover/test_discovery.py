@@ -1,0 +1,89 @@
+"""Discovery on proof campaigns: nothing on a null campaign, the library form of an in-library effect,
+the right state dependence of an out-of-library one and the error it removes, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import H_TRUE, KAPPA
+
+from correlate.errors import InputError, SchemaError
+from correlate.study import Study
+
+
+def test_null_campaign_reports_nothing(null_campaign):
+    d = Study.open(null_campaign).discover()
+    assert d.verdict == "not_in_library"
+    assert not d.found
+    assert "not expressible in the library" in str(d)
+    json.dumps(d.to_dict())  # plain data for the report
+
+
+def test_in_library_heat_loss_gives_the_library_form(heat_campaign):
+    d = Study.open(heat_campaign).discover()
+    found = [f for _, f in d.found]
+    assert found, str(d)
+    top = found[0]
+    assert (top.term.kind, top.term.text) == ("heat", "A_wall*dT")
+    assert top.share > 0.9
+    # the truth's coefficient (library heat_loss: dU/dt -= h A_wall (T - T_amb)) within 3 sigma and 15 %
+    assert abs(top.coefficient + H_TRUE) < max(3 * top.uncertainty, 0.15 * H_TRUE), str(d)
+    assert "heat_loss" in d.summary
+    assert not any(b.significant for b in d.balances if b.balance.kind == "force")
+
+
+def test_growing_patch_right_state_dependence_and_error_falls(patch_campaign):
+    study = Study.open(patch_campaign)
+    d = study.discover()
+    force = next(b for b in d.balances if b.balance.kind == "force")
+    assert force.significant, str(d)
+    # the truth F = kappa dp A h / R: the terms carrying it have dp, A and h; spurious ones < 10 %
+    truthy = sum(f.share for f in force.found if {"dp", "A", "h"} <= set(f.term.free_symbols))
+    assert truthy > 0.9, str(d)
+    main = force.found[0]
+    if main.term.text == "A*dp*h":
+        # the configuration's lobe radius R = 0.30 m: coefficient kappa / R
+        assert main.coefficient == pytest.approx(KAPPA / 0.30, rel=0.05)
+    # independent check along the measured trajectory: the discovered force against the truth formula
+    for tr in d.trajectories:
+        f = tr.fields
+        truth_force = KAPPA * (f["pf"][:, 0] - 1.0e5) * f["cs_A"][:, 0] * f["cs_h"][:, 0] / 0.30
+        # the balance is along the impact axis (down): the contact pushes the plate up, against it
+        found_force = -(force.balance.strong[tr.run_id][2] @ _coefficients(force))
+        peak = np.max(np.abs(truth_force))
+        assert np.max(np.abs(found_force - truth_force)) < 0.1 * peak
+    assert "contact patch is larger than the spherical cap" in d.summary
+    base = study.calibrate()
+    step = study.add_discovered(d)
+    assert step.calibration.cost_after < 0.5 * base.calibration.cost_after
+    assert step.validated is True
+    assert step.validation.summary["sse"] < base.validation.summary["sse"]
+    # the rung survives a new session: the ladder rebuilds the discovered effect from its spec
+    again = Study.open(patch_campaign)
+    assert again.model.has(step.step.effects[-1])
+
+
+def _coefficients(result):
+    return np.array([next((f.coefficient for f in result.found if f.term is t), 0.0) for t in result.balance.terms])
+
+
+def test_missing_pressure_channel_is_a_one_line_error(tmp_path):
+    import truth
+
+    from correlate.sim import Model
+
+    folder = truth.write_campaign(tmp_path / "nop", Model.named("core"), drop={"drop02": ("P1",)})
+    with pytest.raises(InputError) as exc:
+        Study.open(folder).discover()
+    msg = str(exc.value)
+    assert "\n" not in msg
+    assert "drop02.csv" in msg and "channel 'P1'" in msg
+
+
+def test_user_term_that_does_not_parse(null_campaign):
+    with pytest.raises(SchemaError) as exc:
+        Study.open(null_campaign).discover(terms=["force: dp*A*(h"])
+    msg = str(exc.value)
+    assert "\n" not in msg and "--term" in msg and "dp*A*(h" in msg
