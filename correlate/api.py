@@ -126,6 +126,27 @@ def diagnose_campaign(
     return study.diagnose(free=free, channels=channels, stride=stride, progress=progress).to_dict()
 
 
+def discover_campaign(
+    path: str | Path,
+    *,
+    terms: tuple[str, ...] | list[str] = (),
+    add: bool = False,
+    name: str | None = None,
+    store: str | Path | None = None,
+    progress: Progress = None,
+) -> dict:
+    """Discover the term the current model lacks (:meth:`Study.discover`); with ``add``, make it an
+    effect, recalibrate and add a ladder step (:meth:`Study.add_discovered`)."""
+    study = Study.open(path, store=store)
+    found = study.discover(terms=terms, progress=progress)
+    out = {**found.to_dict(), "report": str(found)}
+    if add and found.verdict == "found":
+        step = study.add_discovered(found, name=name, progress=progress)
+        out["added"] = step.to_dict()
+        out["report"] += "\n" + str(step)
+    return out
+
+
 def add_effect(
     path: str | Path,
     effect: str,

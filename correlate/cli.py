@@ -38,6 +38,7 @@ COMMAND_MODULES = [
     "compare",
     "calibrate",
     "diagnose",
+    "discover",
     "add_effect",
     "loop",
     "ladder",

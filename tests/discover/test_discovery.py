@@ -87,3 +87,14 @@ def test_user_term_that_does_not_parse(null_campaign):
         Study.open(null_campaign).discover(terms=["force: dp*A*(h"])
     msg = str(exc.value)
     assert "\n" not in msg and "--term" in msg and "dp*A*(h" in msg
+
+
+def test_cli_discover_bad_term_and_json(null_campaign, capsys):
+    from correlate.cli import main
+
+    assert main(["discover", str(null_campaign), "--term", "heat: A_wall*dT**"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--term" in err[0] and "A_wall*dT**" in err[0]
+    assert main(["discover", str(null_campaign), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["verdict"] == "not_in_library"
