@@ -36,6 +36,7 @@ pages = [
 with st.sidebar:
     st.markdown("**correlate** test-analysis correlation")
     camp_path = st.session_state.get(state.CAMPAIGN)
-    st.caption(f"Campaign: {Path(camp_path).name}" if camp_path else "No campaign open")
+    name = st.session_state.get(state.CAMPAIGN_NAME) or (Path(camp_path).name if camp_path else None)
+    st.caption(f"Campaign: {name}" if camp_path else "No campaign open")
 
 st.navigation(pages).run()

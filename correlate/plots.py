@@ -18,7 +18,6 @@ here so that hover labels and titles cannot carry HTML.
 from __future__ import annotations
 
 import html
-import itertools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
@@ -86,6 +85,28 @@ def _window_ms(window: Sequence[float] | None) -> list[float] | None:
 #: Most points a trace is drawn with (longer traces are decimated for display, peaks kept).
 MAX_POINTS = 4000
 
+#: Largest distance, as a fraction of a trace's range, between a drawn (decimated) trace and any
+#: sample of the full record: 0.2 % is under one pixel of a 400-pixel-high plot.
+DRAW_TOLERANCE = 0.002
+
+#: Bucket minima and maxima a decimated trace starts from (refined until within :data:`DRAW_TOLERANCE`).
+MIN_POINTS = 64
+
+
+def _minmax_indices(y: np.ndarray, max_points: int) -> np.ndarray:
+    """Indices of each bucket's min and max (about ``max_points`` of them) and of both ends."""
+    n = y.size
+    buckets = max(1, max_points // 2)
+    size = -(-n // buckets)  # equal buckets (the last one padded), so that one reshape finds them all
+    buckets = -(-n // size)
+    pad = buckets * size - n
+    fin = np.isfinite(y)
+    lo_y = np.concatenate([np.where(fin, y, np.inf), np.full(pad, np.inf)]).reshape(buckets, size)
+    hi_y = np.concatenate([np.where(fin, y, -np.inf), np.full(pad, -np.inf)]).reshape(buckets, size)
+    start = np.arange(buckets) * size
+    idx = np.concatenate([start + np.argmin(lo_y, axis=1), start + np.argmax(hi_y, axis=1), [0, n - 1]])
+    return np.unique(np.clip(idx, 0, n - 1))
+
 
 def decimate(t, y, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
     """A long trace cut to at most ``max_points`` points for drawing, keeping each bucket's min and max.
@@ -95,31 +116,70 @@ def decimate(t, y, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray
     """
     t = np.asarray(t, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    n = y.size
-    if n <= max_points or max_points < 4:
+    if y.size <= max_points or max_points < 4:
         return t, y
-    buckets = max_points // 2
-    edges = np.linspace(0, n, buckets + 1).astype(int)
-    idx = []
-    for a, b in itertools.pairwise(edges):
-        if b <= a:
-            continue
-        seg = y[a:b]
-        fin = np.isfinite(seg)
-        if not fin.any():
-            idx.append(a)
-            continue
-        lo = a + int(np.nanargmin(seg))
-        hi = a + int(np.nanargmax(seg))
-        idx.extend(sorted({lo, hi}))
-    keep = np.unique(np.asarray(idx + [0, n - 1]))
+    keep = _minmax_indices(y, max_points)
     return t[keep], y[keep]
 
 
+def drawing_error(t, y, td, yd) -> float:
+    """Largest |drawn - sample| over the record: the decimated trace ``(td, yd)``, joined by
+    straight lines as plotly draws it, against every sample ``(t, y)``."""
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if y.size == 0:
+        return 0.0
+    return float(np.max(np.abs(np.interp(t, np.asarray(td, float), np.asarray(yd, float)) - y)))
+
+
+def _worst_of_each_run(bad: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """Index of the largest error in every run of consecutive ``bad`` samples."""
+    idx = np.flatnonzero(bad)
+    new_run = np.r_[True, np.diff(idx) > 1]
+    run_id = np.cumsum(new_run) - 1
+    order = np.lexsort((-err[idx], run_id))  # by run, worst first
+    first = np.r_[True, np.diff(run_id[order]) > 0]
+    return idx[order][first]
+
+
+def decimate_within(t, y, tolerance: float = DRAW_TOLERANCE) -> tuple[np.ndarray, np.ndarray, float]:
+    """The points that draw a trace within ``tolerance`` x its range of every sample.
+
+    Starts from :data:`MIN_POINTS` bucket minima and maxima (peaks kept), then adds, in every
+    stretch of samples the straight lines miss by more than the bound, the sample they miss most,
+    until none is missed (a parallel Ramer-Douglas-Peucker refinement on the vertical distance).
+    A noisy record keeps more points, a smooth one few; the bound always holds.
+
+    Returns
+    -------
+    t, y : numpy.ndarray
+        The points to draw.
+    error : float
+        The largest distance from the drawn trace to a sample, as a fraction of the range.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    n = y.size
+    if n <= MIN_POINTS or not np.isfinite(y).all() or not np.all(np.diff(t) > 0):
+        return t, y, 0.0  # short, gapped or unordered records are drawn as they are
+    span = float(np.ptp(y))
+    if span == 0.0:
+        return t[[0, -1]], y[[0, -1]], 0.0
+    limit = tolerance * span
+    keep = _minmax_indices(y, MIN_POINTS)
+    while True:
+        err = np.abs(np.interp(t, t[keep], y[keep]) - y)
+        bad = err > limit
+        if not bad.any():
+            return t[keep], y[keep], float(err.max()) / span
+        keep = np.union1d(keep, _worst_of_each_run(bad, err))
+
+
 def _xy(t, y):
-    """Time [ms] and values, decimated for drawing, as float32 (7 significant digits are plenty
-    for a curve on a screen, and halve the size of the figure's JSON in the report)."""
-    td, yd = decimate(t, y)
+    """Time [ms] and values, decimated for drawing within :data:`DRAW_TOLERANCE` of every sample,
+    as float32 (7 significant digits are plenty for a curve on a screen, and halve the size of the
+    figure's JSON in the report)."""
+    td, yd, _ = decimate_within(t, y)
     return time_ms(td).astype(np.float32), yd.astype(np.float32)
 
 

@@ -28,6 +28,9 @@ CAMPAIGN = "campaign_path"
 SETTINGS = "settings"
 WINDOW = "window_ms"
 SESSION = "workspace_id"
+#: The campaign's name (manifest) for the sidebar caption; a message shown once after an Open.
+CAMPAIGN_NAME = "campaign_name"
+FLASH = "flash"
 
 
 def repo_root() -> Path:
@@ -73,10 +76,31 @@ def open_campaign(path: str | Path) -> Campaign:
     """Validate and open a campaign; resets the settings to its manifest's."""
     camp = Campaign.load(path)
     st.session_state[CAMPAIGN] = str(camp.root)
+    st.session_state[CAMPAIGN_NAME] = camp.name
     st.session_state[SETTINGS] = dict(camp.reduction_settings)
     st.session_state.pop("diagnosis", None)
     st.session_state.pop("last_action", None)
     return camp
+
+
+def opened(message: str) -> None:
+    """After an Open: keep ``message`` for the page and rerun, so that the sidebar (drawn before the
+    page) names the campaign just opened."""
+    st.session_state[FLASH] = message
+    st.rerun()
+
+
+def same_folder(a: str | Path | None, b: str | Path | None) -> bool:
+    """Whether two folder names are the same folder (relative, absolute, through links)."""
+    if not a or not b:
+        return False
+    return Path(a).resolve() == Path(b).resolve()
+
+
+def bundled_index(camps: dict[str, Path]) -> int:
+    """Index of the open campaign among the bundled ones (0 when it is not one of them)."""
+    current = st.session_state.get(CAMPAIGN)
+    return next((i for i, p in enumerate(camps.values()) if same_folder(p, current)), 0)
 
 
 def current_campaign() -> Campaign | None:

@@ -10,7 +10,7 @@ import streamlit as st
 from ..data import Run
 from ..errors import CorrelateError
 from ..report.content import NotAvailable, Table
-from . import state
+from . import state, uploads
 
 #: Background colours of table cells by their CSS class (as in the report).
 CELL_COLOURS = {"ok": "#dff0d8", "warn": "#fcf3cf", "bad": "#f8d7da"}
@@ -36,7 +36,7 @@ def user_errors(what: str | None = None):
         yield g
     except CorrelateError as exc:
         g.ok = False
-        st.error(f"error: {exc.message}")
+        st.error(f"error: {uploads.scrub_paths(exc.message)}")
     except NotAvailable as exc:
         g.ok = False
         st.info(f"{what or exc.what.capitalize()}: not available yet. {exc.reason}.")
@@ -129,3 +129,37 @@ def window_control(runs: Sequence[Run]):
 
 def plot(fig, *, key: str | None = None):
     st.plotly_chart(fig, key=key, config={"displaylogo": False})
+
+
+def session_diagnosis(model_key: str) -> dict | None:
+    """The session's last diagnosis when it was made for the current model (``model_key``), else None."""
+    held = st.session_state.get(state.DIAGNOSIS)
+    if held and held.get("model_key") == model_key:
+        return held["result"]
+    return None
+
+
+def verdict_banner(an, model_key: str) -> dict | None:
+    """The one verdict (:func:`correlate.report.verdict.combine`) at the top of a page, coloured by
+    its outcome; the same sentence as every other page and the report."""
+    with user_errors("Verdict") as g:
+        v = an.verdict(session_diagnosis(model_key))
+    if not g.ok:
+        return None
+    # st.error is kept for user errors: a failing model is a warning, not a fault of the page
+    show = {"pass": st.success, "fail": st.warning}.get(v["css"], st.info)
+    show(f"Verdict: {v['text']}")
+    return v
+
+
+def error_caption(an) -> None:
+    """What "error" means on this page: the runs and channels the weighted SSE covers."""
+    scope = an.error_scope()
+    if scope is not None:
+        st.caption(scope["text"].capitalize() + ".")
+
+
+def next_step(text: str, page: str, label: str) -> None:
+    """A next-step hint with a link to the page that takes it."""
+    st.info(f"Next step: {text}")
+    st.page_link(state.PAGES[page], label=label)

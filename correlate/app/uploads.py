@@ -228,3 +228,76 @@ def _unzip(data: bytes, dest: Path, original: str) -> Path:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return dest
+
+
+# --- a campaign from uploads ----------------------------------------------------------------
+def scrub_paths(text: str) -> str:
+    """A message without the server's workspace folders: ``/tmp/ws/<session>/upload-3/drop01.csv``
+    becomes ``drop01.csv`` (the user's own file name), whatever the session id."""
+    for root in {str(workspace_root()), str(workspace_root().resolve())}:
+        text = re.sub(re.escape(root) + r"(?:[/\\][^/\\\s:'\"]+)*[/\\]", "", text)
+        text = text.replace(root, "the workspace")
+    return text
+
+
+def _generated_manifest(written: list[Path], configuration: str | None) -> dict:
+    """A manifest of one run per uploaded data file (the configuration typed in the page, if any)."""
+    from ..errors import InputError
+
+    data = [p for p in written if p.suffix.lower() != ".toml"]  # a .toml is a configuration
+    if not data:
+        raise InputError("no data file among the uploads", expected="at least one lab file")
+    stems = [p.stem for p in data]
+    name = "uploaded " + ", ".join(stems[:3]) + (f" (+{len(stems) - 3})" if len(stems) > 3 else "")
+    return {
+        "campaign": {"name": name},
+        "run": [
+            {"id": safe_name(p.stem), "files": [p.name], **({"configuration": configuration} if configuration else {})}
+            for p in data
+        ],
+    }
+
+
+def stage_campaign(files: Iterable[tuple[str, bytes]], workspace: Path, configuration: str | None = None):
+    """Write uploads into a new folder of the workspace and read the campaign they make, completely.
+
+    The folder is new for every upload (``upload-<n>``), so the campaign that is open (an earlier
+    upload included) is never touched; a manifest is generated when none was uploaded (one run
+    per data file).  Every run is read before the campaign is returned: a file that does not read
+    fails here, the folder is removed, and the caller keeps the campaign it had.
+
+    Returns
+    -------
+    Campaign
+        The staged campaign, every file read once.
+    """
+    import shutil
+
+    import tomli_w
+
+    from ..campaign import MANIFEST_NAME, Campaign
+
+    workspace = Path(workspace)
+    n = 1 + max((int(p.name.split("-")[1]) for p in workspace.glob("upload-*") if p.name[7:].isdigit()), default=0)
+    folder = workspace / f"upload-{n}"
+    try:
+        written = save_uploads(files, folder)
+        manifest = folder / MANIFEST_NAME
+        if not manifest.exists():
+            manifest.write_text(tomli_w.dumps(_generated_manifest(written, configuration)))
+        camp = Campaign.load(folder)
+        camp.measured_runs()  # read completely now: a bad file must not replace the open campaign
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return camp
+
+
+def forget_uploads(workspace: Path, keep: Path | None) -> None:
+    """Remove the workspace's earlier upload folders, all but ``keep`` (the open campaign's)."""
+    import shutil
+
+    keep_r = Path(keep).resolve() if keep is not None else None
+    for p in Path(workspace).glob("upload*"):
+        if p.is_dir() and p.resolve() != keep_r:
+            shutil.rmtree(p, ignore_errors=True)

@@ -19,7 +19,9 @@ from ..data import Run
 from ..errors import CorrelateError
 from ..metrics import grade
 from ..study import Study
-from .content import NotAvailable, effect_library, table_from_rows
+from . import verdict as verdict_mod
+from .content import NotAvailable, config_unit, effect_library, table_from_rows
+from .content import fmt as content_fmt
 
 
 class StudyView:
@@ -135,24 +137,25 @@ class StudyView:
         metric = "iso_rating" if "iso_rating" in m.columns else m.columns[0]
         return m, metric
 
-    def verdict(self) -> dict[str, Any]:
-        """How many Tables 1-4 responses lie within tolerance, from the Comparison flags."""
+    def verdict(self, diagnosis: dict | None = None) -> dict[str, Any]:
+        """The one verdict (:func:`correlate.report.verdict.combine`): peak tolerances, per-phase
+        ISO/TS 18571 grades and the diagnosis of this model (None: not made yet)."""
         comps = self.comparisons()
-        rows = [(rid, r) for rid, c in comps.items() for r in c.rows]
-        out = [(rid, r) for rid, r in rows if not r.within]
-        text = f"{len(rows) - len(out)} of {len(rows)} responses within tolerance over {len(comps)} run(s)" + (
-            ": the model correlates." if not out else f"; {len(out)} outside."
-        )
-        details = [
-            f"{rid}: {r.label} off by {r.record()['delta_pct']:.1f} % (tolerance {r.record()['tolerance']})"
-            if r.record().get("delta_pct") is not None
-            else f"{rid}: {r.label} outside tolerance"
-            for rid, r in out[:12]
-        ]
+        out = verdict_mod.combine(comps, self.study.score_matrix, diagnosis).to_dict()
         missing = [rid for rid, (_, s) in self.pairs().items() if s is None]
         if missing:
-            details.append("not compared (no model run): " + ", ".join(missing))
-        return {"text": text, "css": "pass" if not out else "fail", "details": details}
+            out["details"].append("not compared (no model run): " + ", ".join(missing))
+        return out
+
+    def error_scope(self) -> dict | None:
+        """What the error covers (:func:`correlate.report.verdict.error_scope`); None when the
+        campaign has no fit (no [model] table, nothing free)."""
+        if self.campaign is None:
+            return None
+        try:
+            return verdict_mod.error_scope(self.study.setup())
+        except CorrelateError:
+            return None
 
     def tolerance_of(self, channel) -> float | None:
         """No band on a time-history residual: tolerances apply to the table's responses."""
@@ -336,6 +339,52 @@ class StudyView:
             )
         return blocks
 
+    @staticmethod
+    def misfit_blocks(result: dict) -> list[tuple]:
+        """What the calibrated model leaves (:class:`correlate.diagnose.diagnosis.Misfit`): chi2 per
+        residual, whether it is structured, and the pulls of the measured parameters."""
+        diag = result.get("diagnosis", result)
+        mis = diag.get("misfit") or {}
+        if not mis:
+            return []
+        blocks: list[tuple] = []
+        chi2 = mis.get("chi2_per_n")
+        blocks.append(
+            (
+                "keyvalue",
+                {
+                    "weighted SSE": content_fmt(mis.get("sse")),
+                    "residuals n (effective)": f"{content_fmt(mis.get('n'))} ({_count(mis.get('n_eff'))})",
+                    "chi2 per residual": content_fmt(chi2) + (" (1 = noise only)" if chi2 is not None else ""),
+                    "structured": "yes: the residual is far more correlated than the noise"
+                    if mis.get("structured")
+                    else "no",
+                },
+                "What the calibrated model leaves (misfit)",
+            )
+        )
+        pulls = mis.get("pulls") or {}
+        if pulls:
+            limit = (diag.get("thresholds") or {}).get("pull_limit")
+            blocks.append(
+                (
+                    "table",
+                    table_from_rows(
+                        ["measured parameter", "pull (fitted - measured) / uncertainty", "pulled"],
+                        [
+                            [k, v, "yes" if limit is not None and abs(v) > limit else "no"]
+                            for k, v in sorted(pulls.items(), key=lambda kv: -abs(kv[1]))
+                        ],
+                        caption=None
+                        if limit is None
+                        else f"a pull beyond {limit:g} standard uncertainties "
+                        "means the fit moved a measured value to absorb what the model lacks",
+                    ),
+                    "Measured-parameter pulls",
+                )
+            )
+        return blocks
+
     def candidate_changes(self, candidate: dict, *, max_panels: int = 4) -> list[tuple]:
         """What a candidate would change: for the runs and channels where it helps most,
         ``(run id, test channel, current model channel, model-with-candidate channel)``.
@@ -440,15 +489,26 @@ class StudyView:
         self._need_campaign("undo")
         return self.study.undo(index)
 
-    @staticmethod
-    def step_summary(result: dict) -> str:
-        """One line about a calibrate / add-effect result."""
-        cal = result.get("calibration") or {}
-        b, a = cal.get("cost_before"), cal.get("cost_after")
-        txt = f"ladder step {result.get('ladder_step')}"
-        if a is not None:
-            txt += f": weighted SSE {b:.4g} -> {a:.4g}" if b is not None else f": weighted SSE {a:.4g}"
-        return txt
+    def step_summary(self, result: dict) -> str:
+        """One line about a calibrate / add-effect result: the error of the step before and of this one.
+
+        Both are the ladder's error (weighted SSE of the fit runs after each step's calibration), so
+        the line agrees with the ladder table and the Diagnose page; the calibration's own starting
+        cost (the new effect at its first guess) is not shown as "before".
+        """
+        index = result.get("ladder_step")
+        try:
+            steps = {s["index"]: s for s in self.ladder_steps()}
+        except NotAvailable:
+            steps = {}
+        now = steps.get(index, {}).get("error")
+        if now is None:
+            now = (result.get("calibration") or {}).get("cost_after")
+        prev = steps.get(index - 1) if isinstance(index, int) else None
+        txt = f"ladder step {index}: weighted SSE"
+        if prev is not None and prev.get("error") is not None:
+            txt += f" {prev['error']:.4g} (step {prev['index']}: {prev['label']}) ->"
+        return txt + (f" {now:.4g}" if now is not None else " -")
 
     # --- the stored ladder of models (correlate.calibrate.ladder) ---------------------
     def stored_ladder(self):
@@ -501,7 +561,7 @@ class StudyView:
                 k,
                 p.get("value"),
                 p.get("stderr"),
-                p.get("unit") or "",
+                p.get("unit") or config_unit(k.split("[")[0]),
                 "yes" if p.get("free") else "no",
                 p.get("at_bound") or "",
             ]

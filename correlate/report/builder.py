@@ -1,8 +1,10 @@
 """Build the self-contained HTML correlation report of a campaign.
 
-The report is one HTML file that opens offline: plotly.js is embedded once
-(:func:`plotly.offline.get_plotlyjs`), every figure is a ``<div>`` drawn by
-it, and no file, font or script is fetched from the network.  It is rendered
+The report is one HTML file that opens offline: plotly.js is embedded once,
+gzip-compressed and base64-encoded (:func:`plotly_bundle`), and decompressed in
+the page by the browser's ``DecompressionStream``; every figure is a ``<div>``
+with its JSON beside it, drawn once plotly.js is loaded, and no file, font or
+script is fetched from the network.  It is rendered
 by Jinja2 with autoescaping, so every string that came from a file (a channel
 name, a run id, a manifest description) appears as text, never as markup.
 It is written atomically: a failure while building leaves an existing report
@@ -17,9 +19,14 @@ API is not in the workbench yet says so plainly.
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import datetime as _dt
+import functools
+import gzip
+import re
 from collections.abc import Mapping, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -67,21 +74,67 @@ def _environment():
     return env
 
 
-def render_html(title: str, sections: Sequence[Section], *, generated: str | None = None) -> str:
-    """The report as one HTML string (plotly.js embedded once)."""
+#: The vendored partial bundle (correlate/report/vendor/README.md) and the plotly.js version it is.
+PLOTLY_PARTIAL = "plotly-cartesian.min.js.gz"
+PLOTLY_PARTIAL_VERSION = "4.1.1"
+
+
+def plotly_js_version(source: str) -> str | None:
+    """The version a plotly.js bundle states in its banner (``plotly.js ... v4.1.1``)."""
+    m = re.search(r"plotly\.js[^\n]*? v(\d+\.\d+\.\d+)", source[:400])
+    return m.group(1) if m else None
+
+
+@functools.lru_cache(maxsize=1)
+def plotly_bundle() -> dict[str, str]:
+    """plotly.js as the report embeds it: gzip-compressed, base64-encoded.
+
+    The vendored cartesian bundle when it is the version the installed plotly package ships
+    (every trace type the report draws, a third of the full bundle), else that package's full
+    bundle compressed here.
+
+    Returns
+    -------
+    dict
+        ``name``, ``version``, ``base64`` (the gzip bytes), ``bytes`` (uncompressed size).
+    """
     import plotly.offline
 
-    plotly_js = plotly.offline.get_plotlyjs()
-    if "</script" in plotly_js.lower():  # would end the script element early
-        plotly_js = plotly_js.replace("</script", "<\\/script").replace("</SCRIPT", "<\\/SCRIPT")
+    full = plotly.offline.get_plotlyjs()
+    version = plotly_js_version(full)
+    if version == PLOTLY_PARTIAL_VERSION:
+        gz = resources.files("correlate.report").joinpath("vendor", PLOTLY_PARTIAL).read_bytes()
+        name, size = "plotly.js cartesian (vendored)", len(gzip.decompress(gz))
+    else:
+        raw = full.encode("utf-8")
+        gz, name, size = gzip.compress(raw, 9, mtime=0), "plotly.js (full bundle of the plotly package)", len(raw)
+    return {"name": name, "version": version or "", "base64": base64.b64encode(gz).decode("ascii"), "bytes": str(size)}
+
+
+@functools.lru_cache(maxsize=1)
+def figure_template() -> str:
+    """The JSON of the plotly template every figure of the report is drawn with (embedded once)."""
+    import json
+
+    import plotly.graph_objects as go
+
+    text = json.dumps(json.loads(go.Figure().to_json())["layout"].get("template", {}), separators=(",", ":"))
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def render_html(title: str, sections: Sequence[Section], *, generated: str | None = None) -> str:
+    """The report as one HTML string (plotly.js embedded once, compressed; :func:`plotly_bundle`)."""
     from markupsafe import Markup
 
     env = _environment()
     template = env.get_template(TEMPLATE)
+    bundle = plotly_bundle()
     return template.render(
         title=title,
         sections=list(sections),
-        plotly_js=Markup(plotly_js),
+        plotly=bundle,
+        plotly_b64=Markup(bundle["base64"]),  # base64: no character that could end the element
+        figure_template=Markup(figure_template()),
         generated=generated or _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
     )
 

@@ -217,6 +217,7 @@ class Section:
     blocks: list[Block] = dataclasses.field(default_factory=list)
     available: bool = True
     reason: str | None = None
+    page: bool = False  # printed from a new page (the test matrix, the sign-off)
 
     def add(self, kind: str, value: Any, title: str | None = None) -> Section:
         self.blocks.append(Block(kind, value, title))
@@ -336,4 +337,73 @@ def effect_library() -> dict[str, dict[str, Any]]:
                 for p in cls.parameters
             ],
         }
+    return out
+
+
+# --- test matrix -------------------------------------------------------------------
+#: SI unit of a configuration key by its last name (correlate/sim/config.py: "All values are SI
+#: (m, kg, s, Pa, K, N) unless a key says otherwise").
+CONFIG_UNITS = {
+    "speed": "m/s",
+    "velocity": "m/s",
+    "pressure": "Pa",
+    "open_pressure": "Pa",
+    "temperature": "K",
+    "mass": "kg",
+    "radius": "m",
+    "diameter": "m",
+    "length": "m",
+    "height": "m",
+    "width": "m",
+    "thickness": "m",
+    "area": "m^2",
+    "volume": "m^3",
+    "cd": "1",
+    "angle_deg": "deg",
+    "duration": "s",
+    "t_end": "s",
+    "stiffness": "N/m",
+    "damping": "N s/m",
+}
+
+
+def config_unit(name: str) -> str:
+    """The SI unit of a ``config.*`` parameter from its last key (``config.impact.speed`` -> ``m/s``);
+    ``""`` when the key is not a known one."""
+    if not name.startswith("config."):
+        return ""
+    return CONFIG_UNITS.get(name.rsplit(".", 1)[-1], "")
+
+
+def with_unit(name: str) -> str:
+    """A configuration key as a column header with its unit: ``config.impact.speed [m/s]``."""
+    unit = config_unit(name)
+    return f"{name} [{unit}]" if unit else name
+
+
+def test_matrix(campaign: Campaign | None, runs: Sequence[Run]) -> list[dict]:
+    """One entry per run: id, role, configuration, description, the test conditions the manifest
+    sets (``config.*`` overrides, SI) and the measured scalars (name, value, unit, uncertainty, source)."""
+    out = []
+    for run in runs:
+        spec = campaign.run_spec(run.id) if campaign is not None and run.id in campaign.run_ids else None
+        scalars = []
+        if spec is not None:
+            for name, sc in spec.scalars.items():
+                scalars.append([name, sc.value, sc.unit or "", sc.uncertainty, sc.source or "-"])
+        else:
+            for name, sc in run.scalars.items():
+                scalars.append(
+                    [name, sc.value, sc.meta.get("original_unit", ""), sc.uncertainty, sc.meta.get("source", "-")]
+                )
+        out.append(
+            {
+                "id": run.id,
+                "role": spec.role if spec is not None else "-",
+                "configuration": (spec.configuration if spec is not None else run.configuration) or "-",
+                "description": (spec.description if spec is not None else run.meta.get("description")) or "-",
+                "conditions": dict(spec.overrides) if spec is not None else {},
+                "scalars": scalars,
+            }
+        )
     return out

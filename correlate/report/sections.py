@@ -13,6 +13,8 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import itertools
+import json
 from collections.abc import Callable
 from typing import Any
 
@@ -71,11 +73,24 @@ class Context:
     def analysis(self) -> StudyView:
         return StudyView(self.study)
 
+    @functools.cached_property
+    def diagnosed(self) -> tuple[dict | None, str | None]:
+        """``(diagnosis, reason)``: the diagnosis every section shows (given, else made once here),
+        or None and the one-line reason it cannot be made (no campaign, nothing free ...)."""
+        if self.diagnosis is not None:
+            return self.diagnosis, None
+        try:
+            return self.analysis.diagnosis(), None
+        except NotAvailable as exc:
+            return None, f"Not available yet: {exc.reason}."
+        except CorrelateError as exc:
+            return None, f"Not available for this campaign: {exc.message}"
+
     def runs_for_display(self) -> list[Run]:
         return self.reduced
 
 
-def _section(key: str, title: str, *, loop: bool = False):
+def _section(key: str, title: str, *, loop: bool = False, page: bool = False):
     """Decorator: build a Section, turning NotAvailable into an unavailable section.
 
     ``loop`` sections (diagnosis, ladder) also turn a user error of the calibrate / diagnose
@@ -86,15 +101,17 @@ def _section(key: str, title: str, *, loop: bool = False):
     def wrap(fn: Callable[[Context, Any], None]):
         @functools.wraps(fn)
         def inner(ctx: Context):
-            sec = Section(key, title)
+            sec = Section(key, title, page=page)
             try:
                 fn(ctx, sec)
             except NotAvailable as exc:
-                return Section(key, title, available=False, reason=f"Not available yet: {exc.reason}.")
+                return Section(key, title, available=False, reason=f"Not available yet: {exc.reason}.", page=page)
             except CorrelateError as exc:
                 if not loop:
                     raise
-                return Section(key, title, available=False, reason=f"Not available for this campaign: {exc.message}")
+                return Section(
+                    key, title, available=False, reason=f"Not available for this campaign: {exc.message}", page=page
+                )
             return sec
 
         inner.key = key
@@ -104,9 +121,33 @@ def _section(key: str, title: str, *, loop: bool = False):
     return wrap
 
 
+_FIGURE_IDS = itertools.count(1)
+
+#: Characters written as JSON escapes inside a figure's script element: none can end the element
+#: or start markup, whatever a channel name holds.
+_JSON_ESCAPES = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026"}
+
+
+def figure_json(fig) -> str:
+    """A figure's ``{"data", "layout"}`` JSON, safe inside a ``<script type="application/json">``,
+    without its template (the report's loader applies the one default template to every figure)."""
+    spec = json.loads(fig.to_json(validate=False, pretty=False, engine="json"))
+    # the default template (8 kB) is embedded once in the page (builder.figure_template), not per figure
+    spec.get("layout", {}).pop("template", None)
+    text = json.dumps(spec, separators=(",", ":"), allow_nan=False)
+    for ch, esc in _JSON_ESCAPES.items():
+        text = text.replace(ch, esc)
+    return text
+
+
 def figure(fig) -> Markup:
-    """A plotly figure as a report div (plotly escapes its JSON; names were escaped in plots)."""
-    return Markup(plots.figure_div(fig))
+    """A plotly figure as a report div and its JSON; the report's loader draws it once plotly.js is
+    decompressed (names were escaped in plots, the JSON here)."""
+    div = f"fig-{next(_FIGURE_IDS)}"
+    return Markup(
+        f'<div class="figure-plot" id="{div}"></div>'
+        f'<script type="application/json" id="{div}-json">{figure_json(fig)}</script>'
+    )
 
 
 # --- sections --------------------------------------------------------------------
@@ -124,17 +165,56 @@ def summary(ctx: Context, sec) -> None:
     facts["runs"] = ", ".join(r.id for r in runs)
     facts["channels"] = str(sum(len(r) for r in runs))
     sec.add("keyvalue", facts)
+    diag, why = ctx.diagnosed
     try:
-        verdict = ctx.analysis.verdict()
+        verdict = ctx.analysis.verdict(diag)
     except NotAvailable as exc:
         sec.add("note", f"Verdict not available: {exc.reason}.")
     else:
         sec.add("verdict", verdict)
+        if diag is None and why:
+            sec.add("note", f"Diagnosis: {why}")
+    scope = ctx.analysis.error_scope()
+    error = ctx.analysis.current_error()
+    if scope is not None:
+        now = f"current error {error:.4g} (ladder step {ctx.analysis.ladder_steps()[-1]['index']}); " if error else ""
+        sec.add("note", now + scope["text"] + ".")
+
+
+@_section("test_matrix", "Test matrix", page=True)
+def test_matrix(ctx: Context, sec) -> None:
+    rows = content.test_matrix(ctx.campaign, ctx.reduced)
+    keys = list(dict.fromkeys(k for r in rows for k in r["conditions"]))
+    sec.add(
+        "text",
+        "Every run with its role (fit: calibrated on; validate: held out and predicted), its "
+        "configuration, the test conditions the manifest sets (configuration overrides, SI units) "
+        "and its description.",
+    )
+    sec.add(
+        "table",
+        table_from_rows(
+            ["run", "role", "configuration", *[content.with_unit(k) for k in keys], "description"],
+            [
+                [r["id"], r["role"], r["configuration"], *[r["conditions"].get(k) for k in keys], r["description"]]
+                for r in rows
+            ],
+        ),
+        "Runs and test conditions",
+    )
+    scalars = [[r["id"], *s] for r in rows for s in r["scalars"]]
+    if scalars:
+        sec.add(
+            "table",
+            table_from_rows(["run", "scalar", "value", "unit", "uncertainty", "source"], scalars),
+            "Measured scalars and their sources",
+        )
 
 
 @_section("provenance", "Configuration and data provenance")
 def provenance(ctx: Context, sec) -> None:
-    prov = content.provenance(ctx.campaign, ctx.measured, ctx.reduction_settings)
+    # the reduced runs: their metadata holds the reduction steps applied (CFC filters, time zero ...)
+    prov = content.provenance(ctx.campaign, ctx.reduced, ctx.reduction_settings)
     if prov["campaign"]:
         sec.add("keyvalue", {k: v for k, v in prov["campaign"].items() if v}, "Campaign")
     sec.add(
@@ -150,7 +230,10 @@ def provenance(ctx: Context, sec) -> None:
             "table",
             table_from_rows(
                 ["run", "configuration", "role", "channels", "reduction steps"],
-                [[r["id"], r["configuration"], r["role"], r["channels"], len(r["pipeline"])] for r in prov["runs"]],
+                [
+                    [r["id"], r["configuration"], r["role"], r["channels"], _steps_text(r["pipeline"])]
+                    for r in prov["runs"]
+                ],
             ),
             "Runs",
         )
@@ -298,7 +381,10 @@ def _current_model_text(ctx: Context) -> str:
 @_section("diagnosis", "Diagnosis: which effect is missing", loop=True)
 def diagnosis(ctx: Context, sec) -> None:
     an = ctx.analysis
-    result = ctx.diagnosis if ctx.diagnosis is not None else an.diagnosis()
+    result, why = ctx.diagnosed
+    if result is None:
+        sec.available, sec.reason = False, why
+        return
     sec.add(
         "text",
         "Diagnosis of the " + _current_model_text(ctx) + ", recalibrated on the fit runs "
@@ -306,6 +392,8 @@ def diagnosis(ctx: Context, sec) -> None:
         "lacks, refits of the best, verdict.",
     )
     for block in an.diagnosis_blocks(result):
+        sec.add(*block)
+    for block in an.misfit_blocks(result):
         sec.add(*block)
     top = an.top_candidate(result)
     cand = next((r for r in an.ranking(result) if r["effect"] == top and r["admissible"]), None)
@@ -359,8 +447,19 @@ def parameters(ctx: Context, sec) -> None:
         sec.add("table", an.model_parameters_table(), "Parameters of the current model (units and bounds)")
 
 
+@_section("signoff", "Sign-off", page=True)
+def signoff(ctx: Context, sec) -> None:
+    sec.add(
+        "text",
+        "The verdict above and the numbers of this report were checked against the test data "
+        "listed in the provenance section.",
+    )
+    sec.add("signoff", ["prepared by", "checked by", "approved by"])
+
+
 SECTIONS = [
     summary,
+    test_matrix,
     provenance,
     channels,
     reduction,
@@ -371,6 +470,7 @@ SECTIONS = [
     diagnosis,
     ladder,
     parameters,
+    signoff,
 ]
 
 
@@ -384,6 +484,12 @@ def _plain(v) -> str:
     if isinstance(v, (list, tuple)):
         return ", ".join(_plain(x) for x in v)
     return content.fmt(v) if isinstance(v, float) else str(v)
+
+
+def _steps_text(steps) -> str:
+    """The reduction steps of a run, by name ("cfc_filter, set_time_zero, remove_bias"), or "none"."""
+    names = [str(s.get("step") or s.get("name") or s) if isinstance(s, dict) else str(s) for s in steps or []]
+    return f"{len(names)}: " + ", ".join(names) if names else "none"
 
 
 def _step_text(step) -> str:

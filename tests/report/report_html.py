@@ -83,25 +83,21 @@ def scan(html_text: str) -> Scan:
 
 
 def figures(doc: Scan) -> list[tuple[list, dict]]:
-    """(data, layout) of every ``Plotly.newPlot(id, data, layout, config)`` call in the report."""
+    """(data, layout) of every figure of the report: the JSON beside each figure div."""
     import json
 
-    dec = json.JSONDecoder()
-    out = []
-    for s in doc.scripts:
-        i = s.find("Plotly.newPlot(")
-        if i < 0:
-            continue
-        j = s.index(",", i) + 1  # after the div id
-        while s[j].isspace():
-            j += 1
-        data, end = dec.raw_decode(s, j)
-        k = s.index(",", end) + 1
-        while s[k].isspace():
-            k += 1
-        layout, _ = dec.raw_decode(s, k)
-        out.append((data, layout))
-    return out
+    return [(spec.get("data", []), spec.get("layout", {})) for spec in map(json.loads, figure_jsons(doc))]
+
+
+def figure_jsons(doc: Scan) -> list[str]:
+    """The JSON text of every figure (``<script type="application/json" id="fig-N-json">``)."""
+    return [body for (tag, a), body in script_tags(doc) if a.get("id", "").endswith("-json")]
+
+
+def script_tags(doc: Scan) -> list[tuple[tuple[str, dict], str]]:
+    """Every script element's (tag, attributes) with its body, in document order."""
+    tags = [t for t in doc.tags if t[0] == "script"]
+    return list(zip(tags, doc.scripts))
 
 
 def array(value):

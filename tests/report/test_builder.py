@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 from report_fixtures import HOSTILE, write_campaign
-from report_html import array, figures, scan
+from report_html import array, figure_jsons, figures, scan, script_tags
 
 from correlate.campaign import Campaign
 from correlate.cli import main
@@ -29,32 +29,66 @@ def report_of_runs(tmp_path, hostile_run):
 
 
 # --- self-contained -------------------------------------------------------------------
-def test_plotly_embedded_once_and_nothing_fetched(report_of_runs):
+def test_plotly_embedded_once_compressed_and_nothing_fetched(report_of_runs):
+    import base64
+    import gzip
+
     import plotly.offline
 
+    from correlate.report.builder import plotly_js_version
+
     doc = scan(report_of_runs)
-    bundle = plotly.offline.get_plotlyjs()
-    # plotly.js is in the file exactly once, verbatim
-    assert report_of_runs.count(bundle) == 1
-    assert sum(1 for s in doc.scripts if s == bundle) == 1
+    bundles = [body for (tag, a), body in script_tags(doc) if a.get("id") == "plotly-bundle"]
+    assert len(bundles) == 1
+    js = gzip.decompress(base64.b64decode(bundles[0])).decode("utf-8")
+    # the embedded bundle is plotly.js of the version the plotly package ships (a partial bundle:
+    # it defines the Plotly object and the trace types the report draws)
+    assert plotly_js_version(js) == plotly_js_version(plotly.offline.get_plotlyjs())
+    assert "window.Plotly" in js
+    for trace in ("scatter", "heatmap"):
+        assert f'moduleType:"trace",name:"{trace}"' in js.replace(" ", "")
     # nothing is loaded from elsewhere: no external script, stylesheet, image, frame or font
     for tag, attrs in doc.tags:
         assert tag not in ("link", "img", "iframe", "object", "embed", "base"), tag
         for key in ("src", "href", "data", "action", "poster"):
             if key in attrs:
                 assert attrs[key].startswith("#"), (tag, key, attrs[key])
-    # outside plotly.js (whose own strings name map-tile servers that only map traces use,
-    # and the report draws none) there is no URL at all, not even an inert one
-    rest = report_of_runs.replace(bundle, "")
+    # outside the compressed bundle there is no URL at all, not even an inert one
+    rest = report_of_runs.replace(bundles[0], "")
     assert not URL.search(rest), URL.search(rest)
     assert "@import" not in rest and "url(" not in rest
 
 
-def test_figures_are_divs_drawn_by_the_embedded_plotly(report_of_runs):
+def test_figures_are_divs_with_their_json(report_of_runs):
     doc = scan(report_of_runs)
-    divs = [a for t, a in doc.tags if t == "div" and "plotly-graph-div" in a.get("class", "")]
-    calls = [s for s in doc.scripts if "Plotly.newPlot" in s]
-    assert len(divs) >= 1 and len(divs) == len(calls)
+    divs = [a["id"] for t, a in doc.tags if t == "div" and "figure-plot" in a.get("class", "")]
+    jsons = [a["id"] for (t, a), _ in script_tags(doc) if a.get("id", "").endswith("-json")]
+    assert len(divs) >= 1 and jsons == [d + "-json" for d in divs]
+    for data, layout in figures(doc):  # every figure parses and has traces; the template is shared
+        assert data and "template" not in layout
+
+
+def test_traces_are_drawn_within_the_stated_bound():
+    """The decimated trace, joined by straight lines as plotly draws it, lies within DRAW_TOLERANCE
+    of the range from every sample (checked by interpolating the drawn points independently), for
+    a smooth record (few points kept), a noisy one and a one-sample spike."""
+    from correlate import plots
+
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 0.2, 20001)
+    smooth = np.sin(2 * np.pi * 12 * t) * np.exp(-8 * t)
+    spiky = smooth.copy()
+    spiky[12000] = 3.0  # must survive, and so must its neighbours' level
+    noisy = smooth + 0.01 * rng.standard_normal(t.size)
+    kept = {}
+    for name, y in (("smooth", smooth), ("spiky", spiky), ("noisy", noisy)):
+        td, yd, err = plots.decimate_within(t, y)
+        bound = plots.DRAW_TOLERANCE * np.ptp(y)
+        assert np.max(np.abs(np.interp(t, td, yd) - y)) <= bound * (1 + 1e-12), name
+        assert err <= plots.DRAW_TOLERANCE
+        kept[name] = td.size
+    assert kept["smooth"] < t.size / 20 and kept["spiky"] < t.size / 20
+    assert kept["noisy"] < t.size
 
 
 # --- escaping -------------------------------------------------------------------------
@@ -66,7 +100,10 @@ def test_hostile_strings_are_text(report_of_runs):
     # and no such raw tag exists anywhere, in the markup or inside a figure's JSON
     assert "<script>alert" not in report_of_runs
     assert sum(1 for t, _ in doc.tags if t == "script") == len(doc.scripts)
-    assert not any("alert(1)" in s and "Plotly.newPlot" not in s for s in doc.scripts)
+    # a script holding the name is a figure's JSON, where it is a string without < or >
+    jsons = set(figure_jsons(doc))
+    holding = [s for s in doc.scripts if "alert(1)" in s]
+    assert holding and all(s in jsons and "<" not in s and ">" not in s for s in holding)
     for s in doc.scripts:  # no script body can close its element early
         assert "</script" not in s.lower()
 
@@ -273,7 +310,13 @@ def test_comparison_numbers_equal_the_api(tmp_path, test_and_model):
     # the verdict counts the API's flags
     summary = "".join(doc.sections["summary"]["text"])
     n_in = sum(1 for r in cmp_.rows if r.within)
-    assert f"{n_in} of {len(cmp_.rows)} responses within tolerance" in summary
+    n_out = len(cmp_.rows) - n_in
+    want = (
+        f"peaks within tolerance ({n_in} of {len(cmp_.rows)})"
+        if not n_out
+        else f"{n_out} of {len(cmp_.rows)} peak responses are outside tolerance"
+    )
+    assert want in summary
 
 
 def test_scores_and_failure_map_equal_the_api(tmp_path, test_and_model):

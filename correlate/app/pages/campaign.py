@@ -6,33 +6,36 @@ import streamlit as st
 
 from correlate import plots
 from correlate.app import compute, state, ui, uploads
-from correlate.errors import InputError
 from correlate.report import content
 
 st.title("Campaign")
 
 # --- open ------------------------------------------------------------------------
+flash = st.session_state.pop(state.FLASH, None)
+if flash:  # the message of an Open, shown once after the rerun that refreshed the sidebar
+    st.success(flash)
+
 src_bundled, src_upload = st.tabs(["Bundled campaign", "Upload files"])
 with src_bundled:
     camps = state.bundled_campaigns()
     if not camps:
-        st.info(f"No bundled campaign found under {state.bundled_root()}.")
+        st.info("No bundled campaign found (set CORRELATE_TEST_DATA to a folder of campaigns).")
     else:
         names = list(camps)
-        current = st.session_state.get(state.CAMPAIGN)
-        idx = next((i for i, n in enumerate(names) if str(camps[n]) == current), 0)
+        idx = state.bundled_index(camps)
         choice = st.selectbox("bundled campaign", names, index=idx, key="bundled_choice")
         if st.button("Open", key="open_bundled"):
             with ui.user_errors():
                 state.open_campaign(camps[choice])
-                st.success(f"Opened {choice}.")
+                state.opened(f"Opened {choice}.")
 
 with src_upload:
     st.markdown(
         "Upload the lab files and either a `campaign.toml` manifest, or choose a test configuration "
         "and one run is made of each data file. Accepted: "
         + ", ".join("." + t for t in uploads.ALLOWED_TYPES)
-        + f"; at most {uploads.MAX_FILE_BYTES // 2**20} MB a file."
+        + f"; at most {uploads.MAX_FILE_BYTES // 2**20} MB a file. The campaign that is open stays "
+        "open until the uploaded one has been read completely."
     )
     # The types are checked by uploads.check_upload (a clear message naming the file), not by
     # streamlit's own filter, which raises an exception into the page for a refused type.
@@ -44,36 +47,17 @@ with src_upload:
     )
     if st.button("Open uploaded files", key="open_upload", disabled=not files):
         with ui.user_errors():
-            folder = state.workspace() / "upload"
-            if folder.exists():
-                import shutil
-
-                shutil.rmtree(folder)
-            written = uploads.save_uploads([(f.name, f.getvalue()) for f in files], folder)
-            manifest = folder / "campaign.toml"
-            if not manifest.exists():
-                data = [p for p in written if p.suffix.lower() != ".toml"]  # a .toml is a configuration
-                if not data:
-                    raise InputError("no data file among the uploads", expected="at least one lab file")
-                import tomli_w
-
-                spec = {
-                    "campaign": {"name": "uploaded"},
-                    "run": [
-                        {
-                            "id": uploads.safe_name(p.stem),
-                            "files": [p.name],
-                            **({"configuration": config} if config else {}),
-                        }
-                        for p in data
-                    ],
-                }
-                manifest.write_text(tomli_w.dumps(spec))
-            state.open_campaign(folder)
-            st.success(f"Opened {len(written)} uploaded file(s).")
+            ws = state.workspace()
+            staged = uploads.stage_campaign([(f.name, f.getvalue()) for f in files], ws, config or None)
+            state.open_campaign(staged.root)
+            uploads.forget_uploads(ws, keep=staged.root)
+            state.opened(f"Opened {len(files)} uploaded file(s) as {staged.name}.")
 
 camp = ui.require_campaign()
 st.subheader(camp.name)
+ui.next_step(
+    "compare the current model with the test (Tables 1-4, overlays, failure map).", "compare", "Go to the Compare page"
+)
 if camp.manifest.campaign.description:
     st.caption(camp.manifest.campaign.description)
 

@@ -9,8 +9,13 @@ from correlate.app import ui
 from correlate.report.content import table_from_frame
 
 st.title("Compare")
-camp, _, an = ui.open_analysis("Comparison")
+camp, mkey, an = ui.open_analysis("Comparison")
 window = ui.window_control(an.reduced)
+verdict = ui.verdict_banner(an, mkey)
+if verdict is not None and verdict["diagnosis_kind"] is None:
+    ui.next_step("run the diagnosis to find which effect the model lacks.", "diagnose", "Go to the Diagnose page")
+elif verdict is not None and not verdict["correlates"]:
+    ui.next_step("add what the diagnosis finds and recalibrate.", "model", "Go to the Model page")
 
 comparisons = {}
 with ui.user_errors("Comparison tables"):

@@ -30,12 +30,17 @@ result = held["result"]
 if held["model_key"] != mkey:
     st.warning("This diagnosis was made for an earlier model (the ladder has changed since): run it again.")
 
+ui.verdict_banner(an, mkey)
 cal = result.get("calibration") or {}
-if cal.get("cost_after") is not None:
-    st.markdown(f"current error: {cal['cost_after']:.6g}")  # weighted SSE, read by the browser test
+# one error everywhere: the ladder's current step; before the first step, the calibrated baseline
+# the diagnosis started from (the number "Add the top effect" records as step 0)
+error = an.current_error() if an.current_error() is not None else cal.get("cost_after")
+if error is not None:
+    st.markdown(f"current error: {error:.6g}")  # weighted SSE, read by the browser test
+    ui.error_caption(an)
     st.caption(
-        f"weighted SSE of the current model ({result.get('model')}) recalibrated on the fit runs "
-        f"before the score test; free: {', '.join(result.get('free') or []) or '-'}"
+        f"The diagnosis recalibrated the current model ({result.get('model')}) first: weighted SSE "
+        f"{cal.get('cost_after', float('nan')):.6g}; free: {', '.join(result.get('free') or []) or '-'}."
     )
 
 with ui.user_errors("Diagnosis"):

@@ -14,6 +14,7 @@ camp, mkey, an = ui.open_analysis("Model")
 msg = st.session_state.pop(state.LAST_ACTION, None)
 if msg:
     st.success(msg)
+ui.verdict_banner(an, mkey)
 
 with ui.user_errors("Model"):
     model = an.model
@@ -90,6 +91,7 @@ with ui.user_errors("Ladder"):
     if steps:
         if steps[-1].get("error") is not None:
             st.markdown(f"current error: {steps[-1]['error']:.6g}")  # read by the browser test
+            ui.error_caption(an)
         ui.plot(plots.ladder_figure(steps, error_key="error", error_label="weighted SSE", log=True), key="ladder_chart")
         ui.show_table(
             table_from_rows(

@@ -18,7 +18,11 @@ if st.button("Build the report", key="build_report", type="primary"):
     with ui.user_errors(), st.status("Building the report ...", expanded=False) as status:
         out = state.workspace() / "report.html"
         path, fp = compute.key_of(camp)
-        result = build_report(compute.study(path, fp, state.settings_key()).fork(), out, title=title)
+        # the session's diagnosis of this model, so that the report's verdict is the pages' verdict
+        diagnosis = ui.session_diagnosis(compute.model_key(camp))
+        result = build_report(
+            compute.study(path, fp, state.settings_key()).fork(), out, title=title, diagnosis=diagnosis
+        )
         st.session_state["report"] = {"path": str(out), "sections": result.to_dict()["sections"], "bytes": result.size}
         status.update(label="Report built", state="complete")
 
