@@ -211,12 +211,17 @@ def test_report_opens_offline_in_browser(browser, tmp_path):
     errors = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(out.as_uri(), wait_until="load")
-    n_divs = page.locator("div.plotly-graph-div").count()
-    page.wait_for_function(
-        f"() => document.querySelectorAll('div.plotly-graph-div .main-svg').length >= {n_divs}", timeout=30_000
-    )
+    # plotly.js is decompressed in the page (DecompressionStream), then every figure div is drawn
+    page.wait_for_function("() => document.documentElement.dataset.figures === 'drawn'", timeout=30_000)
+    n_divs = page.locator("div.figure-plot").count()
     assert n_divs >= 1
-    assert page.locator("section[data-section]").count() == 11
+    assert page.locator("div.figure-plot .main-svg").count() >= n_divs
+    from correlate.report import sections as report_sections
+
+    assert page.locator("section[data-section]").count() == len(report_sections.SECTIONS)
+    # it prints: the test matrix and the sign-off start new pages of an A4 PDF
+    pdf = page.pdf(format="A4", print_background=True)
+    assert pdf.startswith(b"%PDF") and pdf.count(b"/Type /Page") >= 3
     page.screenshot(path=str(ARTIFACTS / "report.png"), full_page=False)
     assert requests == [], requests
     assert not errors, errors
