@@ -564,10 +564,38 @@ def ladder_figure(
         xaxis=dict(title=axis_label("ladder step", "-"), tickmode="array", tickvals=x, ticktext=labels),
         yaxis=dict(
             title=axis_label(error_label or error_key, error_unit),
-            **({"type": "log"} if log else {"rangemode": "tozero"}),
+            **(_log_axis([*err, *(s.get("validation") for s in steps)]) if log else {"rangemode": "tozero"}),
         ),
     )
     return fig
+
+
+def log_ticks(values: Iterable[Any]) -> list[float]:
+    """Tick values 1, 2, 5 x 10^k that span the positive ``values`` with at least three labels.
+
+    plotly labels only the powers of ten of a log axis, so an error that falls by less than a
+    decade would get a single label; the ticks are given explicitly instead.
+    """
+    vals = [v for v in (_finite_or_none(x) for x in values) if v is not None and v > 0]
+    if not vals:
+        return []
+    lo, hi = min(vals), max(vals)
+    for mantissas in ((1.0,), (1.0, 3.0), (1.0, 2.0, 5.0), (1.0, 1.5, 2.0, 3.0, 5.0, 7.0)):
+        ticks = [
+            m * 10.0**k for k in range(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1) for m in mantissas
+        ]
+        inside = [t for t in ticks if lo / 1.5 <= t <= hi * 1.5]
+        if len(inside) >= 3:
+            return inside
+    return inside
+
+
+def _log_axis(values) -> dict[str, Any]:
+    ticks = log_ticks(values)
+    out: dict[str, Any] = {"type": "log"}
+    if ticks:
+        out.update(tickmode="array", tickvals=ticks, ticktext=[f"{t:.3g}" for t in ticks])
+    return out
 
 
 def _finite_or_none(v):

@@ -99,3 +99,40 @@ def test_report_summary_agrees_with_its_diagnosis(tmp_path):
     doc = scan(out.read_text())
     summary = "".join(doc.sections["summary"]["text"])
     assert "heat_loss missing" in summary and "does not correlate" in summary
+
+
+def test_report_states_the_test_conditions(tmp_path):
+    """Defect 8: run descriptions, scalar sources, the reduction steps applied (CFC 600 is one),
+    and the unit of every fitted configuration parameter (a speed is in m/s, a pressure in Pa)."""
+    import shutil
+    from pathlib import Path
+
+    from report_html import scan
+
+    from correlate.study import Study
+
+    camp = tmp_path / "hhl"
+    src = Path(__file__).resolve().parents[2] / "test_data" / "hidden_heat_loss"
+    shutil.copytree(src, camp, ignore=shutil.ignore_patterns(".correlate"))
+    study = Study.open(camp)
+    study.calibrate()
+    out = tmp_path / "r.html"
+    build_report(study, out, diagnosis={"diagnosis": {"verdict_kind": "none", "verdict": "nothing missing"}})
+    doc = scan(out.read_text())
+    tables = {(t["section"], t["title"]): t for t in doc.tables}
+    runs = tables[("test_matrix", "Runs and test conditions")]
+    col = {h: i for i, h in enumerate(runs["headers"])}
+    row = {r[0]["text"]: r for r in runs["rows"]}["drop03"]
+    assert row[col["description"]]["text"] == "4.0 m/s, 20 kPa gauge"  # the manifest's words
+    assert row[col["role"]]["text"] == "validate"
+    assert float(row[col["config.impact.speed [m/s]"]]["value"]) == 4.0
+    assert float(row[col["config.bags.bag.pressure [Pa]"]]["value"]) == 120000.0
+    scalars = tables[("test_matrix", "Measured scalars and their sources")]
+    assert {r[-1]["text"] for r in scalars["rows"]} == {"light gate"}
+    prov = tables[("provenance", "Runs")]
+    steps = prov["rows"][0][prov["headers"].index("reduction steps")]["text"]
+    assert "cfc_filter" in steps and not steps.startswith("0")
+    params = tables[("parameters", "Fitted parameters of the current step")]
+    units = {r[0]["text"]: r[params["headers"].index("unit")]["text"] for r in params["rows"]}
+    assert units["config.impact.speed[drop01]"] == "m/s" and units["config.vents.vent.cd"] == "1"
+    assert any(t["title"] == "Sign-off" or s == "signoff" for (s, _), t in tables.items())

@@ -12,7 +12,13 @@ st.title("Compare")
 camp, mkey, an = ui.open_analysis("Comparison")
 window = ui.window_control(an.reduced)
 verdict = ui.verdict_banner(an, mkey)
-if verdict is not None and verdict["diagnosis_kind"] is None:
+if verdict is None:
+    ui.next_step(
+        "give every run a configuration the simulator knows (a preset or a TOML file) on the Campaign page.",
+        "campaign",
+        "Go to the Campaign page",
+    )
+elif verdict["diagnosis_kind"] is None:
     ui.next_step("run the diagnosis to find which effect the model lacks.", "diagnose", "Go to the Diagnose page")
 elif verdict is not None and not verdict["correlates"]:
     ui.next_step("add what the diagnosis finds and recalibrate.", "model", "Go to the Model page")
