@@ -1067,7 +1067,7 @@ class Study:
             self.calibrate(label="baseline", progress=progress)
         for _ in range(max_rungs):
             d = self.diagnose(progress=progress).diagnosis
-            rung = {"verdict_kind": d.kind, "effects": list(d.effects), "verdict": d.verdict}
+            rung = {"verdict_kind": d.kind, "effects": list(d.effects), "verdict": d.verdict, "why": d.explanation}
             rungs.append(rung)
             if d.kind not in ("missing_effect", "instrument"):
                 return LoopResult(rungs, f"the diagnosis says {d.kind}: {d.verdict}", self.ladder_summary())

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import sys
@@ -237,10 +238,18 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--first", type=int, default=0, help="first campaign index (default 0)")
     ap.add_argument("--keep", action="store_true", help="keep the campaign folders (under OUT/scratch)")
+    ap.add_argument("--summarize", action="store_true", help="only rebuild results.json/.md from OUT/campaigns.jsonl")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
+    if a.summarize:
+        return _summarize_log(a)
     scratch = a.out / "scratch" if a.keep else Path(tempfile.mkdtemp(prefix="blind-"))
-    jobs = [(a.seed, i, str(scratch), a.keep) for i in range(a.first, a.first + a.n)]
+    # campaigns run in a spread order (7 i mod n: 7 is prime to 60), so that a run stopped early
+    # still covers every truth class; the results are reported by index
+    order = (
+        [a.first + (7 * k) % a.n for k in range(a.n)] if math.gcd(7, a.n) == 1 else list(range(a.first, a.first + a.n))
+    )
+    jobs = [(a.seed, i, str(scratch), a.keep) for i in order]
     t0 = time.perf_counter()
     results = []
     log = (a.out / "campaigns.jsonl").open("w")
@@ -258,10 +267,22 @@ def main(argv=None) -> int:
     log.close()
     if not a.keep:
         shutil.rmtree(scratch, ignore_errors=True)
-    summary = summarize(results, a.seed, a.workers, wall)
-    (a.out / "results.json").write_text(json.dumps({"summary": summary, "campaigns": results}, indent=1, default=str))
-    (a.out / "results.md").write_text(markdown(results, summary))
+    _write(a.out, sorted(results, key=lambda r: r["truth"]["campaign"]), a.seed, a.workers, wall)
+    return 0
+
+
+def _write(out: Path, results: list[dict], seed: int, workers: int, wall: float | None) -> None:
+    summary = summarize(results, seed, workers, wall if wall is not None else math.nan)
+    (out / "results.json").write_text(json.dumps({"summary": summary, "campaigns": results}, indent=1, default=str))
+    (out / "results.md").write_text(markdown(results, summary))
     print(json.dumps(summary["targets"], indent=1))
+
+
+def _summarize_log(a) -> int:
+    """Results of the campaigns finished so far (a run stopped early), from OUT/campaigns.jsonl."""
+    lines = (a.out / "campaigns.jsonl").read_text().splitlines()
+    results = sorted((json.loads(x) for x in lines if x.strip()), key=lambda r: r["truth"]["campaign"])
+    _write(a.out, results, a.seed, a.workers, None)
     return 0
 
 

@@ -32,7 +32,8 @@
                        stays far above the noise (chi2/n > :data:`STRUCTURED_CHI2`)
                        or measured parameters are pulled far from their
                        measurements
-   ``tie``             two accepted look-alikes within :data:`TIE_SSE`
+   ``tie``             two accepted look-alikes within :data:`TIE_SSE`, or screen look-alikes
+                       whose refits the likelihood ratio does not separate
    ``instrument``      the best is an instrument candidate (a sensor lag, an
                        offset) that removes at least EXPLAINED_FULL: not physics
    ``none``            nothing accepted, the misfit is what the noise explains
@@ -593,7 +594,7 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
     if not accepted:
         return _no_accepted(refits, misfit)
     win = accepted[0]
-    tie = _ties(scr, win, accepted)
+    tie = _ties(scr, win, accepted, misfit.n_eff)
     also = []
     if cross_check and win.calibration is not None:
         progress(total - 1, total, "cross-checking the runner-up")
@@ -645,9 +646,25 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
     }
 
 
-def _ties(scr: Screen, win: Refit, accepted: list[Refit]) -> list[str]:
+def _ties(scr: Screen, win: Refit, accepted: list[Refit], n_eff: float) -> list[str]:
+    """Accepted runners-up that look like the winner: refits within TIE_SSE, or screen look-alikes
+    (projected cosine) whose refit the data do not separate from the winner's.
+
+    The cosine is local (at the off value); when the refits differ significantly (the likelihood
+    ratio ``n_eff ln(SSE_b / SSE_a)`` of the two refitted models beyond chi2(1) at ALPHA) the data
+    have told them apart, and the runner-up is no tie.
+    """
     tied_names = set(scr.tied_with(win.name))
-    return [r.name for r in accepted[1:] if r.name in tied_names or r.sse_after <= win.sse_after * (1 + TIE_SSE)]
+    lr_limit = float(stats.chi2.isf(ALPHA, 1))
+
+    def separated(r: Refit) -> bool:
+        return n_eff * math.log(max(r.sse_after, 1e-300) / max(win.sse_after, 1e-300)) > lr_limit
+
+    return [
+        r.name
+        for r in accepted[1:]
+        if r.sse_after <= win.sse_after * (1 + TIE_SSE) or (r.name in tied_names and not separated(r))
+    ]
 
 
 def _also_missing(problem, calibration, scr, win, accepted, by_name, tie) -> list[str]:

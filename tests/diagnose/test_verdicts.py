@@ -36,6 +36,7 @@ def _shape(kind: str, run: int) -> np.ndarray:
         "decay": s * 8.0 * (1 - np.exp(-t / 0.05)),  # a loss after contact
         "ripple": s * 6.0 * np.sin(2 * np.pi * 40 * t) * (t > 0),  # something no candidate has
         "late": s * 8.0 * (t > 0.15),
+        "slow": s * 8.0 * (1 - np.exp(-t / 0.08)),  # a look-alike of "decay" with another time constant
     }[kind]
 
 
@@ -111,6 +112,17 @@ def test_the_right_effect_wins_on_the_refit():
     # leak, lag and gate all make the decay shape: the same prediction, a tie
     assert set(d.effects) <= {"leak", "lag", "gate"} and len(d.effects) >= 2
     assert "vent" not in d.effects
+
+
+def test_a_look_alike_the_refits_separate_is_no_tie(monkeypatch):
+    # "slow" correlates with "decay" above the tie cosine at the off value, but its refit leaves a
+    # misfit the likelihood ratio on n_eff rejects: the data tell them apart (blind benchmark, issue 11)
+    monkeypatch.setitem(CANDIDATES, "slowleak", ("slow", "linear"))
+    d = diagnosed({"base": 1.0, "decay": 1.5}, names=["leak", "slowleak"])
+    assert "slowleak" in d.screen.tied_with("leak")
+    slow = next(r for r in d.refits if r.name == "slowleak")
+    assert d.misfit.n_eff * math.log(slow.sse_after / d.best.sse_after) > 10.83  # chi2(1) at 1e-3
+    assert d.kind == "missing_effect" and d.accepted == "leak" and not d.tie, str(d)
 
 
 def test_nothing_missing_is_none():

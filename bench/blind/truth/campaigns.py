@@ -343,6 +343,8 @@ def _runs(rng, base, speed, dp0, p_amb, vent_cd, or_cd, setup, n_runs=None) -> l
         d = _variant(base, v_true, ps, vent_cd, or_cd)
         p_true = d.chambers[0].pressure
         gate = v_true + u_gate * float(rng.standard_normal())
+        if setup["speed"] == "fixed":
+            gate = v_true  # the engineer fixes the speed because it is known (a precise measurement)
         gauge = p_true + (u_p * float(rng.standard_normal()) if setup["pressure_measured"] else 0.0)
         rp = RunPlan(f"drop{i + 1:02d}", d, "validate" if i == validate else "fit", gate, gauge)
         rp.nominal_overrides = {"u_gate": u_gate, "u_p": u_p}
