@@ -17,7 +17,7 @@ Scoring (see docs/blind_benchmark.md):
 - right: null -> nothing added and the verdict ``none``; single / pair -> exactly the
   library names of the hidden effects added (the loop then stopped by itself); outside ->
   nothing added, verdict ``partial`` or ``not_in_library``; sensor -> the instrument term
-  of the right channel added, nothing else.
+  of the right channel (``sensor_lag:Tgas1``, ``sensor_offset:P1``) added, nothing else.
 - confident wrong name: an effect or instrument term added that is not in the truth.
 """
 
@@ -42,17 +42,17 @@ VERDICT_COLUMNS = ["missing_effect:right", "missing_effect:wrong", "instrument:r
 VERDICT_COLUMNS += ["partial", "tie", "not_in_library", "none"]
 
 
-def _instrument_truth(sensor: dict) -> tuple[str, str] | None:
+def _instrument_truth(sensor: dict) -> str | None:
+    """The workbench's instrument candidate for a hidden sensor artefact (``sensor_lag:Tgas1``)."""
     if not sensor:
         return None
-    return sensor["channel"], "time_constant" if sensor["kind"] == "thermocouple_lag" else "offset"
+    return ("sensor_lag:" if sensor["kind"] == "thermocouple_lag" else "sensor_offset:") + sensor["channel"]
 
 
 def _is_truth(name: str, truth: dict) -> bool:
     """Whether an added effect or instrument term is part of the campaign's truth."""
-    if name.startswith("sensor."):
-        it = _instrument_truth(truth["sensor"])
-        return it is not None and name == f"sensor.{it[0]}.{it[1]}"
+    if name.startswith("sensor_"):
+        return name == _instrument_truth(truth["sensor"])
     return name in truth["library_names"]
 
 
@@ -70,8 +70,7 @@ def outcome(truth: dict, loop: dict) -> dict:
     elif cls == "outside":
         right = not added and final in ("partial", "not_in_library")
     else:
-        it = _instrument_truth(truth["sensor"])
-        right = added == [f"sensor.{it[0]}.{it[1]}"] and final not in ("missing_effect", "instrument")
+        right = added == [_instrument_truth(truth["sensor"])] and final not in ("missing_effect", "instrument")
     first = rungs[0] if rungs else {"verdict_kind": "error", "effects": []}
     col = first["verdict_kind"]
     if col in ("missing_effect", "instrument"):
@@ -282,6 +281,8 @@ def _summarize_log(a) -> int:
     """Results of the campaigns finished so far (a run stopped early), from OUT/campaigns.jsonl."""
     lines = (a.out / "campaigns.jsonl").read_text().splitlines()
     results = sorted((json.loads(x) for x in lines if x.strip()), key=lambda r: r["truth"]["campaign"])
+    for r in results:  # scored again: the scoring may be newer than the log
+        r["outcome"] = outcome(r["truth"], r["loop"])
     _write(a.out, results, a.seed, a.workers, None)
     return 0
 
