@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -866,14 +867,40 @@ class Study:
 
     # --- the loop ----------------------------------------------------------------------------------
     def validation(self, full: FitProblem, calibration: CalibrationResult, held: Sequence[str]) -> Validation | None:
-        """Held-out runs predicted with the fitted shared values (per-run values stay at their starts)."""
+        """Held-out runs predicted with the fitted shared values (per-run values at their starts, the
+        measured ones fitted within their priors: :meth:`held_out_values`)."""
         if not held:
             return None
         test = full.subset(list(held))
         vals = dict(test.values())
         vals.update({k: v for k, v in calibration.values.items() if "[" not in k and k in vals})
+        vals = self.held_out_values(test, vals)
         rows = block_scores(test, test.simulate(vals))
         return Validation(list(held), rows, summarise_scores(rows))
+
+    def held_out_values(self, test: FitProblem, values: Mapping[str, float]) -> dict[str, float]:
+        """Values for predicting held-out runs: the shared (model) values fixed, and each held-out run's
+        own *measured* conditions (a light-gate speed, a gauge pressure: free per-run parameters tied
+        to a measurement) fitted within their priors.
+
+        A held-out run is a test of the model, not of the errors of its own measured conditions: kept
+        at their measured values, a 1-sigma light-gate error can outweigh the difference between two
+        models and veto the right one (blind benchmark, issue 11).  Parameters free per run without a
+        measurement stay at their starts (nothing would hold them).
+        """
+        measured = {p.parameter for rid in test.run_ids for p in self.priors.get(rid, [])}
+        free = {p.name: bool(p.free and p.per_run and p.name in measured) for p in test.parameters}
+        if not any(free.values()):
+            return dict(values)
+        prob = test.with_values(values, free=free)
+        try:
+            with warnings.catch_warnings():
+                # a short profile: its convergence is not the user's business, the prediction is
+                warnings.simplefilter("ignore")
+                res = calibrate(prob, max_nfev=10 + 2 * len(prob.free_keys), scores=False)
+        except CorrelateError:
+            return dict(values)
+        return {**values, **{k: v for k, v in res.values.items() if "[" in k}}
 
     def _record(
         self, setup: FitSetup, res: CalibrationResult, *, label: str, added: list[str], effect_added=None
@@ -1000,7 +1027,7 @@ class Study:
             prob = held.with_parameters([q for q in extra if q.name not in held.values()]) if extra else held
             vals = dict(prob.values())
             vals.update({k: v for k, v in shared.items() if k in vals})
-            return prob.sse(vals)
+            return prob.sse(self.held_out_values(prob, vals))
 
         return validate
 

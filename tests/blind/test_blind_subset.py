@@ -15,9 +15,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from bench.blind.run_benchmark import outcome  # noqa: E402
-from bench.blind.truth.campaigns import draw, write  # noqa: E402
-from correlate.study import Study  # noqa: E402
+from bench.blind.run_benchmark import outcome
+from bench.blind.truth.campaigns import draw, write
+from correlate.study import Study
 
 SEED = 1  # campaign 1 of seed 1 is a bag without a vent: a leak has no look-alike in a vent discharge
 
