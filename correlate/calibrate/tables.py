@@ -53,11 +53,10 @@ Free parameters (shared by the fit table and the predicted table):
   0.5 m^2 is doubtful); sets the impacted/side-bag pressure split.
 - ``config.layout.face_penetration`` [m]: how deep the lobes sit against the
   lander petals; sets the tendon preloads (the tables' initial tendon forces).
-- ``config.layout.lobe_radius`` [m], within 0.8-1.2 x the preset's: the lobes as
-  contact markers, i.e. how fast the ground patch grows with the stroke (the real
-  bag's merged lobes flatten into one patch smaller than the spheres' caps); what
-  Table 4's stroke and P1 peak, both too low together, ask for
-  (docs/pathfinder_calibration.md).
+- ``merged_lobe_patch.phi`` [-]: the impacted bag's patch on the impact surface is
+  ``1 - phi`` of the sum of its spheres' caps (the lobes are merged); the effect the
+  workbench's loop finds missing on Table 4 (:func:`correlate.commands.pathfinder.table_loop`,
+  docs/pathfinder_calibration.md).
 
 Parameters a fit table cannot identify are held at the preset's value
 (:data:`HELD`): the Table 3 bottom drop loads the bottom bag's three orifices
@@ -110,15 +109,20 @@ FREE = {
     "fabric_elasticity.k": dict(bounds=(0.0, 20.0), scale=0.5, unit="-"),
     "config.layout.orifice_area": dict(bounds=(1e-3, 1.0), scale=None, unit="m^2"),
     "config.layout.face_penetration": dict(bounds=(0.003, 0.1), scale=None, unit="m"),
-    # the lobes as contact markers: their radius sets how fast the ground patch grows with the stroke; the
-    # real bag's merged lobes flatten into one patch smaller than the sum of the spheres' caps.  Bounds
-    # relative to the preset's radius (the two scales differ by 0.38)
-    "config.layout.lobe_radius": dict(bounds=None, rel_bounds=(0.8, 1.2), scale=None, unit="m"),
+    # found missing by the loop on Table 4 (docs/pathfinder_calibration.md): the merged lobes' patch
+    "merged_lobe_patch.phi": dict(bounds=(0.0, 0.9), scale=0.1, unit="-"),
 }
 #: Starting values of the effect parameters: the baseline model's (c_skin 200) or small (effects the
 #: baseline lacks start just on, since a least-squares step from the exact off value of a
 #: log-scaled parameter is ill-defined).
-START = {"structural_damping.c_skin": 200.0, "skin_compliance.r": 0.5, "fabric_elasticity.k": 0.5}
+START = {
+    "structural_damping.c_skin": 200.0,
+    "skin_compliance.r": 0.5,
+    "fabric_elasticity.k": 0.5,
+    "merged_lobe_patch.phi": 0.1,
+}
+#: Parameters of the effects the workbench's loop added (the model before the loop lacks them; ``table_loop``).
+LOOP_ADDED = ("merged_lobe_patch.phi",)
 #: Parameters a table's test cannot identify, held at the preset's value when that table is fitted (why).
 HELD = {
     3: {
@@ -267,7 +271,9 @@ def test_conditions(table: int, path=None) -> dict:
     return ov
 
 
-def table_problem(table: int, *, free: list[str] | None = None, start: dict | None = None, path=None) -> FitProblem:
+def table_problem(
+    table: int, *, free: list[str] | None = None, start: dict | None = None, path=None, without=()
+) -> FitProblem:
     """A FitProblem of one table's TEST column on its preset (scalar targets only).
 
     Parameters
@@ -279,6 +285,9 @@ def table_problem(table: int, *, free: list[str] | None = None, start: dict | No
         :data:`HELD` for this table).
     start : dict, optional
         Starting values (default :data:`START` and the preset's orifice area).
+    without : sequence of str
+        Parameters of :data:`FREE` left out of the problem altogether (their effect is not in the model:
+        the loop's starting model, where the diagnosis offers them as candidates).
     """
     from ..sim import Model
     from .simulator import sim_predictor
@@ -300,21 +309,20 @@ def table_problem(table: int, *, free: list[str] | None = None, start: dict | No
 
     raw, _ = read_raw(preset)
     values = dict(START)
-    preset_values = {}
-    for key in ("orifice_area", "face_penetration", "lobe_radius"):
-        preset_values[f"config.layout.{key}"] = values[f"config.layout.{key}"] = float(get_path(raw, f"layout.{key}"))
+    for key in ("orifice_area", "face_penetration"):
+        values[f"config.layout.{key}"] = float(get_path(raw, f"layout.{key}"))
+    for name in LOOP_ADDED:
+        if name not in free:
+            values[name] = 0.0  # the model before the loop: the effect off (bit for bit the model without it)
     values.update(start or {})
     params = []
     for name in FREE:
+        if name in without:
+            continue
         spec = FREE[name]
         v = float(values[name])
         scale = spec["scale"] if spec["scale"] is not None else 0.3 * v
-        bounds = spec["bounds"]
-        if bounds is None:  # relative to the preset's value
-            lo, hi = spec["rel_bounds"]
-            bounds = (lo * preset_values[name], hi * preset_values[name])
-            scale = 0.1 * preset_values[name]
-        params.append(FitParameter(name, v, bounds, scale=scale, unit=spec["unit"], free=(name in free)))
+        params.append(FitParameter(name, v, spec["bounds"], scale=scale, unit=spec["unit"], free=(name in free)))
     measured = {rid: Run(rid, [], meta={"source": f"the JPL paper Table {table} TEST column"})}
     model = Model.named("pathfinder-baseline")
     predict = sim_predictor({rid: preset}, model, overrides={rid: test_conditions(table, path)})

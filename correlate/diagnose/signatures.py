@@ -48,6 +48,11 @@ SIGNATURES: dict[str, tuple[str, str]] = {
         "early pressure spike and oscillation near c/(2L); the transducer location matters; the "
         "measured pressure lags the model's",
     ),
+    "merged_lobe_patch": (
+        "the bag's lobes are merged: its patch on the impact surface grows more slowly with the stroke than the "
+        "sum of its spheres' caps",
+        "measured stroke longer and impacted-bag pressure higher than the model's at about the same peak acceleration",
+    ),
     "ground_friction": (
         "friction at the ground splits the impact energy into sliding and spin",
         "horizontal exit velocity and spin wrong; the normal pulse barely changes",

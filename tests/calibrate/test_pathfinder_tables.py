@@ -136,3 +136,18 @@ def test_rows_follow_the_table_numbering():
 def test_bad_table_is_a_clear_error():
     with pytest.raises(InputError, match="table"):
         table_problem(7)
+
+
+def test_the_loop_on_table4_finds_the_merged_lobe_patch():
+    # the workbench's own steps on Table 4: calibrate without the loop's effects, failure map, diagnosis,
+    # add the effect named; the stroke and the impacted-bag pressure are both too low before it
+    from correlate.commands.pathfinder import render_loop, table_loop
+
+    loop = table_loop(4)
+    print(render_loop(loop))
+    cells = {c["target"]: c for c in loop["failure_map"]["cells"]}
+    assert cells["stroke"]["mean_error"] < 0 and cells["P1 peak"]["mean_error"] < 0
+    assert loop["diagnosis"]["kind"] == "missing_effect" and loop["added"] == "merged_lobe_patch"
+    paper = report(4, 3)["fit"]["mae_pct"]["analysis"]
+    assert loop["after"]["mae_pct"] < min(paper, loop["before"]["mae_pct"])
+    assert loop["after"]["sse"] < loop["before"]["sse"]

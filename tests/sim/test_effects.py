@@ -22,6 +22,7 @@ BUILTINS = [
     "gas_inertia",
     "pressure_dependent_cd",
     "ground_friction",
+    "merged_lobe_patch",
 ]
 
 

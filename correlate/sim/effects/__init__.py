@@ -6,10 +6,11 @@ Built-in effects (each in the module named after its physics):
 - ``fabric_elasticity``, ``fabric_mass``, ``skin_compliance`` (fabric),
 - ``structural_damping`` (damping),
 - ``gas_inertia``, ``pressure_dependent_cd`` (gas_dynamics),
-- ``ground_friction`` (friction).
+- ``ground_friction`` (friction),
+- ``merged_lobe_patch`` (contact_patch).
 """
 
-from . import damping, fabric, friction, gas_dynamics, leakage, thermal  # noqa: F401  (register)
+from . import contact_patch, damping, fabric, friction, gas_dynamics, leakage, thermal  # noqa: F401  (register)
 
 #: name -> (description, [(effect, params), ...])
 NAMED_MODELS = {
