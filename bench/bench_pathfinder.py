@@ -2,9 +2,10 @@
 
 Fits one table's TEST column and predicts the other table of the same scale, in the four directions
 (T1 -> T2, T2 -> T1, T3 -> T4, T4 -> T3; ``correlate.calibrate.tables.cross_validation``, max_nfev 40,
-as ``correlate pathfinder --all`` runs them).  Prints each direction's wall time, thread CPU time
-(``time.thread_time``, much less disturbed by the other processes of a loaded machine), the number of
-simulations and the time per simulation, the total against the 60 s target, and the load average.
+as ``correlate pathfinder --all`` runs them).  Prints each direction's wall time, the process CPU time
+(``time.process_time``: every thread, the finite-difference batches run in worker threads; much less
+disturbed by the other processes of a loaded machine), the number of simulations and the CPU time per
+simulation, the total against the 60 s target, and the load average.
 
     .venv/bin/python bench/bench_pathfinder.py [--json]
 """
@@ -32,9 +33,9 @@ def main() -> None:
         warnings.simplefilter("ignore", CorrelateWarning)
         pathfinder_report(1, 2, max_nfev=1)  # warm-up: numba caches, presets
         for fit, pred in DIRECTIONS:
-            w0, c0 = time.perf_counter(), time.thread_time()
+            w0, c0 = time.perf_counter(), time.process_time()
             rep = pathfinder_report(fit, pred, max_nfev=40)
-            wall, cpu = time.perf_counter() - w0, time.thread_time() - c0
+            wall, cpu = time.perf_counter() - w0, time.process_time() - c0
             rows.append({"direction": f"T{fit}->T{pred}", "wall_s": wall, "cpu_s": cpu, "n_sim": rep["n_simulations"]})
     total = sum(r["wall_s"] for r in rows)
     out = {"rows": rows, "total_wall_s": total, "target_s": TARGET_S, "load_average": os.getloadavg()}
