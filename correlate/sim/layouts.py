@@ -167,12 +167,12 @@ def _layout_values(raw: dict, source: str) -> dict:
             expected="the keys of the pathfinder-tetra layout (docs/simulator.md)",
         )
     lay.update({k: v for k, v in raw["layout"].items() if k != "kind"})
-    for key in _POSITIVE_KEYS:
+    for key in (*_POSITIVE_KEYS, "face_penetration", "hard_point_fraction", "cusp_radius", "cusp_height"):
         try:
             val = float(lay[key])
         except (TypeError, ValueError):
             raise SchemaError(f"{lay[key]!r} is not a number", source=source, field=f"key 'layout.{key}'") from None
-        if not val > 0:
+        if key in _POSITIVE_KEYS and not val > 0:
             raise SchemaError(
                 f"impossible value {val!r}", source=source, field=f"key 'layout.{key}'", expected="a positive number"
             )

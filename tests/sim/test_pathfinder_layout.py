@@ -115,6 +115,7 @@ def test_side_bag_tendons_come_in_mirror_pairs():
         ("tendon_first_edge", "B1", "layout.tendon_first_edge"),
         ("tendon_bag", "B7", "layout.tendon_bag"),
         ("face_penetration", 0.9, "layout.face_penetration"),
+        ("hard_point_fraction", "a quarter", "layout.hard_point_fraction"),
     ],
 )
 def test_bad_layout_values_name_the_key(key, value, field):
