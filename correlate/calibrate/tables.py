@@ -28,8 +28,9 @@ Tendon peaks carry a model-form uncertainty besides the load cell's
 (:data:`MODEL_FORM_SIGMA`, added in quadrature): the JPL paper's own analysis
 overshoots its tendon peaks by up to ~200 % and blames the skin at the tendon
 junctions, modelled rigid; our ``skin_compliance`` is a one-number stand-in for
-it, and the layout's F1..F6 are not the paper's tendons (whose positions the
-seed does not give).  So the model's tendon *peak* is uncertain by the order of
+it, and the layout's F1..F6 are a reading of the paper's text (the figures with
+the tendon positions are not in it; docs/pathfinder_calibration.md).  So the
+model's tendon *peak* is uncertain by the order of
 the force itself (1 sigma = 100 %).  Without this term the flight fit is run by
 the six Table 3 tendon peaks (10 % sigma, errors of 73-790 % at the start) and
 trades the rebound, acceleration and pressures for them.  The *initial*
