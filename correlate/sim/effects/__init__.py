@@ -7,10 +7,11 @@ Built-in effects (each in the module named after its physics):
 - ``structural_damping`` (damping),
 - ``gas_inertia``, ``pressure_dependent_cd`` (gas_dynamics),
 - ``ground_friction`` (friction),
-- ``fold_resistance``, ``wall_patch`` (deployment).
+- ``fold_resistance``, ``wall_patch`` (deployment),
+- ``merged_lobe_patch`` (contact_patch).
 """
 
-from . import damping, deployment, fabric, friction, gas_dynamics, leakage, thermal  # noqa: F401  (register)
+from . import contact_patch, damping, deployment, fabric, friction, gas_dynamics, leakage, thermal  # noqa: F401  (register)
 
 #: name -> (description, [(effect, params), ...])
 NAMED_MODELS = {
