@@ -112,3 +112,108 @@ def test_fabric_damping_only_removes_energy():
     assert damped["rebound_velocity_m_s"] < base["rebound_velocity_m_s"]
     wall = simulate("afrl-wall", "afrl-baseline")
     assert _same(wall, simulate("afrl-wall", "afrl-correlated"))  # no wrapped skin on a wall: no effect
+
+
+@pytest.mark.parametrize("preset", ["afrl-inflation", "afrl-wall"])
+def test_deploying_bag_kernel_agrees_with_solve_ivp(preset):
+    from correlate.sim import kernel as kn
+    from correlate.sim.reference import solve_reference
+    from correlate.sim.simulate import assemble_problem
+
+    over = {"config.end.t_end": 0.04}  # through the fold break-out, the wall contact and the patch growth
+    run = simulate(preset, "afrl-correlated", overrides=over)
+    prob = assemble_problem(preset, "afrl-correlated", overrides=over)
+    ref = solve_reference(prob, rtol=1e-9)
+    if preset == "afrl-wall":
+        assert run.meta["features"]["t_contact_s"] == pytest.approx(ref["t_contact"], abs=1e-6)
+    o = kn.chamber_offset(prob.K.b_mass.shape[0], 0)
+    m_ref = ref["y"][o + kn.CH_M, -1]
+    assert run["mass1"].values[-1] == pytest.approx(m_ref, rel=1e-5)
+
+
+def test_wall_patch_keeps_the_energy_balance():
+    # closed bag, plate on a lobe (tests/sim/conftest.py), no gravity: kinetic + internal + ambient p V is constant
+    from .conftest import drop_config
+
+    cv, pa, m_plate = 718.0, 1.0e5, 20.0
+    run = simulate(drop_config(), Model.named("core").with_effect("wall_patch", tau=0.01))
+    v, m, T, V = (run[n].values for n in ("vel_plate_z", "mass1", "Tgas1", "volume1"))
+    E = 0.5 * m_plate * v**2 + cv * m * T + pa * V
+    ke0 = 0.5 * m_plate * 8.0**2
+    assert np.max(np.abs(E - E[0])) < 1e-4 * ke0
+    whole = simulate(drop_config(), "core")
+    # the patch lags the cap: less force at first, so the plate sinks deeper
+    i = int(np.searchsorted(run["accel_plate_z"].time, whole.meta["features"]["t_contact_s"] + 0.005))
+    assert run["accel_plate_z"].values[i] < whole["accel_plate_z"].values[i]
+    assert run.meta["features"]["stroke_m"] > whole.meta["features"]["stroke_m"]
+
+
+def _deploy_cfg():
+    """A closed deploying bag without fabric (no compliance), front of 0.2 kg, no gravity."""
+    return {
+        "name": "test-deploy",
+        "ambient": {"pressure": 1.0e5, "temperature": 293.15},
+        "gas": {"name": "air"},
+        "gravity": [0.0, 0.0, 0.0],
+        "bodies": [{"name": "front", "mass": 0.2, "motion": "axis", "axis": [1, 0, 0], "position": [0, 0, 0]}],
+        "bags": [
+            {
+                "name": "bag",
+                "body": "front",
+                "pressure": 5.0e5,  # enough to unfold: 5 bar * (20/50)^1.4 = 1.4 bar at the design volume
+                "temperature": 293.15,
+                "wall_area": 0.8,
+                "deploy": {"front": "front", "axis": [1, 0, 0], "depth": 0.3, "volume_design": 0.05,
+                           "volume_folded": 0.02,  "shape": "dome", "tether_stiffness": 1.0e5},
+            }
+        ],
+        "end": {"t_end": 0.03},
+        "output": {"sample_rate": 20000.0},
+        "channels": [
+            {"name": "vel_front_x", "kind": "velocity", "body": "front", "axis": [1, 0, 0], "frame": "world"},
+            {"name": "P1", "kind": "pressure", "bag": "bag"},
+            {"name": "volume1", "kind": "volume", "bag": "bag"},
+        ],
+    }  # fmt: skip
+
+
+def test_dome_volume_law():
+    cfg = _deploy_cfg()
+    cfg["channels"].append(
+        {"name": "disp_front_x", "kind": "displacement", "body": "front", "axis": [1, 0, 0], "frame": "world"}
+    )
+    run = simulate(cfg, "core")
+    xi = np.clip(run["disp_front_x"].values / 0.3, None, 1.0)
+    assert xi.max() == 1.0  # the front reaches the design depth
+    assert np.allclose(run["volume1"].values, 0.02 + 0.03 * xi * (2 - xi), rtol=1e-9, atol=1e-12)
+
+
+def test_fold_resistance_only_removes_energy():
+    # the front of a closed deploying bag: without the folds gas + front energy is constant, with them it falls
+    cfg = _deploy_cfg()
+    g = 1005.0 / 718.0
+
+    def energy(run):
+        v, p, V = run["vel_front_x"].values, run["P1"].values, run["volume1"].values
+        return 0.5 * 0.2 * v**2 + p * V / (g - 1) + 1.0e5 * V  # tether energy is zero before the design depth
+
+    free = simulate(cfg, "core")
+    held = simulate(cfg, Model.named("core").with_effect("fold_resistance"))
+    E_free, E_held = energy(free), energy(held)
+    before = free["volume1"].values < 0.05  # before the front reaches the tether
+    drift = np.max(np.abs(E_free[before] - E_free[0]))
+    assert drift < 2e-4 * E_free[0]  # integration error only
+    lost = E_held[0] - E_held[held["volume1"].values < 0.05][-1]
+    assert lost > 20 * drift  # the folds' work is gone
+
+
+def test_unknown_deployment_shape_names_the_key():
+    from correlate.errors import SchemaError
+    from correlate.sim import load_config
+    from correlate.sim.config import read_raw
+
+    raw, _ = read_raw("afrl-inflation")
+    raw["bags"][0]["deploy"]["shape"] = "cone"
+    with pytest.raises(SchemaError) as exc:
+        load_config(raw)
+    assert "deploy.shape" in exc.value.message and "prism" in exc.value.message, exc.value.message
