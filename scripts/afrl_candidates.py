@@ -1,9 +1,13 @@
-"""Step 3 of docs/afrl_calibration.md: which library effect takes the sphere's excess rebound out.
+"""The scans of docs/afrl_calibration.md, steps 2 and 3.
 
-Usage: ``python scripts/afrl_candidates.py`` (prints the Markdown table).  Each row adds one effect at one
-trial value to ``afrl-baseline`` and simulates the sphere (rebound, contact, peak), the wall (peak force and
-its time) and the softer/stiffer fabric of the report's elasticity study (rebound at E 0.5e8 and 1.3e8 Pa:
-the report has the softer fabric rebound faster).
+Usage: ``python scripts/afrl_candidates.py`` (prints both Markdown tables).
+
+- Step 2 (inflator): the presets' mass-flow curve scaled and its 25 ms value changed, ``afrl-baseline``:
+  free-bag peak volume, wall force peak and its time, the sphere's contact, peak and rebound.
+- Step 3 (candidates): each row adds one library effect at one value to ``afrl-baseline`` and simulates the
+  sphere (rebound, contact, peak), the wall (peak force and its time) and the softer/stiffer fabric of the
+  report's elasticity study (rebound at E 0.5e8 and 1.3e8 Pa: the report has the softer fabric rebound
+  faster).
 """
 
 from __future__ import annotations
@@ -47,7 +51,31 @@ def row(label: str, effect: str | None, params: dict) -> str:
     )
 
 
+#: the presets' inflator curve before issue 17 (52 g), at 0, 2, 8, 15, 25, 40 ms [kg/s]
+OLD_FLOW = (0.0, 1.5, 2.6, 2.0, 1.0, 0.0)
+INFLATORS = [(1.0, 1.0), (0.75, 1.0), (0.85, 1.0), (0.85, 0.6), (0.85, 0.7)]
+
+
+def inflator_row(scale: float, tail: float) -> str:
+    """One Markdown row: the old curve times ``scale``, its 25 ms value ``tail`` [kg/s] before scaling."""
+    flow = [round(scale * q, 4) for q in OLD_FLOW]
+    flow[4] = round(scale * tail, 4)
+    over = {"config.inflators.inflator.mass_flow": flow}
+    v = simulate("afrl-inflation", "afrl-baseline", overrides=over).meta["features"]["volume1_peak_L"]
+    fw = simulate("afrl-wall", "afrl-baseline", overrides=over)["force_wall"]
+    s = simulate("afrl-sphere", "afrl-baseline", overrides=over).meta["features"]
+    return (
+        f"| {scale}, {tail} kg/s | {v:.1f} L | {fw.values.max():.0f} N at {1e3 * fw.time[np.argmax(fw.values)]:.1f} ms | "
+        f"{1e3 * s['contact_time_s']:.1f} ms / {s['peak_accel_sphere_x_g']:.1f} g / {s['rebound_velocity_m_s']:.2f} m/s |"
+    )
+
+
 if __name__ == "__main__":
+    print("| mass-flow scale, 25 ms value | free-bag peak volume | wall peak | sphere contact / peak / rebound |")
+    print("|---|---|---|---|")
+    for c in INFLATORS:
+        print(inflator_row(*c), flush=True)
+    print()
     print("| added to afrl-baseline | sphere rebound | contact | peak | wall peak | rebound soft / stiff fabric |")
     print("|---|---|---|---|---|---|")
     for c in CANDIDATES:
