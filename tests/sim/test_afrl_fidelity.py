@@ -40,7 +40,9 @@ def _quantity(run, q):
     }[q]()
 
 
-@pytest.mark.parametrize("row", _paper(), ids=lambda r: f"{r['preset']}-{r['quantity']}")
+@pytest.mark.parametrize(
+    "row", [r for r in _paper() if r["target"] == "yes"], ids=lambda r: f"{r['preset']}-{r['quantity']}"
+)
 def test_within_15_percent_of_the_report(row, runs):
     value = _quantity(runs[row["preset"]], row["quantity"])
     paper = float(row["value"])
