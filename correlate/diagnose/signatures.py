@@ -43,6 +43,21 @@ SIGNATURES: dict[str, tuple[str, str]] = {
         "impulse, seen in the accelerometer integrated over the first milliseconds and against the "
         "light-gate speed); rebound too high in the model",
     ),
+    "fold_resistance": (
+        "the folds of a packed bag hold its front back until the gas breaks them open (a deploying bag only)",
+        "measured pressure peaks early (the folded pack) and the model's later; the model's front and volume "
+        "run ahead of the test during the first milliseconds",
+    ),
+    "wall_patch": (
+        "an unfolding front reaches a wall with a small patch that spreads along it",
+        "model wall force rises too fast and too high at first contact; the measured force builds over "
+        "milliseconds and may drop as the bag moves along the wall",
+    ),
+    "fabric_damping": (
+        "the fabric stretched over an impactor dissipates energy (damping of the fabric material)",
+        "rebound too high in the model only where the fabric wraps the impactor; the stiffer the fabric, "
+        "the larger the loss; wall forces unchanged",
+    ),
     "gas_inertia": (
         "the gas is not at uniform pressure: pressure waves travel at the speed of sound",
         "early pressure spike and oscillation near c/(2L); the transducer location matters; the "
