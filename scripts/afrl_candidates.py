@@ -23,7 +23,7 @@ CANDIDATES = [
     ("porosity_leak area_fraction = 1e-3", "porosity_leak", {"area_fraction": 1e-3}),
     ("porosity_leak area_fraction = 5e-4", "porosity_leak", {"area_fraction": 5e-4}),
     ("structural_damping c_skin = 1500 Pa s/m", "structural_damping", {"zeta": 0.0, "c_skin": 1500.0}),
-    ("fabric_damping beta = 0.1 s", "fabric_damping", {"beta": 0.1}),
+    ("fabric_damping beta = 0.5 s", "fabric_damping", {"beta": 0.5}),
 ]
 
 

@@ -126,7 +126,8 @@ def test_afrl_fabric_stiffness_trend():
 def test_afrl_fabric_density_trend():
     light, heavy = afrl(**{"bags.airbag.fabric.density": 500.0}), afrl(**{"bags.airbag.fabric.density": 1500.0})
     assert light["rebound_velocity_m_s"] > heavy["rebound_velocity_m_s"]
-    assert abs(light["peak_accel_sphere_x_g"] / heavy["peak_accel_sphere_x_g"] - 1) < 0.05
+    # the AFRL report: "peak accelerations ranging from 55 to 58 g's" over the three densities
+    assert abs(light["peak_accel_sphere_x_g"] / heavy["peak_accel_sphere_x_g"] - 1) < 58.0 / 55.0 - 1
 
 
 def test_afrl_wall_and_inflation_run():

@@ -35,15 +35,16 @@ NAMED_MODELS = {
         ],
     ),
     "afrl-correlated": (
-        "afrl-baseline plus the stiffness-proportional damping of the fabric wrapped over the sphere (beta 0.1 s, "
-        "chosen: sphere rebound 7.9 m/s against the report's 7-8 m/s; the report damps its fabric material model); "
-        "docs/afrl_calibration.md",
+        "afrl-baseline plus the stiffness-proportional damping of the fabric wrapped over the sphere (beta 0.5 s: "
+        "recalibrated on the report's values, 0.71 +- 0.24 s, then lowered within that uncertainty to keep the "
+        "report's density finding, peak accelerations of 55-58 g at every density; the report damps its fabric "
+        "material model); docs/afrl_calibration.md",
         [
             ("fabric_elasticity", {}),
             ("fabric_mass", {}),
             ("fold_resistance", {"p_fold": 4.0e4, "s_fold": 0.03}),
             ("wall_patch", {"tau": 0.005}),
-            ("fabric_damping", {"beta": 0.1}),
+            ("fabric_damping", {"beta": 0.5}),
         ],
     ),
 }

@@ -116,9 +116,11 @@ def wrap_damping_forces(t, y, dy, K, S, P, po, so):
             continue
         s = K.cs_surf[k]
         Cm = K.ch_compliance[K.lb_chamber[K.cs_lobe[k]]]
-        if S.cs_h[k] > K.sf_wrap_h[s] and K.sf_wrap_k[s] > 0.0 and Cm > 0.0:
-            # stiffness-proportional: the membrane's stiffness over the patch is A^2 / C_m
-            apply_contact_force(K, S, k, beta * A * A / Cm * S.cs_hdot[k])
+        hw = K.sf_wrap_h[s]
+        if S.cs_h[k] > hw and hw > 0.0 and K.sf_wrap_k[s] > 0.0 and Cm > 0.0:
+            # stiffness-proportional (the membrane's stiffness over the patch is A^2 / C_m), growing with the
+            # wrap from zero (Hunt-Crossley): no force step where the wrap begins
+            apply_contact_force(K, S, k, beta * A * A / Cm * (S.cs_h[k] - hw) / hw * S.cs_hdot[k])
 
 
 class FabricDamping(Effect):
@@ -128,9 +130,11 @@ class FabricDamping(Effect):
     has sunk beyond its wrap depth, the stretched fabric adds a force along the
     contact normal proportional to the membrane's stiffness over the contact
     patch, ``k_m = A^2 / C_m`` (``C_m = 3 V r (1 - nu) / (2 E t)``, the
-    membrane compliance of ``fabric_elasticity``)::
+    membrane compliance of ``fabric_elasticity``), and to how far the fabric is
+    wrapped beyond the wrap depth ``h_w`` (so that it starts from zero, as the
+    Hunt-Crossley contact damping does)::
 
-        F_n += beta (A^2 / C_m) dh/dt      (h > wrap_depth)
+        F_n += beta (A^2 / C_m) ((h - h_w) / h_w) dh/dt      (h > h_w)
 
     the Rayleigh (stiffness-proportional) form of the damping the AFRL report
     put in its fabric material model "to reduce the excessive distortions
@@ -141,10 +145,13 @@ class FabricDamping(Effect):
     """
 
     name = "fabric_damping"
-    source = "the AFRL report (damping in the fabric material model); stiffness-proportional form chosen"
-    equation = "F_n += beta A^2 / C_m dh/dt  (h > wrap_depth)"
+    source = (
+        "the AFRL report (damping in the fabric material model); stiffness-proportional form chosen, "
+        "onset as in Hunt and Crossley, Coefficient of restitution interpreted as damping in vibroimpact (1975)"
+    )
+    equation = "F_n += beta A^2 / C_m ((h - h_w)/h_w) dh/dt  (h > h_w = wrap_depth)"
     parameters = (
-        Parameter("beta", "s", 0.1, (0.0, 10.0), 0.0, "linear", "damping time of the wrapped fabric (Rayleigh beta)"),
+        Parameter("beta", "s", 0.5, (0.0, 10.0), 0.0, "linear", "damping time of the wrapped fabric (Rayleigh beta)"),
     )
     forces = wrap_damping_forces
 
