@@ -5,7 +5,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh test
-for b in bench_hdf5 bench_readers bench_filter bench_iso18571 bench_simulate bench_calibrate bench_sweep bench_pathfinder; do
+for b in bench_hdf5 bench_readers bench_filter bench_iso18571 bench_simulate bench_calibrate bench_sweep bench_pathfinder bench_discover; do
     echo "===== $b ($(date -u +%H:%M:%S))"
     .venv/bin/python "bench/$b.py" || echo "$b exited with $?"
 done

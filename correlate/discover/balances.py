@@ -124,6 +124,10 @@ class Balance:
         Bump integrals of the terms.
     strong : dict
         Run id -> (t [s], residual [N] or [W], every term's value (n, m)): the pointwise form (plots).
+    nuisance : (k, q) array
+        Bump integrals of what recalibration can still move (each vent's enthalpy flow: its discharge
+        coefficient), fitted beside every support and never reported as a discovery.
+    nuisance_names : list of str
     """
 
     name: str
@@ -136,6 +140,8 @@ class Balance:
     terms: list
     theta: np.ndarray
     strong: dict
+    nuisance: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
+    nuisance_names: list = dataclasses.field(default_factory=list)
 
 
 def noise_level(values: np.ndarray) -> float:
@@ -406,7 +412,20 @@ def energy_balance(tr: Trajectory, c: int, terms: Sequence[Term]) -> tuple[dict,
     # pointwise residual (for plots only: the measured pressure differentiated after the CFC filter)
     dpdt = np.gradient(p, tr.t)
     strong = (V + g * p * f["C"][:, c]) * dpdt / (g - 1.0) + g * p * f["dVg"][:, c] / (g - 1.0) - H
-    return {"times": centres, "residual": residual, "sigma": sigma}, phi @ theta_t * dt, (strong, theta_t)
+    weak = {"times": centres, "residual": residual, "sigma": sigma, "nuisance": phi @ _vent_flows(tr, c) * dt}
+    return weak, phi @ theta_t * dt, (strong, theta_t)
+
+
+def _vent_flows(tr: Trajectory, c: int) -> np.ndarray:
+    """(n, nv_c) enthalpy flow into chamber ``c`` through each of its vents [W]: the model's term a
+    recalibrated discharge coefficient scales."""
+    K, f = tr.problem.K, tr.fields
+    cp, Ta = float(K.gas[0]), float(K.amb[1])
+    cols = []
+    for i in np.flatnonzero(np.asarray(K.vt_chamber) == c):
+        md = f["vt_mdot"][:, i]
+        cols.append(-md * cp * np.where(md >= 0, f["T"][:, c], Ta))
+    return np.column_stack(cols) if cols else np.zeros((tr.t.size, 0))
 
 
 def balances(trajectories: Sequence[Trajectory], terms: Sequence[Term]) -> list[Balance]:
@@ -431,7 +450,7 @@ def balances(trajectories: Sequence[Trajectory], terms: Sequence[Term]) -> list[
 
 
 def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
-    runs, times, res, sig, thetas, strong = [], [], [], [], [], {}
+    runs, times, res, sig, thetas, nuis, strong = [], [], [], [], [], [], {}
     for tr in trajectories:
         weak, theta, (r, theta_t) = fn(tr, terms)
         runs += [tr.run_id] * len(weak["times"])
@@ -439,7 +458,11 @@ def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
         res.append(weak["residual"])
         sig.append(weak["sigma"])
         thetas.append(theta)
+        nuis.append(weak.get("nuisance", np.zeros((len(weak["times"]), 0))))
         strong[tr.run_id] = (tr.t, r, theta_t)
+    q = min(n.shape[1] for n in nuis)  # the vents every run has (a run may have one taped shut: area 0)
+    nuisance = np.vstack([n[:, :q] for n in nuis])
+    keep = [j for j in range(q) if np.any(nuisance[:, j] != 0)]
     sigma = np.concatenate(sig)
     # a channel without noise would give infinite weight: floor at a millionth of the typical size
     floor = 1e-6 * max(float(np.max(np.abs(np.concatenate(res)))), 1e-30)
@@ -454,4 +477,6 @@ def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
         list(terms),
         np.vstack(thetas),
         strong,
+        nuisance[:, keep],
+        [f"vent {j + 1} discharge (recalibration)" for j in keep],
     )

@@ -22,6 +22,8 @@ from .terms import SYMBOLS, Term
 
 #: a kept term carrying less than this share of its balance's fitted term is reported as minor
 MINOR_SHARE = 0.10
+#: held-out share of the residual a significant fit must explain for the verdict "found" (else "partial")
+FOUND_SHARE = 0.5
 
 
 @dataclasses.dataclass
@@ -121,7 +123,7 @@ def reading_of(found: FoundTerm, balance: Balance) -> str:
             text += ": a viscous force of the skin in contact (the library's structural_damping c_skin form)"
         return text
     if t.kind == "heat":
-        if t.free_symbols == ["A_wall", "dT"]:
+        if t.text == "A_wall*dT":
             direction = "loss to" if c < 0 else "gain from"
             return (
                 f"heat {direction} the wall proportional to A_wall (T - T_amb), h = {abs(c):.3g} ± "
@@ -130,9 +132,9 @@ def reading_of(found: FoundTerm, balance: Balance) -> str:
         return f"heat flow into the gas proportional to {_words(t)} ({num})"
     form = "a gas outflow (leak)" if c > 0 else "a gas inflow"
     text = f"{form} proportional to {_words(t)} ({num})"
-    if "rho" in t.free_symbols and "sqrt" in t.text:
+    if t.text == "sqrt(2)*A_wall*sqrt(rho)*sqrt(Abs(dp))*sign(dp)":
         text += ": a Bernoulli leak through the fabric (the library's porosity_leak form)"
-    elif _has(t, "rho", "dp"):
+    elif t.text == "A_wall*dp*rho":
         text += ": a laminar (Darcy) leak through the fabric"
     return text
 
@@ -170,13 +172,28 @@ class Discovery:
 
     @property
     def verdict(self) -> str:
-        """``"found"`` or ``"not_in_library"``."""
-        return "found" if self.found else "not_in_library"
+        """``"found"`` (a significant fit explaining at least half of its held-out residual),
+        ``"partial"`` (significant, explaining less) or ``"not_in_library"``."""
+        sig = [b for b in self.balances if b.significant]
+        if not sig:
+            return "not_in_library"
+        return "found" if any(b.fit.cv_share >= FOUND_SHARE for b in sig) else "partial"
 
     @property
     def summary(self) -> str:
-        if self.verdict == "found":
+        v = self.verdict
+        if v == "found":
             return "; ".join(b.reading() for b in self.balances if b.significant)
+        if v == "partial":
+            parts = [
+                f"{b.reading()} explains only {100 * b.fit.cv_share:.0f} % of the held-out residual"
+                for b in self.balances
+                if b.significant
+            ]
+            return (
+                "; ".join(parts) + ": most of what the model lacks is not expressible in the library of terms "
+                "(the terms found may be a stand-in for it; extend the library with --term)"
+            )
         return (
             "no sparse combination of the library's terms explains the residual of any balance better than "
             "noise across runs: what the model lacks, if anything, is not expressible in the library of terms"

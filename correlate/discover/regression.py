@@ -21,6 +21,12 @@ extra term.  The result is a discovery only when it
 predicts *every* held-out run better than no term at all and the total
 held-out chi-square falls by more than :func:`required_gain` (at least the
 number of bumps): a fit to one run, or a gain the noise could give, is not.
+
+What recalibration can still move (each vent's enthalpy flow, scaled by its
+discharge coefficient) is fitted beside every support as a nuisance column,
+never thresholded and never reported: a leak the calibrated discharge
+coefficient has half absorbed is then found whole, as the diagnosis's score
+test projects on what recalibration can absorb.
 """
 
 from __future__ import annotations
@@ -71,7 +77,7 @@ class Fit:
     cv_runs : dict
         Run id -> (held-out chi-square with the model, without).
     chi2, chi2_null : float
-        In-sample chi-square of the fit and of no term.
+        In-sample chi-square of the fit and of no term (the nuisance columns fitted in both).
     n : int
         Number of bumps.
     path : list of (threshold, support size, held-out chi-square)
@@ -117,27 +123,45 @@ def _stlsq(X: np.ndarray, y: np.ndarray, threshold: float) -> np.ndarray:
     return np.asarray(opt.coef_, dtype=float).ravel()
 
 
-def _weighted(balance: Balance) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(scaled columns X, weighted residual y, column scales) with X unit-norm columns."""
+def _weighted(balance: Balance) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(scaled term columns X, scaled nuisance columns N, weighted residual y, term column scales),
+    every column of unit norm."""
     w = 1.0 / balance.sigma
     X = balance.theta * w[:, None]
     norms = np.linalg.norm(X, axis=0)
     norms[norms == 0] = 1.0
-    return X / norms, balance.residual * w, norms
+    N = balance.nuisance * w[:, None] if balance.nuisance.size else np.zeros((len(w), 0))
+    nn = np.linalg.norm(N, axis=0)
+    nn[nn == 0] = 1.0
+    return X / norms, N / nn, balance.residual * w, norms
 
 
-def _cv_support(X, y, runs, support) -> tuple[float, dict]:
-    """Held-out chi-square of least squares on ``support``, each run left out in turn."""
+def _design(X, N, support) -> np.ndarray:
+    return np.hstack([N, X[:, list(support)]])
+
+
+def _cv_support(X, N, y, runs, support) -> tuple[float, dict]:
+    """Held-out chi-square of least squares on ``support`` (and the nuisance columns), each run left
+    out in turn."""
+    A = _design(X, N, support)
     per = {}
     for r in np.unique(runs):
         held = runs == r
-        if support:
-            beta, *_ = np.linalg.lstsq(X[~held][:, support], y[~held], rcond=None)
-            pred = X[held][:, support] @ beta
+        if A.shape[1]:
+            beta, *_ = np.linalg.lstsq(A[~held], y[~held], rcond=None)
+            pred = A[held] @ beta
         else:
             pred = 0.0
         per[str(r)] = (float(np.sum((y[held] - pred) ** 2)), float(np.sum(y[held] ** 2)))
     return sum(m for m, _ in per.values()), per
+
+
+def _project_out(N, *arrays):
+    """The arrays with their part along the nuisance columns removed (least squares)."""
+    if N.shape[1] == 0:
+        return arrays
+    Q, _ = np.linalg.qr(N)
+    return tuple(a - Q @ (Q.T @ a) for a in arrays)
 
 
 def _thresholds(X, y) -> np.ndarray:
@@ -178,29 +202,32 @@ def _choose(path) -> int:
 
 def fit_balance(balance: Balance) -> Fit:
     """The sparse, cross-validated fit of one balance (module docstring)."""
-    X, y, norms = _weighted(balance)
+    X, N, y, norms = _weighted(balance)
     runs = balance.runs
+    Xp, yp = _project_out(N, X, y)
+    supports = candidate_supports(Xp, yp) if len(np.unique(runs)) >= 2 else {(): np.inf}
     path = []
-    supports = candidate_supports(X, y) if len(np.unique(runs)) >= 2 else {(): np.inf}
     for sup, lam in supports.items():
-        cv, per = _cv_support(X, y, runs, list(sup))
+        cv, per = _cv_support(X, N, y, runs, sup)
         path.append((lam, sup, cv, per))
     lam, sup, cv, per = path[_choose(path)]
     cv_null = path[0][2]
     support = list(sup)
+    q = N.shape[1]
     coef = np.zeros(X.shape[1])
     cov = np.zeros((len(support), len(support)))
     jack = np.zeros(len(support))
-    chi2 = float(np.sum(y**2))
+    chi2_null = _chi2(_design(X, N, []), y)
+    chi2 = chi2_null
     if support:
-        Xs = X[:, support]
-        beta, *_ = np.linalg.lstsq(Xs, y, rcond=None)
-        chi2 = float(np.sum((y - Xs @ beta) ** 2))
-        dof = max(len(y) - len(support), 1)
-        cov_s = np.linalg.pinv(Xs.T @ Xs) * max(1.0, chi2 / dof)
-        coef[support] = beta / norms[support]
+        A = _design(X, N, support)
+        beta, *_ = np.linalg.lstsq(A, y, rcond=None)
+        chi2 = _chi2(A, y)
+        dof = max(len(y) - A.shape[1], 1)
+        cov_s = (np.linalg.pinv(A.T @ A) * max(1.0, chi2 / dof))[q:, q:]
+        coef[support] = beta[q:] / norms[support]
         cov = cov_s / np.outer(norms[support], norms[support])
-        jack = _jackknife(Xs, y, runs) / norms[support]
+        jack = _jackknife(A, y, runs)[q:] / norms[support]
     return Fit(
         support,
         coef,
@@ -211,10 +238,17 @@ def fit_balance(balance: Balance) -> Fit:
         float(cv_null),
         per,
         chi2,
-        float(np.sum(y**2)),
+        chi2_null,
         len(y),
         [(float(p[0]), len(p[1]), float(p[2])) for p in path if np.isfinite(p[0]) or not p[1]],
     )
+
+
+def _chi2(A, y) -> float:
+    if A.shape[1] == 0:
+        return float(np.sum(y**2))
+    beta, *_ = np.linalg.lstsq(A, y, rcond=None)
+    return float(np.sum((y - A @ beta) ** 2))
 
 
 def _jackknife(Xs, y, runs) -> np.ndarray:

@@ -26,7 +26,8 @@ from .codegen import kernel_for
 #: workspace fields copied by default: body forces [N] (gravity excluded), chamber pressure [Pa],
 #: temperature [K], density [kg/m^3], volume and geometric volume [m^3], its rate [m^3/s], compliance
 #: [m^3/Pa], mass [kg/s] and energy [W] flows, pressure rate [Pa/s], the pressure the forces use [Pa];
-#: per contact its area [m^2], penetration [m], penetration rate [m/s], area rate [m^2/s], normal force [N]
+#: per contact its area [m^2], penetration [m], penetration rate [m/s], area rate [m^2/s], normal force [N];
+#: vent and orifice mass flows [kg/s]
 FIELDS = (
     "F",
     "p",
@@ -46,6 +47,8 @@ FIELDS = (
     "cs_Adot",
     "cs_n",
     "cs_Fn",
+    "vt_mdot",
+    "or_mdot",
 )
 
 

@@ -28,9 +28,18 @@ def heat_campaign(tmp_path_factory) -> Path:
     return truth.write_campaign(tmp_path_factory.mktemp("discover") / "heat", model, seed=21)
 
 
+def _bundled(name: str, tmp_path: Path) -> Path:
+    """A copy of a bundled campaign (its store is written next to the copy, never into test_data)."""
+    dst = tmp_path / name
+    shutil.copytree(truth.TEST_DATA / name, dst, ignore=shutil.ignore_patterns(".correlate"))
+    return dst
+
+
 @pytest.fixture()
 def null_campaign(tmp_path) -> Path:
-    src = truth.TEST_DATA / "no_hidden_effect"
-    dst = tmp_path / "no_hidden_effect"
-    shutil.copytree(src, dst, ignore=shutil.ignore_patterns(".correlate"))
-    return dst
+    return _bundled("no_hidden_effect", tmp_path)
+
+
+@pytest.fixture()
+def bundled(tmp_path):
+    return lambda name: _bundled(name, tmp_path)

@@ -34,6 +34,38 @@ def test_in_library_heat_loss_gives_the_library_form(heat_campaign):
     assert not any(b.significant for b in d.balances if b.balance.kind == "force")
 
 
+def test_darcy_leak_found_whole_beside_the_recalibrated_vent(bundled):
+    # test_data/hidden_leak: dm/dt = -kappa A_wall rho (p - p_amb), kappa = 1.5e-6 m/s/Pa (its TRUTH.md);
+    # the calibrated vent Cd has absorbed part of it, the nuisance column gives it back
+    d = Study.open(bundled("hidden_leak")).discover()
+    assert d.verdict == "found", str(d)
+    (_, top), *rest = d.found
+    assert (top.term.kind, top.term.text) == ("flow", "A_wall*dp*rho")
+    assert top.share > 0.9 and all(f.share < 0.1 for _, f in rest)
+    assert abs(top.coefficient - 1.5e-6) < max(3 * top.uncertainty, 0.1 * 1.5e-6), str(d)
+    assert "Darcy" in d.summary
+
+
+def test_user_term_carries_the_truth_form(bundled):
+    # test_data/hidden_heat_loss: dU/dt -= C A_wall |T - T_w|^(1/3) (T - T_w), C = 350 (its TRUTH.md)
+    study = Study.open(bundled("hidden_heat_loss"))
+    plain = study.discover()
+    extended = study.discover(terms=["heat: A_wall*dT*abs(dT)**(1/3)"])
+    energy = next(b for b in extended.balances if b.balance.kind == "energy")
+    top = energy.found[0]
+    assert top.term.source == "--term" and top.share > 0.85, str(extended)
+    assert abs(top.coefficient + 350.0) < max(3 * top.uncertainty, 0.15 * 350.0), str(extended)
+    before = next(b for b in plain.balances if b.balance.kind == "energy").fit.cv_chi2
+    assert energy.fit.cv_chi2 < before  # the truth's form predicts the held-out runs better
+
+
+def test_volume_compliance_is_not_in_the_library(bundled):
+    # test_data/hidden_fabric_elasticity: a stiffening volume compliance, a term of no balance's library
+    d = Study.open(bundled("hidden_fabric_elasticity")).discover()
+    assert d.verdict != "found", str(d)
+    assert "not expressible in the library" in d.summary
+
+
 def test_growing_patch_right_state_dependence_and_error_falls(patch_campaign):
     study = Study.open(patch_campaign)
     d = study.discover()
