@@ -1094,7 +1094,8 @@ class Study:
         setup = self.setup()
         last = self.ladder.last
         if last is None or "model" not in last.meta:
-            values = dict(calibrate(setup.fit, progress=progress).values)
+            has_free = any(q.free for q in setup.fit.parameters)
+            values = dict(calibrate(setup.fit, progress=progress).values) if has_free else dict(setup.fit.values())
         else:
             values = dict(last.meta["model"].get("values", {}))
             values.update({k: d["value"] for k, d in last.parameters.items() if d.get("value") is not None})

@@ -429,24 +429,41 @@ def _vent_flows(tr: Trajectory, c: int) -> np.ndarray:
 
 
 def balances(trajectories: Sequence[Trajectory], terms: Sequence[Term]) -> list[Balance]:
-    """Every balance over the runs: the force on the impact body, the energy of each chamber with a
-    pressure channel in every run."""
+    """Every balance over the runs: the force on the impact body, and the energy of the chambers with a
+    pressure channel in every run (one balance: a term's coefficient is the same in every chamber)."""
     force = [t for t in terms if t.balance == "force"]
     energy = [t for t in terms if t.balance == "energy"]
     out = []
     if force:
         name = trajectories[0].problem.config.impact.body
         out.append(_stack(f"force on {name}", "force", "N", trajectories, force, force_balance))
-    chambers = set.intersection(*(set(tr.pressure) for tr in trajectories)) if trajectories else set()
-    bag_names = {v: k for k, v in trajectories[0].problem.bag_index.items()} if trajectories else {}
-    for c in sorted(chambers):
-        if energy:
+    chambers = sorted(set.intersection(*(set(tr.pressure) for tr in trajectories))) if trajectories else []
+    if energy and chambers:
+        names = {v: k for k, v in trajectories[0].problem.bag_index.items()}
 
-            def one(tr, ts, c=c):
-                return energy_balance(tr, c, ts)
+        def every(tr, ts):
+            return chambers_balance(tr, chambers, ts)
 
-            out.append(_stack(f"energy of {bag_names.get(c, c)}", "energy", "W", trajectories, energy, one))
+        label = "energy of " + ", ".join(str(names.get(c, c)) for c in chambers)
+        out.append(_stack(label, "energy", "W", trajectories, energy, every))
     return out
+
+
+def chambers_balance(tr: Trajectory, chambers: Sequence[int], terms: Sequence[Term]):
+    """The energy balances of several chambers as one: the same terms with the same coefficients in
+    every chamber (one effect acts on all), each chamber's vents its own nuisance columns."""
+    parts = [energy_balance(tr, c, terms) for c in chambers]
+    widths = [w["nuisance"].shape[1] for w, _, _ in parts]
+    blocks = []
+    for k, (w, _, _) in enumerate(parts):
+        block = np.zeros((len(w["times"]), sum(widths)))
+        block[:, sum(widths[:k]) : sum(widths[: k + 1])] = w["nuisance"]
+        blocks.append(block)
+    weak = {key: np.concatenate([w[key] for w, _, _ in parts]) for key in ("times", "residual", "sigma")}
+    weak["nuisance"] = np.vstack(blocks)
+    theta = np.vstack([th for _, th, _ in parts])
+    strong = (np.concatenate([r for _, _, (r, _) in parts]), np.vstack([tt for _, _, (_, tt) in parts]))
+    return weak, theta, strong
 
 
 def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
@@ -459,7 +476,7 @@ def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
         sig.append(weak["sigma"])
         thetas.append(theta)
         nuis.append(weak.get("nuisance", np.zeros((len(weak["times"]), 0))))
-        strong[tr.run_id] = (tr.t, r, theta_t)
+        strong[tr.run_id] = (np.resize(tr.t, len(r)), r, theta_t)  # chambers one after the other
     q = min(n.shape[1] for n in nuis)  # the vents every run has (a run may have one taped shut: area 0)
     nuisance = np.vstack([n[:, :q] for n in nuis])
     keep = [j for j in range(q) if np.any(nuisance[:, j] != 0)]
