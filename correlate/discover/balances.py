@@ -332,6 +332,7 @@ def _contact_values(tr: Trajectory) -> tuple[dict, np.ndarray]:
         "dp": pf - pa,
         "dT": f["T"][:, ch] - Tw,
         "R": np.broadcast_to(np.asarray(K.lb_R)[lobe], f["cs_A"].shape),
+        "dp0": np.broadcast_to(np.asarray(K.ch_pref)[ch] - pa, f["cs_A"].shape),
     }
     return values, proj
 
@@ -349,6 +350,7 @@ def _chamber_values(tr: Trajectory, c: int) -> dict:
         "A_wall": np.full_like(V, float(K.ch_wall_area[c])),
         "V": V,
         "u": np.abs(f["dVg"][:, c]) / V ** (2.0 / 3.0),
+        "dp0": np.full_like(V, float(K.ch_pref[c]) - pa),
     }
 
 

@@ -54,6 +54,7 @@ def discovered_forces(t, y, dy, K, S, P, po, so):
         dp = p - pa
         dT = S.T[c] - Tw
         R = K.lb_R[l]
+        dp0 = K.ch_pref[c] - pa
         Fn = {force}
         apply_contact_force(K, S, k, Fn)
 """
@@ -73,6 +74,7 @@ def discovered_gas(t, y, dy, K, S, P, po, so):
         A_wall = K.ch_wall_area[c]
         V = S.V[c]
         u = abs(S.dVg[c]) / V ** (2.0 / 3.0)
+        dp0 = K.ch_pref[c] - pa
         S.edot[c] += {heat}
         md = {flow}
         hin = cp * T if md >= 0.0 else cp * Tw

@@ -12,6 +12,7 @@ both       p       chamber pressure [Pa]
 both       dp      gauge pressure p - p_amb [Pa]
 both       dT      gas - wall temperature T - T_amb [K]
 force      R       lobe radius [m]
+both       dp0     initial gauge pressure p_0 - p_amb of the chamber [Pa] (configuration)
 energy     T       gas temperature [K]
 energy     rho     gas density [kg/m^3]
 energy     A_wall  chamber wall area [m^2]
@@ -57,6 +58,7 @@ SYMBOLS: dict[str, dict[str, tuple[str, str, bool]]] = {
         "dp": ("Pa", "gauge pressure p - p_amb", False),
         "dT": ("K", "gas - wall temperature difference", False),
         "R": ("m", "lobe radius", True),
+        "dp0": ("Pa", "initial gauge pressure p_0 - p_amb (configuration)", False),
     },
     "energy": {
         "p": ("Pa", "chamber pressure", True),
@@ -67,6 +69,7 @@ SYMBOLS: dict[str, dict[str, tuple[str, str, bool]]] = {
         "A_wall": ("m**2", "chamber wall area", True),
         "V": ("m**3", "chamber volume", True),
         "u": ("m/s", "gas speed scale |dV/dt| / V^(2/3)", True),
+        "dp0": ("Pa", "initial gauge pressure p_0 - p_amb (configuration)", False),
     },
 }
 #: unit of each kind of term
@@ -186,7 +189,8 @@ def default_library(config=None, *, max_degree: int = 3) -> list[Term]:
     the first power (on a spherical cap ``A = pi (2 R h - h^2)``, so ``A^2``, ``A h`` and ``h^2`` are
     near copies of one another and a sparse fit cannot choose between them), plus ``dp A h / R``.
     Energy: heat flows ``A_wall dT`` times 1, ``dT``, ``dp``, ``u``; outflows ``A_wall dp``,
-    ``A_wall rho dp``, ``A_wall sqrt(2 rho |dp|) sign(dp)`` (Bernoulli) and ``A_wall dp^2``.
+    ``A_wall rho dp``, ``A_wall sqrt(2 rho |dp|) sign(dp)`` (Bernoulli), ``A_wall dp^2`` and the
+    Bernoulli leak times ``dp / dp0`` and ``(dp / dp0)^2`` (pores opening with pressure).
 
     Parameters
     ----------
@@ -204,7 +208,10 @@ def default_library(config=None, *, max_degree: int = 3) -> list[Term]:
     aw, dT, dp, rho, u = es["A_wall"], es["dT"], es["dp"], es["rho"], es["u"]
     for extra in (1, dT, dp, u):
         terms.append(Term(aw * dT * extra, "energy", "heat"))
-    for expr in (aw * dp, aw * rho * dp, aw * sp.sqrt(2 * rho * sp.Abs(dp)) * sp.sign(dp), aw * dp**2):
+    bernoulli = aw * sp.sqrt(2 * rho * sp.Abs(dp)) * sp.sign(dp)
+    dp0 = es["dp0"]
+    # pores opening with pressure: the Bernoulli leak times (dp / dp0)^n, dp0 the initial gauge pressure
+    for expr in (aw * dp, aw * rho * dp, bernoulli, aw * dp**2, bernoulli * dp / dp0, bernoulli * (dp / dp0) ** 2):
         terms.append(Term(expr, "energy", "flow"))
     return terms
 
