@@ -8,11 +8,20 @@ not counted):
   CORRELATE_KERNEL_CACHE and NUMBA_CACHE_DIR, in a fresh process: the core stages compiled too;
   target <= 60 s) and on a warm one.
 
-Run:  .venv/bin/python bench/bench_discover.py
+With ``--blind DIR`` (a folder written by ``bench/blind/generate.py DIR --cls outside``), the proof
+on the blind benchmark's out-of-library campaigns instead: for each campaign, the discovery, whether
+the terms carrying the truth's state dependence carry the fit (spurious ones under 10 %), and, when
+something was found, the weighted error of the fit runs and of the held-out runs before and after
+the discovered effect is added and recalibrated.  The truth files are read only here, after the
+discovery, to score it.
+
+Run:  .venv/bin/python bench/bench_discover.py [--blind DIR]
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -63,7 +72,63 @@ def compile_times(cache: str) -> tuple[float, float]:
     return wall, out.stdout.strip()
 
 
+#: outside-the-library truth -> (kind of term that must carry it, symbols it must contain)
+TRUTH_SIGNATURE = {
+    "patch_growth": ("force", {"dp", "A", "h"}),
+    "pressure_porosity": ("flow", {"dp", "dp0"}),
+    "speed_heat": ("heat", {"dT", "u"}),
+}
+
+
+def blind(folder: Path) -> int:
+    """The proof on blind out-of-library campaigns (module docstring)."""
+    sys.path.insert(0, str(REPO))
+    from correlate.study import Study
+
+    for camp in sorted((folder / "campaigns").iterdir()):
+        truth = json.loads((folder / "truth" / f"{camp.name}.json").read_text())
+        if truth["class"] != "outside":
+            continue
+        work = Path(tempfile.mkdtemp()) / camp.name
+        shutil.copytree(camp, work, ignore=shutil.ignore_patterns(".correlate"))
+        study = Study.open(work)
+        t0 = time.perf_counter()
+        found = study.discover()
+        took = time.perf_counter() - t0
+        (name,) = truth["outside"]
+        kind, need = TRUTH_SIGNATURE[name]
+        carried = sum(f.share for b, f in found.found if f.term.kind == kind and need <= set(f.term.free_symbols))
+        print(f"{camp.name}: truth {name} {truth['hidden'][name]}, effect size {truth['effect_size']:.2f}")
+        print(f"  discovery {took:.1f} s, verdict {found.verdict}; share carried by the truth's form {carried:.2f}")
+        for b, f in found.found:
+            print(
+                f"    {b.balance.name}: {f.term.name} {f.coefficient:+.3g} ± {f.uncertainty:.2g}, share {f.share:.2f}"
+            )
+        if found.verdict == "not_in_library":
+            continue
+        base = study.calibrate() if any(q.free for q in study.setup().fit.parameters) else None
+        before = study.setup()
+        sse_fit = before.fit.sse(dict(before.fit.values()))
+        sse_held = (
+            before.full.subset(before.held).sse(dict(before.full.subset(before.held).values())) if before.held else None
+        )
+        step = study.add_discovered(found)
+        after_fit = step.calibration.cost_after
+        held = step.validation.summary["sse"] if step.validation is not None else None
+        print(
+            f"  weighted SSE fit runs {sse_fit:.4g} -> {after_fit:.4g} ({100 * (1 - after_fit / sse_fit):.0f} % lower)"
+            + (f"; held-out {sse_held:.4g} -> {held:.4g}" if held is not None and sse_held is not None else "")
+            + ("" if base is None else "  (baseline recalibrated first)")
+        )
+    return 0
+
+
 def main() -> int:
+    ap = argparse.ArgumentParser(description="discovery benchmark")
+    ap.add_argument("--blind", type=Path, help="folder of blind campaigns (bench/blind/generate.py --cls outside)")
+    args = ap.parse_args()
+    if args.blind is not None:
+        return blind(args.blind)
     sys.path.insert(0, str(REPO))
     from correlate.discover import balances, discover, library, reconstruct
     from correlate.study import Study

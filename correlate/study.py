@@ -1032,13 +1032,17 @@ class Study:
                     expected="one of " + ", ".join(cands),
                 )
             cand = cands[effect]
-            base_res = calibrate(setup.fit, progress=progress)
-            sc = screen(setup.fit.with_values(base_res.values), base_res, [cand]).scores[0]
-            first = _start_values(cand, sc.step) if sc.admissible and sc.error is None else {}
+            if any(q.free for q in setup.fit.parameters):
+                base_res = calibrate(setup.fit, progress=progress)
+                fit0 = setup.fit.with_values(base_res.values)
+                sc = screen(fit0, base_res, [cand]).scores[0]
+                first = _start_values(cand, sc.step) if sc.admissible and sc.error is None else {}
+            else:  # nothing to recalibrate before the effect (no free parameter): it starts at its defaults
+                fit0, first = setup.fit, _effect_defaults(cand)
             start = [
                 q.replace(value=first.get(q.name, q.off_value + q.scale * 0.1), free=True) for q in cand.parameters
             ]
-            res = calibrate(setup.fit.with_values(base_res.values).with_parameters(start), progress=progress)
+            res = calibrate(fit0.with_parameters(start), progress=progress)
         except CorrelateError as exc:
             lad.record_failure(label, str(exc), effect_added=effect)
             raise
@@ -1170,6 +1174,16 @@ class Study:
         if export_json:
             out["json"] = str(lad.export_json(export_json))
         return out
+
+
+def _effect_defaults(candidate: EffectCandidate) -> dict[str, float]:
+    """``"effect.param"`` -> the effect's default value, for the parameters of a library candidate."""
+    out = {}
+    for q in candidate.parameters:
+        eff, _, pname = q.name.partition(".")
+        if eff in EFFECTS:
+            out[q.name] = EFFECTS[eff].parameter(pname).default
+    return out
 
 
 def _config_bounds(name: str, value: float) -> tuple[float, float]:

@@ -74,7 +74,14 @@ SYMBOLS: dict[str, dict[str, tuple[str, str, bool]]] = {
 }
 #: unit of each kind of term
 KIND_UNIT = {"force": "N", "heat": "W", "flow": "kg/s"}
-FUNCTIONS = {"sqrt": sp.sqrt, "abs": sp.Abs, "sign": sp.sign, "exp": sp.exp, "log": sp.log}
+FUNCTIONS = {
+    "sqrt": sp.sqrt,
+    "abs": sp.Abs,
+    "Abs": sp.Abs,
+    "sign": sp.sign,
+    "exp": sp.exp,
+    "log": sp.log,
+}  # Abs: as sympy prints it
 _ALLOWED_NODES = (
     ast.Expression,
     ast.BinOp,
