@@ -129,7 +129,10 @@ def reading_of(found: FoundTerm, balance: Balance) -> str:
                 f"heat {direction} the wall proportional to A_wall (T - T_amb), h = {abs(c):.3g} ± "
                 f"{found.uncertainty:.2g} W/m^2/K (the library's heat_loss form)"
             )
-        return f"heat flow into the gas proportional to {_words(t)} ({num})"
+        text = f"heat flow into the gas proportional to {_words(t)} ({num})"
+        if c < 0 and {"dT", "u"} <= set(t.free_symbols):
+            text += ": a heat loss whose coefficient grows with the gas speed (forced convection)"
+        return text
     form = "a gas outflow (leak)" if c > 0 else "a gas inflow"
     text = f"{form} proportional to {_words(t)} ({num})"
     if t.text == "sqrt(2)*A_wall*sqrt(rho)*sqrt(Abs(dp))*sign(dp)":

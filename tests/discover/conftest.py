@@ -14,12 +14,19 @@ from correlate.sim import Model
 
 KAPPA = 0.6  # truth patch growth factor: F_n += kappa dp A h / R
 H_TRUE = 600.0  # [W/m^2/K] truth heat transfer coefficient of the in-library campaign
+C_SPEED = 400.0  # [W s^0.8/m^2.8/K] truth constant of the speed-dependent convection
 
 
 @pytest.fixture(scope="session")
 def patch_campaign(tmp_path_factory) -> Path:
-    model = Model.named("core").with_effect(truth.GrowingContactPatch, kappa=KAPPA)
+    model = Model.named("core").with_effect(truth.OutsideTruth, kappa=KAPPA, C=0.0)
     return truth.write_campaign(tmp_path_factory.mktemp("discover") / "patch", model)
+
+
+@pytest.fixture(scope="session")
+def speed_heat_campaign(tmp_path_factory) -> Path:
+    model = Model.named("core").with_effect(truth.OutsideTruth, kappa=0.0, C=C_SPEED)
+    return truth.write_campaign(tmp_path_factory.mktemp("discover") / "speed_heat", model, seed=33)
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import H_TRUE, KAPPA
+from conftest import C_SPEED, H_TRUE, KAPPA
 
 from correlate.errors import InputError, SchemaError
 from correlate.study import Study
@@ -95,6 +95,25 @@ def test_growing_patch_right_state_dependence_and_error_falls(patch_campaign):
     # the rung survives a new session: the ladder rebuilds the discovered effect from its spec
     again = Study.open(patch_campaign)
     assert again.model.has(step.step.effects[-1])
+
+
+def test_speed_dependent_heat_transfer_right_state_dependence(speed_heat_campaign):
+    # truth: dU/dt -= C u^0.8 A_wall (T - T_amb), u = |dV/dt| / (pi R^2) (tests/discover/truth.py)
+    d = Study.open(speed_heat_campaign).discover()
+    energy = next(b for b in d.balances if b.balance.kind == "energy")
+    assert energy.significant, str(d)
+    carried = sum(f.share for f in energy.found if f.term.kind == "heat" and {"dT", "u"} <= set(f.term.free_symbols))
+    assert carried > 0.9, str(d)
+    assert energy.found[0].coefficient < 0  # a loss
+    assert "grows with the gas speed" in d.summary
+    assert not any(b.significant for b in d.balances if b.balance.kind == "force")
+    # the discovered heat flow against the truth's along every measured trajectory
+    R = (3 * 0.113097 / (4 * np.pi)) ** (1 / 3)
+    for tr in d.trajectories:
+        f = tr.fields
+        q_truth = -C_SPEED * (np.abs(f["dVg"][:, 0]) / (np.pi * R * R)) ** 0.8 * 1.131 * (f["T"][:, 0] - 293.15)
+        q_found = energy.balance.strong[tr.run_id][2] @ _coefficients(energy)
+        assert np.max(np.abs(q_found - q_truth)) < 0.35 * np.max(np.abs(q_truth))
 
 
 def _coefficients(result):

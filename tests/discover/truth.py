@@ -1,14 +1,15 @@
 """Proof campaigns for the discovery: truth effects written against the user-effect protocol.
 
 Like test_data/hidden_truth.py, these effects exist only to make "measured" data; the workbench
-never imports them.  The contact patch truth is outside the library: the lobe's contact patch is
-larger than the spherical cap by a share that grows with penetration,
-``F_n += kappa (p - p_amb) A_cap h / R``.  The campaigns reuse the instrumentation of
+never imports them.  Both truths are outside the library: the lobe's contact patch is larger than
+the spherical cap by a share that grows with penetration, ``F_n += kappa (p - p_amb) A_cap h / R``,
+and a heat transfer coefficient that grows with the gas speed (:class:`OutsideTruth`).  The campaigns reuse the instrumentation of
 test_data/generate_hidden_effect.py (mount resonance, bias, noise, anti-alias filter, lab units).
 """
 
 from __future__ import annotations
 
+import math
 import shutil
 import sys
 from pathlib import Path
@@ -38,15 +39,35 @@ def patch_forces(t, y, dy, K, S, P, po, so):
         apply_contact_force(K, S, k, kappa * (S.pf[c] - pa) * A * S.cs_h[k] / K.lb_R[l])
 
 
-class GrowingContactPatch(Effect):
-    """Contact patch larger than the cap, the excess growing with penetration:
-    ``F_n += kappa (p - p_amb) A_cap h / R``."""
+@njit(cache=True)
+def speed_heat_gas(t, y, dy, K, S, P, po, so):
+    C = P[po + 1]
+    Tw = K.amb[1]
+    for c in range(S.T.shape[0]):
+        # convection growing with the gas speed, u = |dV/dt| / (pi R^2), h = C u^0.8
+        R = (3.0 * K.ch_V0[c] / (4.0 * math.pi)) ** (1.0 / 3.0)
+        u = abs(S.dVg[c]) / (math.pi * R * R)
+        S.edot[c] -= C * u**0.8 * K.ch_wall_area[c] * (S.T[c] - Tw)
 
-    name = "truth_growing_patch"
-    source = "truth form for the discovery tests"
-    equation = "F_n += kappa (p - p_amb) A_cap h / R"
-    parameters = (Parameter("kappa", "-", 0.0, (0.0, 10.0), 0.0, "linear", "patch growth factor"),)
+
+class OutsideTruth(Effect):
+    """Two physics outside the library, in one effect (one kernel to compile for both campaigns):
+
+    - a contact patch larger than the cap, the excess growing with penetration:
+      ``F_n += kappa (p - p_amb) A_cap h / R``;
+    - convection growing with the gas speed: ``dU/dt -= C u^0.8 A_wall (T - T_amb)``,
+      ``u = |dV/dt| / (pi R^2)``, ``R`` the radius of the bag's nominal sphere.
+    """
+
+    name = "truth_outside"
+    source = "truth forms for the discovery tests"
+    equation = "F_n += kappa (p - p_amb) A_cap h / R; dU/dt -= C u^0.8 A_wall (T - T_amb)"
+    parameters = (
+        Parameter("kappa", "-", 0.0, (0.0, 10.0), 0.0, "linear", "patch growth factor"),
+        Parameter("C", "W s^0.8/m^2.8/K", 0.0, (0.0, 1e5), 0.0, "linear", "convection constant"),
+    )
     forces = patch_forces
+    gas = speed_heat_gas
 
 
 #: run id -> (nominal speed [m/s], true/nominal speed, inflation pressure abs [Pa], role, extra, description)
