@@ -1,8 +1,8 @@
 """The correlate dashboard: ``streamlit run app.py``.
 
 Opens a bundled campaign (the hidden-effect campaign when there is one, or
-``$CORRELATE_CAMPAIGN``) and offers the whole loop on five pages: Campaign
-(data and reduction), Compare (test against model), Diagnose (which effect is
+``$CORRELATE_CAMPAIGN``) and offers the whole loop on six pages: Campaign
+(data and reduction), Build (a campaign from raw lab files), Compare (test against model), Diagnose (which effect is
 missing), Model (effects, parameters, calibration, ladder) and Report (the
 HTML correlation report).  See docs/dashboard.md.
 """
@@ -27,6 +27,7 @@ if state.CAMPAIGN not in st.session_state and not st.session_state.get("_default
 
 pages = [
     st.Page(str(ROOT / state.PAGES["campaign"]), title="Campaign", default=True),
+    st.Page(str(ROOT / state.PAGES["builder"]), title="Build"),
     st.Page(str(ROOT / state.PAGES["compare"]), title="Compare"),
     st.Page(str(ROOT / state.PAGES["diagnose"]), title="Diagnose"),
     st.Page(str(ROOT / state.PAGES["model"]), title="Model"),

@@ -133,6 +133,7 @@ def window_s() -> tuple[float, float] | None:
 #: Page files, relative to app.py (st.Page / st.page_link / AppTest.switch_page take these).
 PAGES = {
     "campaign": "correlate/app/pages/campaign.py",
+    "builder": "correlate/app/pages/builder.py",
     "compare": "correlate/app/pages/compare.py",
     "diagnose": "correlate/app/pages/diagnose.py",
     "model": "correlate/app/pages/model.py",

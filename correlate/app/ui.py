@@ -163,3 +163,19 @@ def next_step(text: str, page: str, label: str) -> None:
     """A next-step hint with a link to the page that takes it."""
     st.info(f"Next step: {text}")
     st.page_link(state.PAGES[page], label=label)
+
+
+def setup_hint(camp) -> bool:
+    """Where the loop cannot run for want of a [model] table (uploads without a manifest): say what is
+    missing and link to the Build page, which writes it.  Returns whether the hint was shown."""
+    ms = camp.manifest.model
+    missing = [w for w, bad in (("a base model", ms.base is None), ("free parameters", not ms.free)) if bad]
+    if not missing:
+        return False
+    st.warning(
+        f"This campaign names no {' and no '.join(missing)} ([model] table of campaign.toml), so there "
+        "is nothing to calibrate or diagnose yet. Build the campaign from its files: choose the "
+        "configuration, the free parameters and the fitted channels."
+    )
+    st.page_link(state.PAGES["builder"], label="Go to the Build page")
+    return True

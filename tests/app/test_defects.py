@@ -184,3 +184,15 @@ def test_add_effect_message_uses_the_ladder_error(tmp_path):
     assert scope["runs"] == ["drop01", "drop02", "drop04"] and scope["held_out"] == ["drop03"]
     assert scope["channels"] == ["accel_plate_z", "P1"]
     assert "drop01, drop02, drop04" in scope["text"] and "accel_plate_z, P1" in scope["text"]
+
+
+# --- 7: data without a manifest is not a dead end ------------------------------------------------
+def test_upload_without_manifest_points_to_the_builder(uploaded):
+    for page in ("diagnose", "model"):
+        uploaded.switch_page(state.PAGES[page]).run()
+        assert not uploaded.exception
+        assert any("nothing to calibrate or diagnose" in m for m in texts(uploaded, "warning")), page
+        assert any("Build" in link.label for link in uploaded.get("page_link")), page
+    # and the Build page offers the open upload's files
+    uploaded.switch_page(state.PAGES["builder"]).run()
+    assert "the files of the open upload" in uploaded.radio(key="build_source").options

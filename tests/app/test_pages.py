@@ -178,7 +178,9 @@ def test_no_campaign_pages_say_so(tmp_path, monkeypatch):
     monkeypatch.setenv("CORRELATE_TEST_DATA", str(tmp_path / "empty"))
     monkeypatch.delenv("CORRELATE_CAMPAIGN", raising=False)
     at = AppTest.from_file(str(Path(__file__).resolve().parents[2] / "app.py"), default_timeout=60).run()
-    for page in state.PAGES.values():
+    for name, page in state.PAGES.items():
         at.switch_page(page).run()
         assert not at.exception, page
-        assert any("No campaign is open" in m for m in texts(at, "info")), page
+        # the Build page makes a campaign: it needs none open, it asks for the files
+        want = "Choose the lab files first" if name == "builder" else "No campaign is open"
+        assert any(want in m for m in texts(at, "info")), page

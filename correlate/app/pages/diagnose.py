@@ -10,6 +10,7 @@ from correlate.app import loop, state, ui
 
 st.title("Diagnose")
 camp, mkey, an = ui.open_analysis("Diagnosis")
+ui.setup_hint(camp)
 window = ui.window_control(an.reduced)
 
 st.caption(

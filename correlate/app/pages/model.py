@@ -10,6 +10,7 @@ from correlate.report.content import NotAvailable, table_from_rows
 
 st.title("Model")
 camp, mkey, an = ui.open_analysis("Model")
+ui.setup_hint(camp)
 
 msg = st.session_state.pop(state.LAST_ACTION, None)
 if msg:
