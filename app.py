@@ -11,6 +11,7 @@ from pathlib import Path
 
 import streamlit as st
 
+from correlate import plots
 from correlate.app import state, ui
 
 st.set_page_config(page_title="correlate", layout="wide")
@@ -40,4 +41,15 @@ with st.sidebar:
     name = st.session_state.get(state.CAMPAIGN_NAME) or (Path(camp_path).name if camp_path else None)
     st.caption(f"Campaign: {name}" if camp_path else "No campaign open")
 
-st.navigation(pages).run()
+    units = st.radio(
+        "units",
+        list(plots.UNIT_SYSTEMS),
+        format_func={"lab": "lab (ms, g, kPa)", "si": "SI (s, m/s², Pa)"}.get,
+        horizontal=True,
+        key=state.UNITS,
+        help="Every plot and the feature table of every page.",
+    )
+
+# the units toggle holds for the whole page run: every figure built on it
+with plots.use_units(units):
+    st.navigation(pages).run()

@@ -17,6 +17,8 @@ here so that hover labels and titles cannot carry HTML.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import html
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -41,9 +43,39 @@ def _text(s: Any) -> str:
     return html.escape(str(s), quote=False)
 
 
+#: The unit system figures are drawn in: ``"lab"`` (ms, g, kPa: :data:`DISPLAY_UNIT`) or ``"si"``.
+_UNITS: contextvars.ContextVar[str] = contextvars.ContextVar("correlate_plot_units", default="lab")
+UNIT_SYSTEMS = ("lab", "si")
+
+
+@contextlib.contextmanager
+def use_units(system: str):
+    """Draw every figure built inside the block in ``system`` (``"lab"`` or ``"si"``): the
+    dashboard's units toggle, applied to every plot of a page run."""
+    if system not in UNIT_SYSTEMS:
+        raise ValueError(f"unit system {system!r}: expected one of {UNIT_SYSTEMS}")
+    token = _UNITS.set(system)
+    try:
+        yield
+    finally:
+        _UNITS.reset(token)
+
+
+def units_system() -> str:
+    """The unit system in force (:func:`use_units`)."""
+    return _UNITS.get()
+
+
 def display_unit(quantity: str) -> str:
-    """The unit a quantity is plotted in (its SI unit when no display unit is set)."""
+    """The unit a quantity is plotted in: its lab display unit, or its SI unit (:func:`use_units`)."""
+    if _UNITS.get() == "si":
+        return QUANTITY_SI.get(quantity, DISPLAY_UNIT.get(quantity, ""))
     return DISPLAY_UNIT.get(quantity, QUANTITY_SI.get(quantity, ""))
+
+
+def time_unit() -> str:
+    """The unit of every time axis: ms (lab units) or s (SI)."""
+    return "s" if _UNITS.get() == "si" else "ms"
 
 
 def to_display_array(values, quantity: str) -> tuple[np.ndarray, str]:
@@ -64,8 +96,8 @@ def to_display_array(values, quantity: str) -> tuple[np.ndarray, str]:
 
 
 def time_ms(t) -> np.ndarray:
-    """Time [s] to [ms] for the x axis."""
-    return np.asarray(t, dtype=np.float64) * 1e3
+    """Time [s] to the time axis' unit (:func:`time_unit`: ms, or s in SI)."""
+    return np.asarray(t, dtype=np.float64) * (1.0 if _UNITS.get() == "si" else 1e3)
 
 
 def axis_label(label: str, unit: str) -> str:
@@ -79,7 +111,7 @@ def _window_ms(window: Sequence[float] | None) -> list[float] | None:
     lo, hi = window
     if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
         return None
-    return [lo * 1e3, hi * 1e3]
+    return [float(time_ms(lo)), float(time_ms(hi))]
 
 
 #: Most points a trace is drawn with (longer traces are decimated for display, peaks kept).
@@ -215,14 +247,14 @@ def channels_figure(
                 mode="lines",
                 name=_text(ch.name),
                 yaxis=axis,
-                hovertemplate=f"%{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{_text(ch.name)}</extra>",
+                hovertemplate=f"%{{x:.5g}} {time_unit()}<br>%{{y:.5g}} {unit}<extra>{_text(ch.name)}</extra>",
             )
         )
     layout: dict[str, Any] = dict(
         title=_text(title) if title else None,
         height=height,
         margin=dict(l=60, r=60, t=40 if title else 10, b=40),
-        xaxis=dict(title=axis_label("time", "ms"), range=_window_ms(window)),
+        xaxis=dict(title=axis_label("time", time_unit()), range=_window_ms(window)),
         legend=dict(orientation="h", y=-0.2),
     )
     if quantities:
@@ -356,7 +388,7 @@ def _overlay_frame(measured: Channel):
             mode="lines",
             name="test",
             line=dict(color=TEST_COLOUR),
-            hovertemplate=f"test %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{name}</extra>",
+            hovertemplate=f"test %{{x:.5g}} {time_unit()}<br>%{{y:.5g}} {unit}<extra>{name}</extra>",
         ),
         row=1,
         col=1,
@@ -392,7 +424,7 @@ def _add_model_curve(
             mode="lines",
             name=label,
             line=dict(color=colour, dash=dash),
-            hovertemplate=f"{label} %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{name}</extra>",
+            hovertemplate=f"{label} %{{x:.5g}} {time_unit()}<br>%{{y:.5g}} {unit}<extra>{name}</extra>",
         ),
         row=1,
         col=1,
@@ -409,7 +441,7 @@ def _add_model_curve(
             name=residual_name,
             line=line,
             showlegend=legend,
-            hovertemplate=f"residual %{{x:.3f}} ms<br>%{{y:.5g}} {unit}<extra>{extra}</extra>",
+            hovertemplate=f"residual %{{x:.5g}} {time_unit()}<br>%{{y:.5g}} {unit}<extra>{extra}</extra>",
         ),
         row=2,
         col=1,
@@ -420,7 +452,7 @@ def _add_model_curve(
 def _finish_overlay(fig, measured: Channel, unit: str, *, title, window, height):
     """Axes, time window and title shared by the overlay figures."""
     fig.update_xaxes(range=_window_ms(window))
-    fig.update_xaxes(title_text=axis_label("time", "ms"), row=2, col=1)
+    fig.update_xaxes(title_text=axis_label("time", time_unit()), row=2, col=1)
     fig.update_yaxes(title_text=axis_label(measured.quantity, unit), row=1, col=1)
     fig.update_yaxes(title_text=axis_label("residual", unit), row=2, col=1)
     fig.update_layout(
@@ -615,3 +647,106 @@ def figure_div(fig, *, div_id: str | None = None) -> str:
     return fig.to_html(
         full_html=False, include_plotlyjs=False, include_mathjax=False, config=PLOT_CONFIG, div_id=div_id
     )
+
+
+#: Colours of the model curves of an overlay of several models (test stays TEST_COLOUR).
+CURVE_COLOURS = ("#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
+
+
+def peak(ch: Channel) -> tuple[float, float]:
+    """``(time [s], value [SI])`` of a channel's largest magnitude: the peak marker's place."""
+    v = np.asarray(ch.values, dtype=float)
+    if v.size == 0 or not np.isfinite(v).any():
+        return math.nan, math.nan
+    i = int(np.nanargmax(np.abs(v - (v[0] if ch.quantity == "pressure" else 0.0))))
+    return float(ch.time[i]), float(v[i])
+
+
+def overlays_figure(
+    panels: Sequence[tuple[str, Sequence[tuple[str, Channel]]]],
+    *,
+    window: Sequence[float] | None = None,
+    height_per_panel: int = 300,
+):
+    """Several curves per panel, panels stacked on one shared time axis (a zoom in one zooms all).
+
+    Parameters
+    ----------
+    panels : sequence of (title, curves)
+        One panel per channel; ``curves`` are ``(label, Channel)`` pairs of one quantity, the test
+        first by convention ("drop01 test", "step 0: baseline", "step 1: + heat_loss" ...).
+    window : (start, end), optional
+        Time window [s].
+
+    Each curve carries a marker at its peak (largest magnitude; for a pressure, the largest change
+    from its first value); hovering shows every curve's value at the cursor's time.
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    n = max(1, len(panels))
+    fig = make_subplots(
+        rows=n, cols=1, shared_xaxes=True, vertical_spacing=0.08 / n, subplot_titles=[_text(t) for t, _ in panels]
+    )
+    for row, (_, curves) in enumerate(panels, start=1):
+        unit = ""
+        for k, (label, ch) in enumerate(curves):
+            y, unit = to_display_array(ch.values, ch.quantity)
+            colour = TEST_COLOUR if k == 0 else CURVE_COLOURS[(k - 1) % len(CURVE_COLOURS)]
+            group = _text(label)
+            fig.add_trace(
+                go.Scatter(
+                    **dict(zip(("x", "y"), _xy(ch.time, y))),
+                    mode="lines",
+                    name=group,
+                    legendgroup=group,
+                    showlegend=row == 1,
+                    line=dict(color=colour, dash="solid" if k == 0 else "dash"),
+                    hovertemplate=f"%{{y:.5g}} {unit}<extra>{group}</extra>",
+                ),
+                row=row,
+                col=1,
+            )
+            tp, vp = peak(ch)
+            if math.isfinite(tp):
+                yp, _ = to_display_array([vp], ch.quantity)
+                fig.add_trace(
+                    go.Scatter(
+                        x=[float(time_ms(tp))],
+                        y=[float(yp[0])],
+                        mode="markers",
+                        marker=dict(color=colour, size=9, symbol="diamond"),
+                        name=f"peak {group}",
+                        legendgroup=group,
+                        showlegend=False,
+                        hovertemplate=f"peak %{{y:.5g}} {unit} at %{{x:.5g}} {time_unit()}<extra>{group}</extra>",
+                    ),
+                    row=row,
+                    col=1,
+                )
+        quantity = curves[0][1].quantity if curves else ""
+        fig.update_yaxes(title_text=axis_label(quantity, unit), row=row, col=1)
+    fig.update_xaxes(range=_window_ms(window), showspikes=True, spikemode="across", spikesnap="cursor")
+    fig.update_xaxes(title_text=axis_label("time", time_unit()), row=n, col=1)
+    fig.update_layout(
+        height=height_per_panel * n + 80,
+        hovermode="x unified",
+        margin=dict(l=60, r=20, t=40, b=40),
+        legend=dict(orientation="h", y=1.02, x=1, xanchor="right", yanchor="bottom"),
+    )
+    return fig
+
+
+def peak_rows(curves: Sequence[tuple[str, Channel]]) -> list[list[Any]]:
+    """Peak readouts of an overlay's curves against the first (the test): label, peak time,
+    peak value, and the differences Δt and Δvalue to the test's peak, in the display units."""
+    rows = []
+    ref = None
+    for label, ch in curves:
+        tp, vp = peak(ch)
+        t_disp = float(time_ms(tp)) if math.isfinite(tp) else math.nan
+        v_disp = float(to_display_array([vp], ch.quantity)[0][0]) if math.isfinite(vp) else math.nan
+        if ref is None:
+            ref = (t_disp, v_disp)
+        rows.append([label, t_disp, v_disp, t_disp - ref[0], v_disp - ref[1]])
+    return rows

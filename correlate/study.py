@@ -1081,6 +1081,28 @@ class Study:
                 )
         return LoopResult(rungs, f"stopped after {max_rungs} rungs", self.ladder_summary())
 
+    def step_model_runs(
+        self, index: int, run_ids: Sequence[str] | None = None
+    ) -> tuple[dict[str, Run], dict[str, str]]:
+        """Model runs of ladder step ``index`` (its model and fitted values, as the current model is
+        made from the last step), reduced like the test; ``(run id -> Run, run id -> why it has none)``.
+
+        For overlays of the ladder's rungs (baseline, + heat_loss, ...) against the test.
+        """
+        lad = self.ladder
+        if not 0 <= int(index) < len(lad.steps):
+            raise InputError(
+                f"no ladder step {index}", source=lad.path, field="steps", expected=f"0 to {len(lad.steps) - 1}"
+            )
+        step = lad.steps[int(index)]
+        if "model" not in step.meta:
+            raise InputError(
+                f"ladder step {index} records no model", source=lad.path, field="steps", expected="a step of the loop"
+            )
+        values = dict(step.meta["model"].get("values", {}))
+        values.update({k: d["value"] for k, d in step.parameters.items() if d.get("value") is not None})
+        return self.model_runs(self._model_of(step)[0], self._overrides_with(values), run_ids)
+
     # --- discovery of a term the library lacks ------------------------------------------------------
     def discover(self, *, terms: Sequence[str] = (), progress: Progress = None) -> Discovery:
         """Discover the term the current model lacks from the residuals of its balances (docs/discovery.md).

@@ -49,9 +49,14 @@ def reduced(path: str, fingerprint: tuple, settings_json: str) -> list[Run]:
 
 
 @st.cache_data(show_spinner="Extracting features ...", max_entries=32)
-def features_table(path: str, fingerprint: tuple, settings_json: str) -> tuple[list[str], list[list[Any]]]:
-    """Feature table (headers, rows) of the reduced runs, in display units."""
-    return content.features_rows(content.features(reduced(path, fingerprint, settings_json)))
+def features_table(
+    path: str, fingerprint: tuple, settings_json: str, units: str = "lab"
+) -> tuple[list[str], list[list[Any]]]:
+    """Feature table (headers, rows) of the reduced runs, in display units (``units``: lab or si)."""
+    from .. import plots
+
+    with plots.use_units(units):
+        return content.features_rows(content.features(reduced(path, fingerprint, settings_json)))
 
 
 def model_key(camp: Campaign) -> str:

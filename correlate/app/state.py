@@ -31,6 +31,8 @@ SESSION = "workspace_id"
 #: The campaign's name (manifest) for the sidebar caption; a message shown once after an Open.
 CAMPAIGN_NAME = "campaign_name"
 FLASH = "flash"
+#: The units toggle of the sidebar: "lab" or "si" (correlate.plots.use_units).
+UNITS = "units"
 
 
 def repo_root() -> Path:

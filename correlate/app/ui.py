@@ -128,7 +128,9 @@ def window_control(runs: Sequence[Run]):
 
 
 def plot(fig, *, key: str | None = None):
-    st.plotly_chart(fig, key=key, config={"displaylogo": False})
+    """A figure; its camera button downloads it in the format chosen on the Export tab (PNG or SVG)."""
+    fmt = st.session_state.get("plot_image_format", "png")
+    st.plotly_chart(fig, key=key, config={"displaylogo": False, "toImageButtonOptions": {"format": fmt}})
 
 
 def session_diagnosis(model_key: str) -> dict | None:

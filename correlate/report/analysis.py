@@ -510,6 +510,16 @@ class StudyView:
             txt += f" {prev['error']:.4g} (step {prev['index']}: {prev['label']}) ->"
         return txt + (f" {now:.4g}" if now is not None else " -")
 
+    def step_runs(self, index: int) -> dict[str, Run]:
+        """Run id -> model run of ladder step ``index`` (:meth:`Study.step_model_runs`), cached per step."""
+        cache = self.__dict__.setdefault("_step_runs", {})
+        if index not in cache:
+            try:
+                cache[index] = self.study.step_model_runs(index)[0]
+            except CorrelateError as exc:
+                raise NotAvailable("ladder overlays", exc.message) from None
+        return cache[index]
+
     # --- the stored ladder of models (correlate.calibrate.ladder) ---------------------
     def stored_ladder(self):
         """The campaign's ladder of models, or NotAvailable before its first step."""

@@ -171,15 +171,22 @@ def features(runs: Iterable[Run]) -> dict[str, Any]:
 
 
 def features_rows(feature_sets: Mapping[str, Any]) -> tuple[list[str], list[list[Any]]]:
-    """A feature table (feature, unit, one column per run) in display units."""
-    from ..units import to_display
+    """A feature table (feature, unit, one column per run) in display units (SI under
+    ``correlate.plots.use_units("si")``, the dashboard's units toggle)."""
+    from ..plots import units_system
+    from ..units import QUANTITY_SI, to_display
+
+    def as_si(value, quantity):
+        return value, QUANTITY_SI.get(quantity, "")
+
+    convert = as_si if units_system() == "si" else to_display
 
     keys: list[str] = []
     units: dict[str, str] = {}
     values: dict[str, dict[str, Any]] = {}
     for run_id, fs in feature_sets.items():
         for f in fs.values():
-            v, u = to_display(f.value, f.quantity)
+            v, u = convert(f.value, f.quantity)
             values.setdefault(f.key, {})[run_id] = v
             units.setdefault(f.key, u)
             if f.key not in keys:

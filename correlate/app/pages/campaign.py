@@ -167,5 +167,5 @@ for q in dict.fromkeys(c.quantity for c in chans):
 
 st.subheader("Drop-test features")
 with ui.user_errors("Drop-test features"):
-    headers, rows = compute.features_table(path, fp, state.settings_key())
+    headers, rows = compute.features_table(path, fp, state.settings_key(), plots.units_system())
     ui.show_table(content.table_from_rows(headers, rows), key="features_table")

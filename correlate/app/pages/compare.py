@@ -5,7 +5,7 @@ from __future__ import annotations
 import streamlit as st
 
 from correlate import plots
-from correlate.app import ui
+from correlate.app import overlays, ui
 from correlate.report.content import table_from_frame
 
 st.title("Compare")
@@ -27,7 +27,9 @@ comparisons = {}
 with ui.user_errors("Comparison tables"):
     comparisons = an.comparisons()
 
-tab_tables, tab_overlays, tab_scores, tab_map = st.tabs(["Tables 1-4", "Overlays", "Scores", "Failure map"])
+tab_tables, tab_overlays, tab_many, tab_scores, tab_map, tab_export = st.tabs(
+    ["Tables 1-4", "Overlays", "Runs and rungs", "Scores", "Failure map", "Export"]
+)
 with tab_tables:
     st.caption(
         "Peak and steady-state values of test and model with their deltas; cells coloured against "
@@ -50,6 +52,9 @@ with tab_overlays, ui.user_errors("Overlays"):
             key=f"ov_{rid}_{ch.name}",
         )
 
+with tab_many, ui.user_errors("Overlays of runs and rungs"):
+    overlays.runs_and_rungs(an, window)
+
 with tab_scores, ui.user_errors("Time-history scores"):
     frame, css = an.scores_frame()
     ui.show_table(table_from_frame(frame, css=css), key="scores_table")
@@ -57,3 +62,6 @@ with tab_scores, ui.user_errors("Time-history scores"):
 with tab_map, ui.user_errors("Failure map"):
     matrix, metric = an.failure_matrix()
     ui.plot(plots.failure_map_figure(matrix, metric=metric), key="failure_map")
+
+with tab_export, ui.user_errors("Export"):
+    overlays.export_panel(an, comparisons)
