@@ -18,7 +18,10 @@ st.set_page_config(page_title="correlate", layout="wide")
 
 ROOT = Path(__file__).resolve().parent
 
-# Open the default campaign on the first run of a session.
+# A reload (the workspace id in the URL) restores the session; else the default campaign opens.
+if not st.session_state.get("_restore_tried"):
+    st.session_state["_restore_tried"] = True
+    state.restore_session()
 if state.CAMPAIGN not in st.session_state and not st.session_state.get("_default_tried"):
     st.session_state["_default_tried"] = True
     default = state.default_campaign()
@@ -51,5 +54,8 @@ with st.sidebar:
     )
 
 # the units toggle holds for the whole page run: every figure built on it
-with plots.use_units(units):
-    st.navigation(pages).run()
+try:
+    with plots.use_units(units):
+        st.navigation(pages).run()
+finally:  # also when a page stops early (st.stop, st.rerun): a reload finds what is open now
+    state.save_session()

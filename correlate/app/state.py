@@ -22,6 +22,7 @@ from typing import Any
 import streamlit as st
 
 from ..campaign import MANIFEST_NAME, Campaign
+from ..errors import CorrelateError
 from .uploads import session_workspace
 
 CAMPAIGN = "campaign_path"
@@ -67,11 +68,65 @@ def default_campaign() -> str | None:
     return str(next(iter(camps.values()))) if camps else None
 
 
+#: The URL query parameter naming the session's workspace, so that a browser reload finds it again.
+QUERY = "ws"
+#: What a reload restores, from ``<workspace>/session.json``.
+SAVED = (CAMPAIGN, CAMPAIGN_NAME, SETTINGS, WINDOW, UNITS, "diagnosis")
+SESSION_FILE = "session.json"
+
+
+def _valid_id(value) -> bool:
+    return isinstance(value, str) and len(value) == 32 and all(c in "0123456789abcdef" for c in value)
+
+
 def workspace() -> Path:
-    """This session's workspace folder (uploads, generated reports)."""
+    """This session's workspace folder (uploads, generated reports, the saved session).
+
+    Its id is also in the page's URL (``?ws=...``): a browser reload starts a new streamlit session
+    on the same URL, which finds the workspace, and :func:`restore_session` what was open in it.
+    """
     if SESSION not in st.session_state:
-        st.session_state[SESSION] = uuid.uuid4().hex
+        given = st.query_params.get(QUERY)
+        st.session_state[SESSION] = given if _valid_id(given) else uuid.uuid4().hex
+    if st.query_params.get(QUERY) != st.session_state[SESSION]:
+        st.query_params[QUERY] = st.session_state[SESSION]
     return session_workspace(st.session_state[SESSION])
+
+
+def save_session() -> None:
+    """Write what a reload restores (the open campaign, settings, time window, units, last diagnosis)
+    to the workspace, atomically."""
+    from ..io.atomic import atomic_write_bytes
+
+    data = {k: st.session_state[k] for k in SAVED if k in st.session_state}
+    if not data:
+        return
+    text = json.dumps(data, default=lambda o: o.item() if hasattr(o, "item") else str(o))
+    path = workspace() / SESSION_FILE
+    if not path.exists() or path.read_text() != text:
+        atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def restore_session() -> bool:
+    """After a reload (a workspace id in the URL, no state yet): restore the saved session.
+
+    The campaign comes back only if it still opens; a diagnosis only with it.  Returns whether
+    anything was restored.
+    """
+    given = st.query_params.get(QUERY)
+    if not _valid_id(given) or CAMPAIGN in st.session_state:
+        return False
+    path = session_workspace(given) / SESSION_FILE
+    try:
+        data = json.loads(path.read_text())
+        Campaign.load(data[CAMPAIGN])
+    except (OSError, ValueError, KeyError, CorrelateError):
+        return False
+    st.session_state[SESSION] = given
+    for k in SAVED:
+        if k in data:
+            st.session_state[k] = tuple(data[k]) if k == WINDOW and data[k] else data[k]
+    return True
 
 
 def open_campaign(path: str | Path) -> Campaign:
