@@ -226,3 +226,155 @@ def test_report_opens_offline_in_browser(browser, tmp_path):
     assert requests == [], requests
     assert not errors, errors
     context.close()
+
+
+# --- issue 13: the whole path from raw lab files, and bad uploads ------------------------------------
+RAW_FILES = ("drop01.csv", "drop02.csv", "drop04.csv", "plate_drop.toml")
+#: speed [m/s] and absolute bag pressure [Pa] of each run, as the campaign's test log gives them
+CONDITIONS = {"drop01": (4.0, 110000.0), "drop02": (6.0, 110000.0), "drop04": (6.0, 120000.0)}
+
+
+def _goto(page, name):
+    page.get_by_role("link", name=name, exact=True).first.click()
+    page.get_by_role("heading", name=re.compile(name if name != "Build" else "Build a campaign")).first.wait_for(
+        timeout=60_000
+    )
+    _wait_idle(page, 90_000)
+
+
+def _verdict(page) -> str:
+    """The one verdict sentence as the page shows it (the alert that starts with 'Verdict: The model')."""
+    loc = page.get_by_text(re.compile(r"^Verdict: The model")).first
+    loc.wait_for(timeout=90_000)
+    return loc.inner_text().removeprefix("Verdict: ").strip()
+
+
+def _fill_number(page, label, index, value):
+    box = page.get_by_label(label, exact=True).nth(index)
+    box.fill(str(value))
+    box.press("Enter")
+    _wait_idle(page)
+
+
+def test_raw_files_to_report_in_browser(browser, tmp_path):
+    """From three raw lab files with no manifest: build the campaign, diagnose, add the effect,
+    recalibrate, overlay baseline and rung, export the CSV and the report, reload; the verdict is
+    the same sentence on every page and in the report."""
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    for name in RAW_FILES:
+        shutil.copy(ROOT / "test_data" / "hidden_heat_loss" / name, raw / name)
+    env = {"CORRELATE_TEST_DATA": str(tmp_path / "none"), "CORRELATE_WORKSPACE": str(tmp_path / "ws")}
+    with dashboard(env) as url:
+        page = browser.new_page(viewport={"width": 1500, "height": 1100}, accept_downloads=True)
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url, wait_until="domcontentloaded")
+        page.get_by_text("No campaign is open").first.wait_for(timeout=60_000)
+        # Build: upload, conditions per run, save
+        _goto(page, "Build")
+        page.locator("[data-testid='stFileUploaderDropzoneInput']").first.set_input_files(
+            [str(raw / n) for n in RAW_FILES]
+        )
+        _wait_idle(page)
+        page.get_by_role("button", name="Use these files").click()
+        page.get_by_text("3 lab file(s)").wait_for(timeout=60_000)
+        _wait_idle(page)
+        for i, (speed, pressure) in enumerate(CONDITIONS.values()):
+            _fill_number(page, "speed [m/s]", i, speed)
+            _fill_number(page, "pressure [Pa]", i, pressure)
+        page.get_by_role("button", name="Save and open").click()
+        page.get_by_text(re.compile(r"Saved campaign.toml and opened")).wait_for(timeout=90_000)
+        _wait_idle(page)
+        page.screenshot(path=str(ARTIFACTS / "e2e_build.png"), full_page=True)
+        # Diagnose, add the top effect
+        _goto(page, "Diagnose")
+        page.get_by_role("button", name="Run the diagnosis").click()
+        add = page.get_by_role("button", name=re.compile(r"Add the top effect \(heat_loss\)"))
+        add.wait_for(timeout=120_000)
+        _wait_idle(page, 90_000)
+        assert "heat_loss missing" in _verdict(page)
+        add.click()
+        page.get_by_text("calibrate it on the Model page").wait_for(timeout=120_000)
+        _wait_idle(page, 90_000)
+        # Model: recalibrate
+        _goto(page, "Model")
+        page.get_by_role("button", name="Calibrate", exact=True).click()
+        page.get_by_text(re.compile(r"calibration done: ladder step 2")).first.wait_for(timeout=120_000)
+        _wait_idle(page, 90_000)
+        # Report: built (diagnosing the current model once), downloaded
+        _goto(page, "Report")
+        page.get_by_role("button", name="Build the report").click()
+        page.get_by_role("button", name="Download the report").wait_for(timeout=180_000)
+        _wait_idle(page, 90_000)
+        with page.expect_download() as dl:
+            page.get_by_role("button", name="Download the report").click()
+        report = tmp_path / "report.html"
+        dl.value.save_as(report)
+        # Compare: the same verdict, baseline and rungs on one plot, the CSV export
+        _goto(page, "Compare")
+        verdict = _verdict(page)
+        page.get_by_role("tab", name="Runs and rungs").click()
+        page.get_by_text("ladder steps of one run").click()
+        _wait_idle(page, 90_000)
+        page.get_by_text("step 1: + heat_loss").first.wait_for(timeout=90_000)
+        page.screenshot(path=str(ARTIFACTS / "e2e_rungs.png"), full_page=True)
+        page.get_by_role("tab", name="Export").click()
+        with page.expect_download() as dl:
+            page.get_by_role("button", name="Time histories (CSV)").click()
+        csv = tmp_path / "th.csv"
+        dl.value.save_as(csv)
+        assert csv.read_text().splitlines()[0] == "run,channel,unit,time [s],test,model,residual"
+        for name in ("Diagnose", "Model"):
+            _goto(page, name)
+            assert _verdict(page) == verdict, name
+        # the report says the same
+        rep = browser.new_page()
+        rep.goto(report.as_uri(), wait_until="load")
+        assert rep.locator("p.verdict").first.inner_text().strip() == verdict
+        rep.close()
+        # a reload keeps the campaign and the diagnosis
+        page.reload(wait_until="domcontentloaded")
+        _wait_idle(page, 90_000)
+        page.get_by_role("heading", name="Model").first.wait_for(timeout=60_000)
+        assert _verdict(page) == verdict
+        assert page.locator("[data-testid='stException']").count() == 0
+        assert not errors, errors
+
+
+def test_bad_uploads_keep_the_good_campaign_in_browser(browser, tmp_path):
+    import io
+    import zipfile
+
+    env, campaign_title = _bundled_env(tmp_path)
+    junk = tmp_path / "junk.csv"
+    junk.write_bytes(bytes(range(256)) * 16)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("ok.csv", "1")
+        zf.writestr("../escape.csv", "2")
+    slip = tmp_path / "slip.zip"
+    slip.write_bytes(buf.getvalue())
+    with dashboard(env) as url:
+        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        page.goto(url, wait_until="domcontentloaded")
+        page.get_by_text(f"Campaign: {campaign_title}").first.wait_for(timeout=60_000)
+        _wait_idle(page)
+        for bad in (junk, slip):
+            page.get_by_role("tab", name="Upload files").click()
+            page.locator("[data-testid='stFileUploaderDropzoneInput']").first.set_input_files(str(bad))
+            _wait_idle(page)
+            page.get_by_role("button", name="Open uploaded files").click()
+            page.locator("[data-testid='stAlertContentError']").first.wait_for(timeout=60_000)
+            _wait_idle(page)
+            body = page.locator("body").inner_text()
+            assert bad.name in body
+            assert str(tmp_path) not in body and "/ws/" not in body and "upload-" not in body
+            assert f"Campaign: {campaign_title}" in body and "manifest not found" not in body
+            assert page.locator("[data-testid='stAlertContentError']").count() == 1
+        assert not (tmp_path / "escape.csv").exists()
+        _goto(page, "Compare")
+        page.get_by_role("tab", name="Overlays", exact=True).click()
+        page.locator(".js-plotly-plot .main-svg").first.wait_for(timeout=60_000)
+        assert page.locator("[data-testid='stAlertContentError']").count() == 0
+        assert f"Campaign: {campaign_title}" in page.locator("body").inner_text()

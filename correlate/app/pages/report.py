@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import streamlit as st
 
-from correlate.app import compute, state, ui
+from correlate.app import compute, loop, state, ui
 from correlate.report import build_report
 
 st.title("Report")
@@ -18,8 +18,15 @@ if st.button("Build the report", key="build_report", type="primary"):
     with ui.user_errors(), st.status("Building the report ...", expanded=False) as status:
         out = state.workspace() / "report.html"
         path, fp = compute.key_of(camp)
-        # the session's diagnosis of this model, so that the report's verdict is the pages' verdict
-        diagnosis = ui.session_diagnosis(compute.model_key(camp))
+        # the session's diagnosis of this model, so that the report's verdict is the pages' verdict;
+        # without one the model is diagnosed here and the diagnosis kept for the pages too
+        mkey = compute.model_key(camp)
+        diagnosis = ui.session_diagnosis(mkey)
+        if diagnosis is None and camp.manifest.model.free:
+            an = compute.analysis(path, fp, state.settings_key(), mkey)
+            with ui.user_errors("Diagnosis"):
+                diagnosis = loop.run("Diagnosing the current model ...", "diagnosis done", an.diagnosis)
+                st.session_state[state.DIAGNOSIS] = {"result": diagnosis, "model_key": mkey}
         result = build_report(
             compute.study(path, fp, state.settings_key()).fork(), out, title=title, diagnosis=diagnosis
         )
