@@ -945,7 +945,8 @@ class Study:
         """
         setup = self.setup(free=free, channels=channels, stride=stride)
         res = calibrate(setup.fit, progress=progress)
-        candidates = effect_candidates(setup.model) + self.instrument_candidates(setup)
+        acting_in = [self.configurations[r] for r in setup.fit.run_ids if r in self.configurations]
+        candidates = effect_candidates(setup.model, configurations=acting_in) + self.instrument_candidates(setup)
         d = diagnose(
             setup.fit.with_values(res.values),
             res,

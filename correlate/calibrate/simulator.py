@@ -71,17 +71,21 @@ def model_parameters(model, names: Sequence[str] | None = None) -> list[FitParam
     return out
 
 
-def effect_candidates(model, *, exclude: Sequence[str] = ()) -> list:
+def effect_candidates(model, *, exclude: Sequence[str] = (), configurations: Sequence = ()) -> list:
     """Every library effect the model lacks, as diagnosis candidates.
 
     The parameters with an off value are the candidate's parameters; the others
-    (shape parameters) stay at their defaults.
+    (shape parameters) stay at their defaults.  Given the runs'
+    ``configurations``, an effect that cannot act in any of them
+    (``Effect.cannot_act``) is left out.
     """
     from .candidates import EffectCandidate
 
     out = []
     for name, cls in _registry().items():
         if model.has(name) or name in exclude:
+            continue
+        if configurations and all(cls.cannot_act(c) for c in configurations):
             continue
         params = []
         for p in cls.parameters:

@@ -122,6 +122,16 @@ class Effect:
         return np.full(cls.n_states(kd), 1e-6)
 
     @classmethod
+    def cannot_act(cls, config) -> str | None:
+        """Why the effect cannot act in ``config`` (a validated Config), or None when it can.
+
+        The diagnosis leaves out a candidate that cannot act in any run's
+        configuration (a fold resistance without a deploying bag): its probe
+        would cost simulations and could only score zero.
+        """
+        return None
+
+    @classmethod
     def hooks(cls) -> dict[str, Any]:
         return {ph: getattr(cls, ph) for ph in ("geometry", "gas", "forces") if getattr(cls, ph) is not None}
 

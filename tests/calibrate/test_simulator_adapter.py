@@ -19,6 +19,23 @@ def test_effect_candidates_are_the_library_effects_the_model_lacks():
             assert p.bounds[0] <= p.off_value <= p.bounds[1]
 
 
+def test_effects_that_cannot_act_in_any_run_are_not_candidates():
+    """A plate drop has no tendons, no deploying bag and no wrapped skin; the presets that have them keep them."""
+    from pathlib import Path
+
+    from correlate.calibrate.simulator import effect_candidates
+
+    plate = sim.load_config(Path(__file__).resolve().parents[2] / "test_data" / "hidden_heat_loss" / "plate_drop.toml")
+    model = sim.Model.named("core")
+    needs_more = {"skin_compliance", "fold_resistance", "fabric_damping"}
+    on_plate = {c.name for c in effect_candidates(model, configurations=[plate])}
+    assert not needs_more & on_plate and {"heat_loss", "porosity_leak"} <= on_plate
+    lander, sphere = sim.load_config("pathfinder-t3-bottom"), sim.load_config("afrl-sphere")
+    assert "skin_compliance" in {c.name for c in effect_candidates(model, configurations=[plate, lander])}
+    on_sphere = {c.name for c in effect_candidates(model, configurations=[sphere])}
+    assert {"fold_resistance", "fabric_damping"} <= on_sphere
+
+
 def test_missing_configuration_is_a_clear_error():
     from correlate.calibrate.simulator import simulator_problem
     from correlate.errors import SchemaError

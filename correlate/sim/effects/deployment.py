@@ -72,6 +72,10 @@ class FoldResistance(Effect):
     )
     forces = fold_forces
 
+    @classmethod
+    def cannot_act(cls, config) -> str | None:
+        return None if any(b.deploy is not None for b in config.bags) else "no deploying bag ([bags.deploy])"
+
 
 @njit(cache=True)
 def _patch_area(A, Ap):

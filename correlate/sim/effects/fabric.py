@@ -104,6 +104,10 @@ class SkinCompliance(Effect):
     parameters = (Parameter("r", "-", 3.0, (0.0, 1000.0), 0.0, "log", "tendon stiffness over skin junction stiffness"),)
     geometry = skin_geometry
 
+    @classmethod
+    def cannot_act(cls, config) -> str | None:
+        return None if config.tendons else "no tendons"
+
 
 @njit(cache=True)
 def wrap_damping_forces(t, y, dy, K, S, P, po, so):
@@ -154,6 +158,11 @@ class FabricDamping(Effect):
         Parameter("beta", "s", 0.5, (0.0, 10.0), 0.0, "linear", "damping time of the wrapped fabric (Rayleigh beta)"),
     )
     forces = wrap_damping_forces
+
+    @classmethod
+    def cannot_act(cls, config) -> str | None:
+        wrapped = any(s.wrap_depth is not None for s in config.surfaces)
+        return None if wrapped else "no surface with a wrapped skin (wrap_depth)"
 
 
 register_effect(FabricElasticity, builtin=True)
