@@ -945,7 +945,8 @@ class Study:
         """
         setup = self.setup(free=free, channels=channels, stride=stride)
         res = calibrate(setup.fit, progress=progress)
-        candidates = effect_candidates(setup.model) + self.instrument_candidates(setup)
+        acting_in = [self.configurations[r] for r in setup.fit.run_ids if r in self.configurations]
+        candidates = effect_candidates(setup.model, configurations=acting_in) + self.instrument_candidates(setup)
         d = diagnose(
             setup.fit.with_values(res.values),
             res,
@@ -1032,13 +1033,17 @@ class Study:
                     expected="one of " + ", ".join(cands),
                 )
             cand = cands[effect]
-            base_res = calibrate(setup.fit, progress=progress)
-            sc = screen(setup.fit.with_values(base_res.values), base_res, [cand]).scores[0]
-            first = _start_values(cand, sc.step) if sc.admissible and sc.error is None else {}
+            if any(q.free for q in setup.fit.parameters):
+                base_res = calibrate(setup.fit, progress=progress)
+                fit0 = setup.fit.with_values(base_res.values)
+                sc = screen(fit0, base_res, [cand]).scores[0]
+                first = _start_values(cand, sc.step) if sc.admissible and sc.error is None else {}
+            else:  # nothing to recalibrate before the effect (no free parameter): it starts at its defaults
+                fit0, first = setup.fit, _effect_defaults(cand)
             start = [
                 q.replace(value=first.get(q.name, q.off_value + q.scale * 0.1), free=True) for q in cand.parameters
             ]
-            res = calibrate(setup.fit.with_values(base_res.values).with_parameters(start), progress=progress)
+            res = calibrate(fit0.with_parameters(start), progress=progress)
         except CorrelateError as exc:
             lad.record_failure(label, str(exc), effect_added=effect)
             raise
@@ -1081,6 +1086,28 @@ class Study:
                 )
         return LoopResult(rungs, f"stopped after {max_rungs} rungs", self.ladder_summary())
 
+    def step_model_runs(
+        self, index: int, run_ids: Sequence[str] | None = None
+    ) -> tuple[dict[str, Run], dict[str, str]]:
+        """Model runs of ladder step ``index`` (its model and fitted values, as the current model is
+        made from the last step), reduced like the test; ``(run id -> Run, run id -> why it has none)``.
+
+        For overlays of the ladder's rungs (baseline, + heat_loss, ...) against the test.
+        """
+        lad = self.ladder
+        if not 0 <= int(index) < len(lad.steps):
+            raise InputError(
+                f"no ladder step {index}", source=lad.path, field="steps", expected=f"0 to {len(lad.steps) - 1}"
+            )
+        step = lad.steps[int(index)]
+        if "model" not in step.meta:
+            raise InputError(
+                f"ladder step {index} records no model", source=lad.path, field="steps", expected="a step of the loop"
+            )
+        values = dict(step.meta["model"].get("values", {}))
+        values.update({k: d["value"] for k, d in step.parameters.items() if d.get("value") is not None})
+        return self.model_runs(self._model_of(step)[0], self._overrides_with(values), run_ids)
+
     # --- discovery of a term the library lacks ------------------------------------------------------
     def discover(self, *, terms: Sequence[str] = (), progress: Progress = None) -> Discovery:
         """Discover the term the current model lacks from the residuals of its balances (docs/discovery.md).
@@ -1094,7 +1121,8 @@ class Study:
         setup = self.setup()
         last = self.ladder.last
         if last is None or "model" not in last.meta:
-            values = dict(calibrate(setup.fit, progress=progress).values)
+            has_free = any(q.free for q in setup.fit.parameters)
+            values = dict(calibrate(setup.fit, progress=progress).values) if has_free else dict(setup.fit.values())
         else:
             values = dict(last.meta["model"].get("values", {}))
             values.update({k: d["value"] for k, d in last.parameters.items() if d.get("value") is not None})
@@ -1169,6 +1197,16 @@ class Study:
         if export_json:
             out["json"] = str(lad.export_json(export_json))
         return out
+
+
+def _effect_defaults(candidate: EffectCandidate) -> dict[str, float]:
+    """``"effect.param"`` -> the effect's default value, for the parameters of a library candidate."""
+    out = {}
+    for q in candidate.parameters:
+        eff, _, pname = q.name.partition(".")
+        if eff in EFFECTS:
+            out[q.name] = EFFECTS[eff].parameter(pname).default
+    return out
 
 
 def _config_bounds(name: str, value: float) -> tuple[float, float]:

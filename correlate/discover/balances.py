@@ -124,6 +124,10 @@ class Balance:
         Bump integrals of the terms.
     strong : dict
         Run id -> (t [s], residual [N] or [W], every term's value (n, m)): the pointwise form (plots).
+    nuisance : (k, q) array
+        Bump integrals of what recalibration can still move (each vent's enthalpy flow: its discharge
+        coefficient), fitted beside every support and never reported as a discovery.
+    nuisance_names : list of str
     """
 
     name: str
@@ -136,6 +140,8 @@ class Balance:
     terms: list
     theta: np.ndarray
     strong: dict
+    nuisance: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
+    nuisance_names: list = dataclasses.field(default_factory=list)
 
 
 def noise_level(values: np.ndarray) -> float:
@@ -326,6 +332,7 @@ def _contact_values(tr: Trajectory) -> tuple[dict, np.ndarray]:
         "dp": pf - pa,
         "dT": f["T"][:, ch] - Tw,
         "R": np.broadcast_to(np.asarray(K.lb_R)[lobe], f["cs_A"].shape),
+        "dp0": np.broadcast_to(np.asarray(K.ch_pref)[ch] - pa, f["cs_A"].shape),
     }
     return values, proj
 
@@ -343,6 +350,7 @@ def _chamber_values(tr: Trajectory, c: int) -> dict:
         "A_wall": np.full_like(V, float(K.ch_wall_area[c])),
         "V": V,
         "u": np.abs(f["dVg"][:, c]) / V ** (2.0 / 3.0),
+        "dp0": np.full_like(V, float(K.ch_pref[c]) - pa),
     }
 
 
@@ -406,32 +414,62 @@ def energy_balance(tr: Trajectory, c: int, terms: Sequence[Term]) -> tuple[dict,
     # pointwise residual (for plots only: the measured pressure differentiated after the CFC filter)
     dpdt = np.gradient(p, tr.t)
     strong = (V + g * p * f["C"][:, c]) * dpdt / (g - 1.0) + g * p * f["dVg"][:, c] / (g - 1.0) - H
-    return {"times": centres, "residual": residual, "sigma": sigma}, phi @ theta_t * dt, (strong, theta_t)
+    weak = {"times": centres, "residual": residual, "sigma": sigma, "nuisance": phi @ _vent_flows(tr, c) * dt}
+    return weak, phi @ theta_t * dt, (strong, theta_t)
+
+
+def _vent_flows(tr: Trajectory, c: int) -> np.ndarray:
+    """(n, nv_c) enthalpy flow into chamber ``c`` through each of its vents [W]: the model's term a
+    recalibrated discharge coefficient scales."""
+    K, f = tr.problem.K, tr.fields
+    cp, Ta = float(K.gas[0]), float(K.amb[1])
+    cols = []
+    for i in np.flatnonzero(np.asarray(K.vt_chamber) == c):
+        md = f["vt_mdot"][:, i]
+        cols.append(-md * cp * np.where(md >= 0, f["T"][:, c], Ta))
+    return np.column_stack(cols) if cols else np.zeros((tr.t.size, 0))
 
 
 def balances(trajectories: Sequence[Trajectory], terms: Sequence[Term]) -> list[Balance]:
-    """Every balance over the runs: the force on the impact body, the energy of each chamber with a
-    pressure channel in every run."""
+    """Every balance over the runs: the force on the impact body, and the energy of the chambers with a
+    pressure channel in every run (one balance: a term's coefficient is the same in every chamber)."""
     force = [t for t in terms if t.balance == "force"]
     energy = [t for t in terms if t.balance == "energy"]
     out = []
     if force:
         name = trajectories[0].problem.config.impact.body
         out.append(_stack(f"force on {name}", "force", "N", trajectories, force, force_balance))
-    chambers = set.intersection(*(set(tr.pressure) for tr in trajectories)) if trajectories else set()
-    bag_names = {v: k for k, v in trajectories[0].problem.bag_index.items()} if trajectories else {}
-    for c in sorted(chambers):
-        if energy:
+    chambers = sorted(set.intersection(*(set(tr.pressure) for tr in trajectories))) if trajectories else []
+    if energy and chambers:
+        names = {v: k for k, v in trajectories[0].problem.bag_index.items()}
 
-            def one(tr, ts, c=c):
-                return energy_balance(tr, c, ts)
+        def every(tr, ts):
+            return chambers_balance(tr, chambers, ts)
 
-            out.append(_stack(f"energy of {bag_names.get(c, c)}", "energy", "W", trajectories, energy, one))
+        label = "energy of " + ", ".join(str(names.get(c, c)) for c in chambers)
+        out.append(_stack(label, "energy", "W", trajectories, energy, every))
     return out
 
 
+def chambers_balance(tr: Trajectory, chambers: Sequence[int], terms: Sequence[Term]):
+    """The energy balances of several chambers as one: the same terms with the same coefficients in
+    every chamber (one effect acts on all), each chamber's vents its own nuisance columns."""
+    parts = [energy_balance(tr, c, terms) for c in chambers]
+    widths = [w["nuisance"].shape[1] for w, _, _ in parts]
+    blocks = []
+    for k, (w, _, _) in enumerate(parts):
+        block = np.zeros((len(w["times"]), sum(widths)))
+        block[:, sum(widths[:k]) : sum(widths[: k + 1])] = w["nuisance"]
+        blocks.append(block)
+    weak = {key: np.concatenate([w[key] for w, _, _ in parts]) for key in ("times", "residual", "sigma")}
+    weak["nuisance"] = np.vstack(blocks)
+    theta = np.vstack([th for _, th, _ in parts])
+    strong = (np.concatenate([r for _, _, (r, _) in parts]), np.vstack([tt for _, _, (_, tt) in parts]))
+    return weak, theta, strong
+
+
 def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
-    runs, times, res, sig, thetas, strong = [], [], [], [], [], {}
+    runs, times, res, sig, thetas, nuis, strong = [], [], [], [], [], [], {}
     for tr in trajectories:
         weak, theta, (r, theta_t) = fn(tr, terms)
         runs += [tr.run_id] * len(weak["times"])
@@ -439,7 +477,11 @@ def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
         res.append(weak["residual"])
         sig.append(weak["sigma"])
         thetas.append(theta)
-        strong[tr.run_id] = (tr.t, r, theta_t)
+        nuis.append(weak.get("nuisance", np.zeros((len(weak["times"]), 0))))
+        strong[tr.run_id] = (np.resize(tr.t, len(r)), r, theta_t)  # chambers one after the other
+    q = min(n.shape[1] for n in nuis)  # the vents every run has (a run may have one taped shut: area 0)
+    nuisance = np.vstack([n[:, :q] for n in nuis])
+    keep = [j for j in range(q) if np.any(nuisance[:, j] != 0)]
     sigma = np.concatenate(sig)
     # a channel without noise would give infinite weight: floor at a millionth of the typical size
     floor = 1e-6 * max(float(np.max(np.abs(np.concatenate(res)))), 1e-30)
@@ -454,4 +496,6 @@ def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
         list(terms),
         np.vstack(thetas),
         strong,
+        nuisance[:, keep],
+        [f"vent {j + 1} discharge (recalibration)" for j in keep],
     )
