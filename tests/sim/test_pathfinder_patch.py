@@ -51,3 +51,12 @@ def test_the_lander_faces_are_not_touched():
     before = ch.values[ch.time < f["t_contact_s"] - 1e-3]  # up to 1 ms (13 mm) before the plate arrives
     assert before.size > 20
     assert float(before.max() - before.min()) < 1e-6 * f["F1_peak_N"]
+
+
+def test_the_patch_cannot_act_without_an_impact_plane():
+    from correlate.sim import EFFECTS
+    from correlate.sim.config import load_config
+
+    cls = EFFECTS["merged_lobe_patch"]
+    assert cls.cannot_act(load_config("pathfinder-t4-side")) is None
+    assert cls.cannot_act(load_config("afrl-inflation")) is not None  # the bag inflates in free air

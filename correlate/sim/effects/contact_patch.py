@@ -69,5 +69,12 @@ class MergedLobePatch(Effect):
     )
     geometry = merged_patch_geometry
 
+    @classmethod
+    def cannot_act(cls, config) -> str | None:
+        if config.impact is None:
+            return "no impact ([impact])"
+        kinds = {s.name: s.kind for s in config.surfaces}
+        return None if kinds.get(config.impact.surface) == "plane" else "the impact surface is not a plane"
+
 
 register_effect(MergedLobePatch, builtin=True)
