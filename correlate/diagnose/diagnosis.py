@@ -54,7 +54,7 @@ from ..calibrate.candidates import EffectCandidate
 from ..calibrate.failure_map import failure_map
 from ..calibrate.problem import FitProblem
 from ..errors import CorrelateError
-from .score_test import Screen, screen
+from .score_test import WRONG_SIGN, WRONG_SIGN_BUT_REFIT, Screen, screen
 from .signatures import separation
 
 ALPHA = 1e-3
@@ -600,6 +600,7 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
         also = _also_missing(problem, calibration, scr, win, accepted, by_name, tie)
     explained = misfit.explained_by(win.sse_after)
     sc = scr.score(win.name)
+    why = sc.explanation.replace(WRONG_SIGN, WRONG_SIGN_BUT_REFIT)
     vals = ", ".join(f"{k} = {v:.4g}" for k, v in win.fitted.items())
     refit_text = (
         f" Refitted with the model's parameters free: {vals}; the weighted error falls by "
@@ -618,7 +619,7 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
             "effects": names,
             "explained": explained,
             "text": f"missing effect: {' or '.join(names)} (they look alike at this noise level)",
-            "explanation": sc.explanation + f" To separate them: {seps}." + refit_text + released,
+            "explanation": why + f" To separate them: {seps}." + refit_text + released,
         }
     if win.kind == "instrument" and explained >= EXPLAINED_FULL:
         kind, text = "instrument", f"an instrument effect, not the physics: {win.name}"
@@ -628,7 +629,7 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
         kind, text = "partial", f"partly explained: {win.name} removes {100 * explained:.0f} % of the structured misfit"
     else:
         return _not_in_library(misfit, win, explained)
-    explanation = sc.explanation + refit_text + released
+    explanation = why + refit_text + released
     if kind == "partial":
         explanation += " The rest is not explained by it: " + _where_text(win) + "."
     if also:

@@ -183,6 +183,15 @@ def _where(problem: FitProblem, r0: np.ndarray, v: np.ndarray, top: int = 6) -> 
     return out
 
 
+#: What :func:`explain` says of a candidate whose first-order score has the wrong sign.
+WRONG_SIGN = " Here the data ask for it with the wrong sign, so it is not a candidate."
+#: What the verdict says instead when the finite-step screen and the refit accepted it all the same.
+WRONG_SIGN_BUT_REFIT = (
+    " Its first-order score at the off value points the other way (it acts beyond first order here);"
+    " the finite step and the refit, which decide, find it."
+)
+
+
 def explain(score: CandidateScore) -> str:
     """A short physical explanation of a candidate from its signature and where it helps."""
     does, sig = signature(score.name)
@@ -190,7 +199,7 @@ def explain(score: CandidateScore) -> str:
     if score.error:
         return text + f" Not tested: {score.error}."
     if not score.admissible:
-        return text + " Here the data ask for it with the wrong sign, so it is not a candidate."
+        return text + WRONG_SIGN
     steps = ", ".join(f"{k} ~ {v:+.3g}" for k, v in score.step.items())
     where = "; ".join(f"{w['run']}/{w['target']} {w['phase']} ({100 * w['share']:.0f} %)" for w in score.where[:3])
     return (
