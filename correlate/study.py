@@ -1039,6 +1039,8 @@ class Study:
                 first = _start_values(cand, sc.step) if sc.admissible and sc.error is None else {}
             else:  # nothing to recalibrate before the effect (no free parameter): it starts at its defaults
                 fit0, first = setup.fit, _effect_defaults(cand)
+            if hasattr(EFFECTS.get(effect), "discovered_spec"):
+                first = _effect_defaults(cand)  # a discovered effect starts at the coefficients discovered
             start = [
                 q.replace(value=first.get(q.name, q.off_value + q.scale * 0.1), free=True) for q in cand.parameters
             ]
