@@ -48,7 +48,7 @@ model = Model.named("core").with_effect(eff.name)
 prob = assemble(load_config(sys.argv[1]), model)
 kernel_for(prob.library).rhs
 t2 = time.perf_counter()
-print(f"{t1 - t0:.2f} {t2 - t1:.2f}")
+print(f"{t1 - t0:.2f} {t2 - t1:.2f} {time.process_time():.2f}")
 """
 
 
@@ -139,10 +139,13 @@ def main() -> int:
         study = Study.open(camp)
         study.calibrate()  # not counted: discovery starts from a calibrated model
         study.discover()  # warm-up: imports (pysindy, sympy), the evaluator's kernel
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         found = study.discover()
-        total = time.perf_counter() - t0
-        print(f"discovery on {len(found.runs)} runs: {total:.2f} s (target <= 10 s); verdict {found.verdict}")
+        total, cpu = time.perf_counter() - t0, time.process_time() - c0
+        print(
+            f"discovery on {len(found.runs)} runs: {total:.2f} s wall, {cpu:.2f} s CPU (target <= 10 s); "
+            f"verdict {found.verdict}"
+        )
         # the parts, on the same data
         model, ov = study.model, study.current_overrides()
         raw = {r.id: r for r in study.raw_runs}
@@ -161,9 +164,12 @@ def main() -> int:
         print(f"  {len(bals)} balances, {len(terms)} candidate terms, {sum(b.residual.size for b in bals)} bumps")
     with tempfile.TemporaryDirectory() as cache:
         wall, parts = compile_times(cache)
-        gen, comp = parts.split()
-        print(f"effect generation + compilation, cold cache: {wall:.1f} s wall in a fresh process (target <= 60 s)")
-        print(f"  generate the hook module {gen} s, compile the kernel with it {comp} s")
+        gen, comp, cpu = parts.split()
+        print(
+            f"effect generation + compilation, cold cache: {wall:.1f} s wall, {cpu} s CPU in a fresh process "
+            "(target <= 60 s)"
+        )
+        print(f"  import and generate the hook module {gen} s, compile the kernel with it {comp} s (wall)")
         wall, parts = compile_times(cache)
         print(f"the same, warm cache: {wall:.1f} s wall ({parts.split()[1]} s to load the kernel)")
     return 0
