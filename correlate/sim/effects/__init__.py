@@ -7,10 +7,11 @@ Built-in effects (each in the module named after its physics):
 - ``structural_damping`` (damping),
 - ``gas_inertia``, ``pressure_dependent_cd`` (gas_dynamics),
 - ``ground_friction`` (friction),
-- ``fold_resistance``, ``wall_patch`` (deployment).
+- ``fold_resistance``, ``wall_patch`` (deployment),
+- ``merged_lobe_patch`` (contact_patch).
 """
 
-from . import damping, deployment, fabric, friction, gas_dynamics, leakage, thermal  # noqa: F401  (register)
+from . import contact_patch, damping, deployment, fabric, friction, gas_dynamics, leakage, thermal  # noqa: F401  (register)
 
 #: name -> (description, [(effect, params), ...])
 NAMED_MODELS = {
@@ -35,15 +36,16 @@ NAMED_MODELS = {
         ],
     ),
     "afrl-correlated": (
-        "afrl-baseline plus the stiffness-proportional damping of the fabric wrapped over the sphere (beta 0.1 s, "
-        "chosen: sphere rebound 7.9 m/s against the report's 7-8 m/s; the report damps its fabric material model); "
-        "docs/afrl_calibration.md",
+        "afrl-baseline plus the stiffness-proportional damping of the fabric wrapped over the sphere (beta 0.5 s: "
+        "recalibrated on the report's values, 0.71 +- 0.24 s, then lowered within that uncertainty to keep the "
+        "report's density finding, peak accelerations of 55-58 g at every density; the report damps its fabric "
+        "material model); docs/afrl_calibration.md",
         [
             ("fabric_elasticity", {}),
             ("fabric_mass", {}),
             ("fold_resistance", {"p_fold": 4.0e4, "s_fold": 0.03}),
             ("wall_patch", {"tau": 0.005}),
-            ("fabric_damping", {"beta": 0.1}),
+            ("fabric_damping", {"beta": 0.5}),
         ],
     ),
 }
