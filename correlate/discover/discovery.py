@@ -75,6 +75,17 @@ class BalanceResult:
     def significant(self) -> bool:
         return self.fit.significant
 
+    def series(self) -> dict:
+        """Run id -> ``{"t", "residual", "fitted"}``: the pointwise residual of the balance [N] or [W]
+        and the sum of the terms found along the run (for plots; the energy residual there is the
+        differentiated pressure, noisier than the weak form the fit used)."""
+        coef = np.zeros(len(self.balance.terms))
+        for f in self.found:
+            coef[self.balance.terms.index(f.term)] = f.coefficient
+        return {
+            rid: {"t": t, "residual": r, "fitted": theta @ coef} for rid, (t, r, theta) in self.balance.strong.items()
+        }
+
     def reading(self) -> str:
         """The physical reading of the fit, in words."""
         b = self.balance

@@ -31,6 +31,15 @@ def test_in_library_heat_loss_gives_the_library_form(heat_campaign):
     # the truth's coefficient (library heat_loss: dU/dt -= h A_wall (T - T_amb)) within 3 sigma and 15 %
     assert abs(top.coefficient + H_TRUE) < max(3 * top.uncertainty, 0.15 * H_TRUE), str(d)
     assert "heat_loss" in d.summary
+    energy = next(b for b in d.balances if b.balance.kind == "energy")
+    series = energy.series()
+    assert sorted(series) == sorted(d.runs)
+    one = series[d.runs[0]]
+    assert one["t"].shape == one["residual"].shape == one["fitted"].shape
+    # the fitted correction follows the heat loss h A_wall (T - T_amb) along the run (it carries > 90 %)
+    tr = d.trajectories[0]
+    closed = top.coefficient * 1.131 * (tr.fields["T"][:, 0] - 293.15)
+    assert np.corrcoef(one["fitted"], closed)[0, 1] > 0.99
     assert not any(b.significant for b in d.balances if b.balance.kind == "force")
 
 
@@ -95,6 +104,9 @@ def test_growing_patch_right_state_dependence_and_error_falls(patch_campaign):
     # the rung survives a new session: the ladder rebuilds the discovered effect from its spec
     again = Study.open(patch_campaign)
     assert again.model.has(step.step.effects[-1])
+    # with the discovered effect in the model, the force balance has nothing left to explain
+    after = again.discover()
+    assert not next(b for b in after.balances if b.balance.kind == "force").significant, str(after)
 
 
 def test_speed_dependent_heat_transfer_right_state_dependence(speed_heat_campaign):
