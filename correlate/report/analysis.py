@@ -555,6 +555,20 @@ class StudyView:
             )
         return out
 
+    def discovered_terms(self) -> list[list]:
+        """The terms of effects the loop discovered from the data (``correlate discover --add``) in the
+        current model: effect, kind, expression, coefficient, unit (empty when there are none)."""
+        try:
+            last = self.stored_ladder().last
+        except NotAvailable:
+            return []
+        specs = (last.meta.get("model") or {}).get("discovered") or {}
+        return [
+            [eff, t.get("kind"), t.get("expression"), t.get("coefficient"), t.get("unit") or ""]
+            for eff, spec in specs.items()
+            for t in spec.get("terms", [])
+        ]
+
     def current_error(self) -> float | None:
         """Weighted SSE of the ladder's last step (None before any step)."""
         try:

@@ -437,6 +437,13 @@ def ladder(ctx: Context, sec) -> None:
         ),
         "Steps",
     )
+    found = an.discovered_terms()
+    if found:
+        sec.add(
+            "table",
+            table_from_rows(["effect", "balance", "term", "coefficient", "unit"], found),
+            "Terms discovered from the data (in the current model)",
+        )
 
 
 @_section("parameters", "Parameters with uncertainties")

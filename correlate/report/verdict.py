@@ -163,7 +163,7 @@ def combine(comparisons: Mapping[str, Any], matrix, diagnosis: Mapping[str, Any]
         more = f" and {len(failing) - 1} more phase(s)" if len(failing) > 1 else ""
         bad.append(f"{_cell_text(failing[0])} fails{more}")
     elif cells:
-        good.append(f"every phase at least fair (lowest {_cell_text(cells[0])})")
+        good.append(f"every phase at least fair, the lowest {_cell_text(cells[0])}")
     if diag_text:
         bad.append(diag_text)
     elif kind == "none":

@@ -104,6 +104,12 @@ with ui.user_errors("Ladder"):
             ),
             key="ladder_table",
         )
+        found = an.discovered_terms()
+        if found:
+            st.markdown("**Terms discovered from the data** (in the current model)")
+            ui.show_table(
+                table_from_rows(["effect", "balance", "term", "coefficient", "unit"], found), key="discovered_terms"
+            )
         if len(steps) > 1:
             back = st.selectbox(
                 "undo to step",
