@@ -79,3 +79,13 @@ def test_several_runs_and_the_units_toggle(compare):
 def test_export_tab_offers_every_download(compare):
     labels = {b.proto.label for b in compare.get("download_button")}
     assert {"Time histories (CSV)", "Tables (CSV)", "Tables (Excel)"} <= labels
+
+
+def test_step_model_runs_refuses_a_step_the_ladder_lacks(laddered):
+    from correlate.errors import InputError
+
+    study = Study.open(laddered)
+    with pytest.raises(InputError, match="no ladder step 5"):
+        study.step_model_runs(5)
+    runs, errors = study.step_model_runs(0, ["drop01"])
+    assert list(runs) == ["drop01"] and not errors
