@@ -81,8 +81,21 @@ def runs_and_rungs(an, window) -> None:
         )
 
 
-def export_panel(an, comparisons) -> None:
-    """Downloads: time histories (CSV, MME), comparison tables (CSV, Excel), every figure (PNG, SVG)."""
+@st.cache_data(max_entries=8, show_spinner=False)
+def _time_histories_csv(key: str, runs: tuple, chans: tuple, _an) -> bytes:
+    """Cached on the campaign, settings and model (``key``): a page run does not rebuild the file."""
+    return exports.time_histories_csv(_an.pairs(), list(runs), list(chans))
+
+
+@st.cache_data(max_entries=8, show_spinner=False)
+def _tables(key: str, kind: str, _frames: dict) -> bytes:
+    return exports.tables_excel(_frames) if kind == "xlsx" else exports.tables_csv(_frames)
+
+
+def export_panel(an, comparisons, key: str = "") -> None:
+    """Downloads: time histories (CSV, MME), comparison tables (CSV, Excel), every figure (PNG, SVG).
+
+    ``key`` names the campaign, settings and model the files are made of (their cache key)."""
     pairs = an.pairs()
     st.markdown("**Time histories**: test, model and residual (model - test), SI units.")
     c1, c2 = st.columns(2)
@@ -93,7 +106,7 @@ def export_panel(an, comparisons) -> None:
         d1, d2 = st.columns(2)
         d1.download_button(
             "Time histories (CSV)",
-            data=exports.time_histories_csv(pairs, runs, chans),
+            data=_time_histories_csv(key, tuple(runs), tuple(chans), an),
             file_name="time_histories.csv",
             mime="text/csv",
             key="ex_csv",
@@ -110,14 +123,14 @@ def export_panel(an, comparisons) -> None:
         t1, t2 = st.columns(2)
         t1.download_button(
             "Tables (CSV)",
-            data=exports.tables_csv(tables),
+            data=_tables(key, "csv", tables),
             file_name="comparison.csv",
             mime="text/csv",
             key="ex_tab_csv",
         )
         t2.download_button(
             "Tables (Excel)",
-            data=exports.tables_excel(tables),
+            data=_tables(key, "xlsx", tables),
             file_name="comparison.xlsx",
             mime="application/vnd.openxmlformats-officedocument.spreadsheetml.sheet",
             key="ex_tab_xlsx",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import streamlit as st
 
 from correlate import plots
-from correlate.app import overlays, ui
+from correlate.app import overlays, state, ui
 from correlate.report.content import table_from_frame
 
 st.title("Compare")
@@ -64,4 +64,4 @@ with tab_map, ui.user_errors("Failure map"):
     ui.plot(plots.failure_map_figure(matrix, metric=metric), key="failure_map")
 
 with tab_export, ui.user_errors("Export"):
-    overlays.export_panel(an, comparisons)
+    overlays.export_panel(an, comparisons, key=f"{camp.root}|{state.settings_key()}|{mkey}")
