@@ -117,9 +117,10 @@ def export_panel(an, comparisons, key: str = "") -> None:
             d2.download_button(
                 "MME test (zip)", data=st.session_state["ex_mme"], file_name="time_histories_mme.zip", key="ex_mme"
             )
-    tables = {f"Run {rid}": an.comparison_frame(c)[0] for rid, c in comparisons.items()}
+    system = plots.units_system()
+    tables = {f"Run {rid}": an.comparison_frame(c, system)[0] for rid, c in comparisons.items()}
     if tables:
-        st.markdown("**Comparison tables** (Tables 1-4 style, display units).")
+        st.markdown(f"**Comparison tables** (Tables 1-4 style, {'SI' if system == 'si' else 'lab'} units).")
         t1, t2 = st.columns(2)
         t1.download_button(
             "Tables (CSV)",

@@ -76,10 +76,14 @@ class StudyView:
         return out
 
     @staticmethod
-    def comparison_frame(cmp_):
-        """The comparison table (display units) and a CSS class per cell: the
-        delta cells of a row outside its tolerance are ``bad``, inside ``ok``."""
-        df = cmp_.to_frame()
+    def comparison_frame(cmp_, units: str = "lab"):
+        """The comparison table and a CSS class per cell: the delta cells of a
+        row outside its tolerance are ``bad``, inside ``ok``.
+
+        ``units`` is the dashboard's toggle: ``"lab"`` (display units: g, kPa,
+        ms) or ``"si"``.
+        """
+        df = cmp_.to_frame("si" if units == "si" else "display")
         show = [
             c
             for c in ("unit", "test", "analysis", "delta", "delta_pct", "tolerance", "flag", "u_val", "significant")

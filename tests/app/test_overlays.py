@@ -76,6 +76,22 @@ def test_several_runs_and_the_units_toggle(compare):
     assert "time [s]" in str(fig["layout"]) and "[Pa]" in str(fig["layout"]) and "[kPa]" not in str(fig["layout"])
 
 
+def test_the_units_toggle_converts_the_tables(compare):
+    """Tables 1-4 follow the toggle: the P1 peak of drop01 in kPa (lab), then the same value in Pa (SI)."""
+
+    def p1_peak(at):
+        frame = next(df.value for df in at.dataframe if "response" in df.value.columns)
+        row = frame[frame["response"].astype(str) == "pressure P1 peak"]
+        return str(row["unit"].iloc[0]), float(row["test"].iloc[0])
+
+    at = compare
+    lab_unit, lab = p1_peak(at)
+    at.sidebar.radio(key=state.UNITS).set_value("si").run()
+    si_unit, si = p1_peak(at)
+    assert (lab_unit, si_unit) == ("kPa", "Pa")
+    assert si == pytest.approx(1e3 * lab, rel=1e-9)
+
+
 def test_export_tab_offers_every_download(compare):
     labels = {b.proto.label for b in compare.get("download_button")}
     assert {"Time histories (CSV)", "Tables (CSV)", "Tables (Excel)"} <= labels

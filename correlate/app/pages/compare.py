@@ -37,7 +37,7 @@ with tab_tables:
     )
     for run_id, cmp_ in comparisons.items():
         with ui.user_errors("Comparison table"):
-            frame, css = an.comparison_frame(cmp_)
+            frame, css = an.comparison_frame(cmp_, plots.units_system())
             st.markdown(f"**Run {run_id}**")
             ui.show_table(table_from_frame(frame, css=css), key=f"cmp_{run_id}")
 
