@@ -76,10 +76,14 @@ class StudyView:
         return out
 
     @staticmethod
-    def comparison_frame(cmp_):
-        """The comparison table (display units) and a CSS class per cell: the
-        delta cells of a row outside its tolerance are ``bad``, inside ``ok``."""
-        df = cmp_.to_frame()
+    def comparison_frame(cmp_, units: str = "lab"):
+        """The comparison table and a CSS class per cell: the delta cells of a
+        row outside its tolerance are ``bad``, inside ``ok``.
+
+        ``units`` is the dashboard's toggle: ``"lab"`` (display units: g, kPa,
+        ms) or ``"si"``.
+        """
+        df = cmp_.to_frame("si" if units == "si" else "display")
         show = [
             c
             for c in ("unit", "test", "analysis", "delta", "delta_pct", "tolerance", "flag", "u_val", "significant")
@@ -510,6 +514,16 @@ class StudyView:
             txt += f" {prev['error']:.4g} (step {prev['index']}: {prev['label']}) ->"
         return txt + (f" {now:.4g}" if now is not None else " -")
 
+    def step_runs(self, index: int) -> dict[str, Run]:
+        """Run id -> model run of ladder step ``index`` (:meth:`Study.step_model_runs`), cached per step."""
+        cache = self.__dict__.setdefault("_step_runs", {})
+        if index not in cache:
+            try:
+                cache[index] = self.study.step_model_runs(index)[0]
+            except CorrelateError as exc:
+                raise NotAvailable("ladder overlays", exc.message) from None
+        return cache[index]
+
     # --- the stored ladder of models (correlate.calibrate.ladder) ---------------------
     def stored_ladder(self):
         """The campaign's ladder of models, or NotAvailable before its first step."""
@@ -544,6 +558,20 @@ class StudyView:
                 }
             )
         return out
+
+    def discovered_terms(self) -> list[list]:
+        """The terms of effects the loop discovered from the data (``correlate discover --add``) in the
+        current model: effect, kind, expression, coefficient, unit (empty when there are none)."""
+        try:
+            last = self.stored_ladder().last
+        except NotAvailable:
+            return []
+        specs = (last.meta.get("model") or {}).get("discovered") or {}
+        return [
+            [eff, t.get("kind"), t.get("expression"), t.get("coefficient"), t.get("unit") or ""]
+            for eff, spec in specs.items()
+            for t in spec.get("terms", [])
+        ]
 
     def current_error(self) -> float | None:
         """Weighted SSE of the ladder's last step (None before any step)."""

@@ -10,6 +10,7 @@ from correlate.report.content import NotAvailable, table_from_rows
 
 st.title("Model")
 camp, mkey, an = ui.open_analysis("Model")
+ui.setup_hint(camp)
 
 msg = st.session_state.pop(state.LAST_ACTION, None)
 if msg:
@@ -103,6 +104,12 @@ with ui.user_errors("Ladder"):
             ),
             key="ladder_table",
         )
+        found = an.discovered_terms()
+        if found:
+            st.markdown("**Terms discovered from the data** (in the current model)")
+            ui.show_table(
+                table_from_rows(["effect", "balance", "term", "coefficient", "unit"], found), key="discovered_terms"
+            )
         if len(steps) > 1:
             back = st.selectbox(
                 "undo to step",
