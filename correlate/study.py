@@ -41,7 +41,7 @@ from .calibrate.targets import ChannelTarget
 from .campaign import Campaign, MeasuredValue
 from .data import Run
 from .diagnose import Diagnosis, diagnose, screen
-from .diagnose.diagnosis import _start_values
+from .diagnose.diagnosis import NO_EFFECT, STRUCTURED_CHI2, _start_values
 from .discover import Discovery, effect_from_spec, reconstruct, spec_of
 from .discover import discover as _discover
 from .discover import library as _term_library
@@ -1094,7 +1094,8 @@ class Study:
         (``tie``), finds only a partial explanation (``partial``: adding it would pile up effects
         that absorb a misfit they do not explain; the engineer decides), or the misfit is outside the
         library (``not_in_library``); when a rung makes the held-out runs worse (that rung is
-        undone); or after ``max_rungs`` rungs.
+        undone); when after a rung the misfit is what the noise explains (chi2/n at most
+        ``STRUCTURED_CHI2``: a final ``none`` rung, no diagnosis run); or after ``max_rungs`` rungs.
         """
         rungs: list[dict] = []
         if not self.ladder.steps:
@@ -1113,6 +1114,16 @@ class Study:
                 return LoopResult(
                     rungs, f"adding {d.accepted} made the held-out runs worse: undone", self.ladder_summary()
                 )
+            chi2 = step.calibration.cost_after / max(step.calibration.n, 1)
+            if chi2 <= STRUCTURED_CHI2:
+                # the ladder stops when what remains is what the noise and the instrument models explain:
+                # a further effect would only absorb the form differences of the ones added (issue 11)
+                text = (
+                    f"the remaining misfit (chi2/n = {chi2:.2f} <= {STRUCTURED_CHI2:g}) is what the noise and the "
+                    "instrument models explain"
+                )
+                rungs.append({"verdict_kind": "none", "effects": [], "verdict": NO_EFFECT, "why": text})
+                return LoopResult(rungs, f"stopped: {text}", self.ladder_summary())
         return LoopResult(rungs, f"stopped after {max_rungs} rungs", self.ladder_summary())
 
     def step_model_runs(
