@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
+import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -45,6 +47,7 @@ from .discover import Discovery, effect_from_spec, reconstruct, spec_of
 from .discover import discover as _discover
 from .discover import library as _term_library
 from .errors import CorrelateError, InputError, SchemaError
+from .io.atomic import atomic_write_bytes
 from .priors import Prior, check_parameter_exists, tied_scalar_prior
 from .reduce.pipeline import ReductionSettings, reduce_run
 from .reduce.sensors import PARAMETERS as SENSOR_PARAMETERS
@@ -959,7 +962,71 @@ class Study:
                 " The model already has " + ", ".join(setup.added) + ": part of what remains may be the "
                 "difference between that effect's library form and the physics of the test."
             )
-        return DiagnosisResult(d, setup.model.name, setup.free, res, failure_map(setup.fit, res.runs_after))
+        result = DiagnosisResult(d, setup.model.name, setup.free, res, failure_map(setup.fit, res.runs_after))
+        self._save_diagnosis(result, free, channels, stride)
+        return result
+
+    # --- diagnoses kept in the store -------------------------------------------------------------
+    def _diagnosis_file(self, free: Sequence[str], channels, stride) -> Path | None:
+        """Where the diagnosis of this exact state is kept: a digest of everything it depends on.
+
+        The workbench version, the manifest, every lab and configuration file (path, size,
+        modification time), the reduction settings, the ladder (the current model) and the
+        diagnosis' own arguments.  Any change gives another file, so a kept diagnosis is never
+        that of another model or other data.
+        """
+        if self.campaign is None:
+            return None
+        from . import __version__
+
+        files = [str(self.campaign.manifest_path)]
+        for run in self.raw_runs:
+            files += [str(f) for f in run.meta.get("source_files", [])]
+        files += [src for rid in self.run_ids if (src := self.configuration_source(rid))]
+        stamps = []
+        for f in files:
+            try:
+                st = Path(f).stat()
+                stamps.append((f, st.st_size, st.st_mtime_ns))
+            except OSError:
+                stamps.append((f, -1, -1))
+        state = {
+            "version": __version__,
+            "files": stamps,
+            "reduction": self.reduction.to_dict(),
+            "ladder": self.ladder.to_dict(),
+            "free": list(free),
+            "channels": None if channels is None else list(channels),
+            "stride": stride,
+        }
+        key = hashlib.sha256(json.dumps(state, sort_keys=True, default=str).encode()).hexdigest()[:32]
+        return Path(self.campaign.store_path).parent / "diagnoses" / f"{key}.json"
+
+    def _save_diagnosis(self, result: DiagnosisResult, free, channels, stride) -> None:
+        path = self._diagnosis_file(free, channels, stride)
+        if path is None:
+            return
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(path, json.dumps(result.to_dict(), default=_plain).encode("utf-8"))
+        except OSError:
+            pass  # a read-only store only costs the next report a fresh diagnosis
+
+    def saved_diagnosis(
+        self, *, free: Sequence[str] = (), channels: Sequence[str] | None = None, stride: int | None = None
+    ) -> dict | None:
+        """The diagnosis (:meth:`DiagnosisResult.to_dict`) made of exactly this state, if one is kept.
+
+        :meth:`diagnose` keeps each result in the campaign's store; a report built later on
+        the same data, settings and ladder uses it instead of diagnosing again.
+        """
+        path = self._diagnosis_file(free, channels, stride)
+        if path is None or not path.is_file():
+            return None
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
 
     def instrument_candidates(self, setup: FitSetup) -> list[EffectCandidate]:
         """Sensor terms a fitted channel may lack: a lag on a temperature channel, an offset on a pressure one.
@@ -1209,6 +1276,15 @@ def _effect_defaults(candidate: EffectCandidate) -> dict[str, float]:
         if eff in EFFECTS:
             out[q.name] = EFFECTS[eff].parameter(pname).default
     return out
+
+
+def _plain(obj):
+    """JSON for numpy scalars and arrays in a kept diagnosis (anything else as text)."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
 
 
 def _config_bounds(name: str, value: float) -> tuple[float, float]:

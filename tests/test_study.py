@@ -141,3 +141,26 @@ def _shift_column(path: Path, column: str, delta: float) -> None:
         cells[col] = repr(float(cells[col]) + delta)
         lines[i] = ",".join(cells)
     path.write_text("\n".join(lines) + "\n")
+
+
+def test_a_kept_diagnosis_is_that_of_exactly_this_state(tmp_path, monkeypatch):
+    """diagnose keeps its result; a report on the same state reuses it; new data or a new rung do not."""
+    from correlate.report import build_report
+
+    folder = campaign_copy(tmp_path, runs=["drop01", "drop02"])
+    study = Study.open(folder)
+    made = study.diagnose().to_dict()
+    kept = Study.open(folder).saved_diagnosis()
+    assert kept is not None and kept["diagnosis"]["verdict"] == made["diagnosis"]["verdict"]
+
+    def no_second_diagnosis(self, **kwargs):
+        raise AssertionError("the report diagnosed again although a diagnosis of this state is kept")
+
+    with monkeypatch.context() as m:
+        m.setattr(Study, "diagnose", no_second_diagnosis)
+        report = build_report(Study.open(folder), tmp_path / "report.html")
+    assert made["diagnosis"]["verdict"] in report.path.read_text(encoding="utf-8")
+    # another argument or an edited lab file is another state
+    assert Study.open(folder).saved_diagnosis(stride=7) is None
+    _shift_column(folder / "drop02.csv", "P1", 0.0)  # rewritten: another modification time
+    assert Study.open(folder).saved_diagnosis() is None

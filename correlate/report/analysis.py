@@ -166,9 +166,15 @@ class StudyView:
         return None
 
     # --- diagnosis ------------------------------------------------------------------------------
-    def diagnosis(self, progress=None) -> dict:
-        """A fresh diagnosis of the current model (:meth:`Study.diagnose`; the ladder is unchanged)."""
+    def diagnosis(self, progress=None, *, reuse: bool = False) -> dict:
+        """A fresh diagnosis of the current model (:meth:`Study.diagnose`; the ladder is unchanged).
+
+        With ``reuse`` the diagnosis kept in the store for exactly this state
+        (:meth:`Study.saved_diagnosis`) is returned when there is one.
+        """
         self._need_campaign("diagnosis")
+        if reuse and (kept := self.study.saved_diagnosis()) is not None:
+            return kept
         return self.study.diagnose(progress=progress).to_dict()
 
     @staticmethod

@@ -75,12 +75,13 @@ class Context:
 
     @functools.cached_property
     def diagnosed(self) -> tuple[dict | None, str | None]:
-        """``(diagnosis, reason)``: the diagnosis every section shows (given, else made once here),
+        """``(diagnosis, reason)``: the diagnosis every section shows (given, else the one kept for
+        this exact state by an earlier ``diagnose``, else made once here),
         or None and the one-line reason it cannot be made (no campaign, nothing free ...)."""
         if self.diagnosis is not None:
             return self.diagnosis, None
         try:
-            return self.analysis.diagnosis(), None
+            return self.analysis.diagnosis(reuse=True), None
         except NotAvailable as exc:
             return None, f"Not available yet: {exc.reason}."
         except CorrelateError as exc:
