@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 PY=.venv/bin/python
 CLI=".venv/bin/correlate"
 [ -x "$CLI" ] || CLI="$PY -m correlate.cli"
-WORK=$(mktemp -d /tmp/correlate-example.XXXXXX)
+WORK=$(mktemp -d -t correlate-example.XXXXXX)
 trap 'rm -rf "$WORK"' EXIT
 cp -r test_data/hidden_heat_loss "$WORK/hidden_heat_loss"
 CAMP="$WORK/hidden_heat_loss"

@@ -232,7 +232,7 @@ def _unzip(data: bytes, dest: Path, original: str) -> Path:
 
 # --- a campaign from uploads ----------------------------------------------------------------
 def scrub_paths(text: str) -> str:
-    """A message without the server's workspace folders: ``/tmp/ws/<session>/upload-3/drop01.csv``
+    """A message without the server's workspace folders: ``<workspace>/<session>/upload-3/drop01.csv``
     becomes ``drop01.csv`` (the user's own file name), whatever the session id."""
     for root in {str(workspace_root()), str(workspace_root().resolve())}:
         text = re.sub(re.escape(root) + r"(?:[/\\][^/\\\s:'\"]+)*[/\\]", "", text)
