@@ -88,7 +88,8 @@ def _time_histories_csv(key: str, runs: tuple, chans: tuple, _an) -> bytes:
 
 
 @st.cache_data(max_entries=8, show_spinner=False)
-def _tables(key: str, kind: str, _frames: dict) -> bytes:
+def _tables(key: str, kind: str, system: str, _frames: dict) -> bytes:
+    # ``system`` (the units toggle) is part of the cache key: the frames are in its units
     return exports.tables_excel(_frames) if kind == "xlsx" else exports.tables_csv(_frames)
 
 
@@ -124,14 +125,14 @@ def export_panel(an, comparisons, key: str = "") -> None:
         t1, t2 = st.columns(2)
         t1.download_button(
             "Tables (CSV)",
-            data=_tables(key, "csv", tables),
+            data=_tables(key, "csv", system, tables),
             file_name="comparison.csv",
             mime="text/csv",
             key="ex_tab_csv",
         )
         t2.download_button(
             "Tables (Excel)",
-            data=_tables(key, "xlsx", tables),
+            data=_tables(key, "xlsx", system, tables),
             file_name="comparison.xlsx",
             mime="application/vnd.openxmlformats-officedocument.spreadsheetml.sheet",
             key="ex_tab_xlsx",
