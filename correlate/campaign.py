@@ -231,6 +231,15 @@ def reduction_settings(spec: ManifestSpec, source: Path) -> ReductionSettings:
         raise SchemaError(exc.problem, source=source, field=field, expected=exc.expected) from None
 
 
+def file_stamp(path: Path) -> tuple[str, int, int]:
+    """``(resolved path, size [bytes], modification time [ns])`` of a file; ``-1, -1`` when it is gone."""
+    try:
+        st = path.stat()
+    except OSError:
+        return (str(path), -1, -1)
+    return (str(path.resolve()), st.st_size, st.st_mtime_ns)
+
+
 @dataclasses.dataclass
 class Campaign:
     """A loaded campaign: its folder, validated manifest and store location.
@@ -310,6 +319,24 @@ class Campaign:
             source=self.manifest_path,
             expected="one of " + ", ".join(self.run_ids),
         )
+
+    # --- files ----------------------------------------------------------------
+    def lab_files(self, run_id: str | None = None) -> list[Path]:
+        """Every lab file the manifest names (each file inside a named folder, sorted), in manifest
+        order; those of one run with ``run_id``."""
+        files: list[Path] = []
+        for spec in self.manifest.run:
+            if run_id is not None and spec.id != run_id:
+                continue
+            for f in spec.files:
+                path = self.root / (f if isinstance(f, str) else f.path)
+                files.extend(sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path])
+        return files
+
+    def fingerprint(self) -> tuple:
+        """A hashable key that changes whenever the manifest or a lab file changes:
+        :func:`file_stamp` of each (the dashboard and the kept diagnoses are keyed on it)."""
+        return tuple(file_stamp(p) for p in [self.manifest_path, *self.lab_files()])
 
     # --- reading ------------------------------------------------------------
     def read_run(self, run_id: str) -> Run:

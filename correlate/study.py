@@ -40,7 +40,7 @@ from .calibrate.failure_map import FailureMap
 from .calibrate.scores import block_scores, summarise_scores
 from .calibrate.simulator import effect_candidates, model_parameters, sim_predictor
 from .calibrate.targets import ChannelTarget
-from .campaign import Campaign, MeasuredValue
+from .campaign import Campaign, MeasuredValue, file_stamp
 from .data import Run
 from .diagnose import Diagnosis, diagnose, screen
 from .diagnose.diagnosis import NO_EFFECT, STRUCTURED_CHI2, _start_values
@@ -997,29 +997,19 @@ class Study:
     def _diagnosis_file(self, free: Sequence[str], channels, stride) -> Path | None:
         """Where the diagnosis of this exact state is kept: a digest of everything it depends on.
 
-        The workbench version, the manifest, every lab and configuration file (path, size,
-        modification time), the reduction settings, the ladder (the current model) and the
-        diagnosis' own arguments.  Any change gives another file, so a kept diagnosis is never
+        The workbench version, the campaign's fingerprint (manifest and lab files), each
+        configuration file's stamp (:func:`correlate.campaign.file_stamp`), the reduction
+        settings, the ladder (the current model) and the diagnosis' own arguments.  Any change gives another file, so a kept diagnosis is never
         that of another model or other data.
         """
         if self.campaign is None:
             return None
         from . import __version__
 
-        files = [str(self.campaign.manifest_path)]
-        for run in self.raw_runs:
-            files += [str(f) for f in run.meta.get("source_files", [])]
-        files += [src for rid in self.run_ids if (src := self.configuration_source(rid))]
-        stamps = []
-        for f in files:
-            try:
-                st = Path(f).stat()
-                stamps.append((f, st.st_size, st.st_mtime_ns))
-            except OSError:
-                stamps.append((f, -1, -1))
+        configurations = sorted({src for rid in self.run_ids if (src := self.configuration_source(rid))})
         state = {
             "version": __version__,
-            "files": stamps,
+            "files": [*self.campaign.fingerprint(), *(file_stamp(Path(c)) for c in configurations)],
             "reduction": self.reduction.to_dict(),
             "ladder": self.ladder.to_dict(),
             "free": list(free),

@@ -24,7 +24,7 @@ from ..study import Study
 
 def key_of(camp: Campaign) -> tuple[str, tuple]:
     """``(folder, fingerprint)`` of a campaign: the cache key of its data."""
-    return str(camp.root), content.fingerprint(camp)
+    return str(camp.root), camp.fingerprint()
 
 
 @st.cache_data(show_spinner="Reading the lab files ...", max_entries=16)

@@ -62,39 +62,6 @@ def sha256_of(path: Path) -> str:
     return sha256_file(path)
 
 
-def _expand(path: Path) -> list[Path]:
-    """A lab file, or every file inside a lab folder (an ISO/TS 13499 MME test folder), sorted."""
-    if path.is_dir():
-        return sorted(p for p in path.rglob("*") if p.is_file())
-    return [path]
-
-
-def campaign_files(campaign: Campaign) -> list[Path]:
-    """The manifest and every lab file it names (the files of a named folder), in manifest order."""
-    files = [campaign.manifest_path]
-    for spec in campaign.manifest.run:
-        for f in spec.files:
-            files.extend(_expand(campaign.root / (f if isinstance(f, str) else f.path)))
-    return files
-
-
-def fingerprint(campaign: Campaign) -> tuple:
-    """A hashable key that changes whenever a file of the campaign changes.
-
-    ``(path, size, mtime_ns)`` of the manifest and each lab file: the
-    dashboard caches its computations on this plus the settings, nothing
-    else.
-    """
-    out = []
-    for p in campaign_files(campaign):
-        try:
-            st = p.stat()
-            out.append((str(p.resolve()), st.st_size, st.st_mtime_ns))
-        except OSError:
-            out.append((str(p), -1, -1))
-    return tuple(out)
-
-
 def provenance(campaign: Campaign | None, runs: Sequence[Run], settings: Mapping[str, Any] | None = None) -> dict:
     """Configuration and data provenance of a report.
 
@@ -109,11 +76,9 @@ def provenance(campaign: Campaign | None, runs: Sequence[Run], settings: Mapping
     files = []
     if campaign is not None:
         for spec in campaign.manifest.run:
-            for f in spec.files:
-                rel = f if isinstance(f, str) else f.path
-                for p in _expand(campaign.root / rel):
-                    name = p.relative_to(campaign.root).as_posix()
-                    files.append({"run": spec.id, "path": name, "size": p.stat().st_size, "sha256": sha256_of(p)})
+            for p in campaign.lab_files(spec.id):
+                name = p.relative_to(campaign.root).as_posix()
+                files.append({"run": spec.id, "path": name, "size": p.stat().st_size, "sha256": sha256_of(p)})
         man = campaign.manifest_path
         files.insert(0, {"run": "(manifest)", "path": man.name, "size": man.stat().st_size, "sha256": sha256_of(man)})
     else:
