@@ -25,7 +25,7 @@ from numba import njit
 SQRT_X0 = 1e-6  # regularisation threshold of the square-root argument
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _soft_sqrt(x):
     if x >= SQRT_X0:
         return math.sqrt(x)
@@ -35,18 +35,34 @@ def _soft_sqrt(x):
     return 1.5 * x / s0 - 0.5 * x * x / (SQRT_X0 * s0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def critical_ratio(g):
+    """Critical (choking) pressure ratio ``(2 / (g + 1))^(g / (g - 1))`` of a gas with heat-capacity ratio ``g``."""
+    return (2.0 / (g + 1.0)) ** (g / (g - 1.0))
+
+
+@njit(cache=True, error_model="numpy")
+def orifice_mdot_q(cda, pu, rhou, pd, g, qcrit):
+    """:func:`orifice_mdot` with the critical pressure ratio ``qcrit`` (:func:`critical_ratio` of ``g``) given.
+
+    One power per call: ``Q^((g - 1)/g) = Q / Q^(1/g)`` (a power costs more than the rest of the
+    expression; the kernel computes ``qcrit`` once per evaluation for all orifices and vents).
+    """
+    if pd >= pu or cda <= 0.0:
+        return 0.0
+    q = pd / pu
+    if q < qcrit:
+        q = qcrit
+    r = q ** (1.0 / g)
+    x = 1.0 - q / r
+    return cda * math.sqrt(2.0 * g / (g - 1.0) * pu * rhou) * r * _soft_sqrt(x)
+
+
+@njit(cache=True, error_model="numpy")
 def orifice_mdot(cda, pu, rhou, pd, g):
     """Mass flow [kg/s] from upstream (pu [Pa], rhou [kg/m^3]) to downstream pd [Pa].
 
     ``cda`` is the effective area Cd*A [m^2]; ``g`` the ratio of specific heats.
     Returns 0 when pd >= pu (call with the roles swapped for reverse flow).
     """
-    if pd >= pu or cda <= 0.0:
-        return 0.0
-    qcrit = (2.0 / (g + 1.0)) ** (g / (g - 1.0))
-    q = pd / pu
-    if q < qcrit:
-        q = qcrit
-    x = 1.0 - q ** ((g - 1.0) / g)
-    return cda * math.sqrt(2.0 * g / (g - 1.0) * pu * rhou) * q ** (1.0 / g) * _soft_sqrt(x)
+    return orifice_mdot_q(cda, pu, rhou, pd, g, critical_ratio(g))

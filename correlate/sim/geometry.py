@@ -24,7 +24,7 @@ from numba import njit
 PI = math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cap_volume(h, R):
     """Volume [m^3] of a spherical cap of height ``h`` [m] of a sphere of radius ``R`` [m]."""
     if h <= 0.0:
@@ -34,7 +34,7 @@ def cap_volume(h, R):
     return PI * h * h * (3.0 * R - h) / 3.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cap_area(h, R):
     """Base-circle area [m^2] of a spherical cap of height ``h``: ``pi h (2R - h)``."""
     if h <= 0.0 or h >= 2.0 * R:
@@ -42,7 +42,7 @@ def cap_area(h, R):
     return PI * h * (2.0 * R - h)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lens(d, R1, R2):
     """Intersection of two spheres at centre distance ``d``.
 
@@ -76,7 +76,7 @@ def lens(d, R1, R2):
     return h1, h2, a2, x1, dx1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lens_volume(d, R1, R2):
     """Volume [m^3] of the intersection of two spheres (the sum of both caps)."""
     h1, h2, _a2, _x1, _dx1 = lens(d, R1, R2)

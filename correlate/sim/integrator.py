@@ -69,7 +69,7 @@ _E6 = 22.0 / 525.0
 _E7 = -1.0 / 40.0
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _hermite(y0, f0, y1, f1, h, th, out):
     h00 = 2.0 * th**3 - 3.0 * th**2 + 1.0
     h10 = th**3 - 2.0 * th**2 + th
@@ -79,14 +79,14 @@ def _hermite(y0, f0, y1, f1, h, th, out):
         out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _gap_at(t0, h, th, y0, f0, y1, f1, K, S, P, yt, ft):
     _hermite(y0, f0, y1, f1, h, th, yt)
     rhs(t0 + th * h, yt, ft, K, S, P)
     return S.gap[0]
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _locate(t0, h, y0, f0, y1, f1, K, S, P, yt, ft, want_negative):
     lo = 0.0
     hi = 1.0
@@ -104,13 +104,13 @@ def _locate(t0, h, y0, f0, y1, f1, K, S, P, yt, ft, want_negative):
 _GO = 99  # internal status: carry on
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _store_row(obs, iout, row):
     for i in range(row.shape[0]):
         obs[iout, i] = row[i]
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _first_evaluation(t, y, f, K, S, P, ts_out, obs, iout, ev, y_events, row):
     """Derivative at the start, samples at or before it, contact at the start.  Returns (status, iout)."""
     S.flag[0] = 0
@@ -133,7 +133,7 @@ def _first_evaluation(t, y, f, K, S, P, ts_out, obs, iout, ev, y_events, row):
     return _GO, iout
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _dp_stages(t, h, y, f, K, S, P, k2, k3, k4, k5, k6, k7, y1, ytmp):
     """The six new stages of one Dormand-Prince step from (t, y) with f = y'(t); y1 the 5th-order solution."""
     n = y.shape[0]
@@ -157,7 +157,7 @@ def _dp_stages(t, h, y, f, K, S, P, k2, k3, k4, k5, k6, k7, y1, ytmp):
     rhs(t + h, y1, k7, K, S, P)
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _error_norm(h, y, y1, f, k3, k4, k5, k6, k7, rtol, atol):
     """(max-norm of the scaled error estimate, whether the new state and derivative are finite)."""
     err = 0.0
@@ -172,7 +172,7 @@ def _error_norm(h, y, y1, f, k3, k4, k5, k6, k7, rtol, atol):
     return err, True
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _open_vents(t, h, K, S, pprev):
     """Pressure-opened vents: opening time by linear interpolation of the pressure over the step."""
     for iv in range(K.vt_chamber.shape[0]):
@@ -187,7 +187,7 @@ def _open_vents(t, h, K, S, pprev):
         pprev[c] = S.p[c]
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _step_events(t, h, y, f, y1, k7, K, S, P, yt, ft, ev, y_events, gap1, tstop, post, stop_on_rebound, eb, ep, eax):
     """First contact, then separation (rebound), inside the accepted step [t, t + h].  Returns tstop [s]."""
     n = y.shape[0]
@@ -218,7 +218,7 @@ def _step_events(t, h, y, f, y1, k7, K, S, P, yt, ft, ev, y_events, gap1, tstop,
     return tstop
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, row, ts_out, obs, iout):
     """Output samples inside the accepted step, from the dense output.  Returns the next sample index."""
     tn = t + h
@@ -232,7 +232,7 @@ def _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, row, ts_out, obs
     return iout
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, error_model="numpy")
 def _next_step(h, err):
     """Step size after an accepted step with error norm ``err`` (growth at most 5x)."""
     fac = 0.9 * err ** (-0.2) if err > 0.0 else 5.0
@@ -241,7 +241,7 @@ def _next_step(h, err):
     return h * fac
 
 
-@njit(cache=_CACHE, nogil=True)  # run_many: variants integrate in parallel threads
+@njit(cache=_CACHE, nogil=True, error_model="numpy")  # run_many: variants integrate in parallel threads
 def integrate(
     y,
     f,

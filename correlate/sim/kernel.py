@@ -37,10 +37,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-from .gasflow import orifice_mdot
+from .gasflow import critical_ratio, orifice_mdot_q
 from .geometry import PI, cap_area, cap_volume, lens
 
 NB_STATE = 13  # states per rigid body
@@ -68,19 +67,19 @@ EV_HAD, EV_IN, EV_TC, EV_TS, EV_NFEV, EV_NREJ, EV_TSTOP = 0, 1, 2, 3, 4, 5, 6
 EV_SIZE = 8
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def body_offset(b):
     """Index of body ``b``'s first state in ``y``."""
     return NB_STATE * b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def chamber_offset(nb, c):
     """Index of chamber ``c``'s first state in ``y`` (after the ``nb`` body blocks)."""
     return NB_STATE * nb + NC_STATE * c
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quat_to_R(q0, q1, q2, q3, R):
     n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
     q0 /= n
@@ -98,7 +97,7 @@ def quat_to_R(q0, q1, q2, q3, R):
     R[2, 2] = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def body_point(S, b, local, out_x, out_v):
     """World position and velocity of a point given in body ``b``'s frame."""
     R = S.R[b]
@@ -113,7 +112,7 @@ def body_point(S, b, local, out_x, out_v):
     out_v[2] = S.vb[b, 2] + w[0] * ry - w[1] * rx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def point_velocity(S, b, x, out_v):
     """Velocity of the material point of body ``b`` currently at world ``x``."""
     rx = x[0] - S.xb[b, 0]
@@ -125,7 +124,7 @@ def point_velocity(S, b, x, out_v):
     out_v[2] = S.vb[b, 2] + w[0] * ry - w[1] * rx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def apply_force(S, b, fx, fy, fz, px, py, pz):
     """Add force (fx, fy, fz) [N] acting at world point (px, py, pz) on body ``b``."""
     S.F[b, 0] += fx
@@ -139,7 +138,7 @@ def apply_force(S, b, fx, fy, fz, px, py, pz):
     S.Tq[b, 2] += rx * fy - ry * fx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def apply_contact_force(K, S, k, Fn):
     """Apply a normal force ``Fn`` [N] of lobe-surface contact ``k`` along its
     normal: on the lobe's body, the opposite on the surface's body, and record
@@ -156,7 +155,7 @@ def apply_contact_force(K, S, k, Fn):
     S.sf_F[s, 2] -= fz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rotation(q0, q1, q2, q3):
     """Rotation matrix (row by row, 9 scalars) of a quaternion w-x-y-z, normalised (as quat_to_R)."""
     n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
@@ -177,7 +176,7 @@ def _rotation(q0, q1, q2, q3):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _body_points(body, local, R3, xb, vb, wb, out_x, out_v):
     """World position and velocity of points given in their bodies' frames (body_point, row by row)."""
     for m in range(body.shape[0]):
@@ -192,7 +191,7 @@ def _body_points(body, local, R3, xb, vb, wb, out_x, out_v):
         out_v[m, 2] = vb[b, 2] + wb[b, 0] * ry - wb[b, 1] * rx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_kinematics(t, y, K, S):
     """Body rotations, positions, velocities; marker, lobe and surface points; forces cleared."""
     R3 = S.R
@@ -232,7 +231,7 @@ def stage_kinematics(t, y, K, S):
             sf_F[s, i] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rock_first(u, off, n, key):
     """First index in the sorted u[off:off+n] with u >= key (binary search)."""
     lo = off
@@ -246,7 +245,7 @@ def _rock_first(u, off, n, key):
     return lo
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_rocks(K, S, gap):
     """Lobe-rock contacts: the lens of the lobe and the rigid rock sphere, in contact slots.
 
@@ -334,7 +333,7 @@ def stage_rocks(K, S, gap):
     return gap
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _reset_geometry(K, S):
     """Nominal volumes, zero rates and compliances, unit factors (effects change them every evaluation)."""
     for c in range(K.ch_V0.shape[0]):
@@ -350,13 +349,13 @@ def _reset_geometry(K, S):
         S.td_c[i] = K.td_c[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rigid_velocity(vx, vy, vz, wx, wy, wz, rx, ry, rz):
     """Velocity v + w x r [m/s] of a point at r from a body's centre (scalars only: no reference counting)."""
     return vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tangential(lx, ly, lz, px, py, pz, nx, ny, nz):
     """Tangential part (to the unit normal n) of the relative velocity l - p [m/s]."""
     t0 = lx - px
@@ -369,7 +368,7 @@ def _tangential(lx, ly, lz, px, py, pz, nx, ny, nz):
     return t0 - vn * nx, t1 - vn * ny, t2 - vn * nz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_lobe_surfaces(K, S, gap):
     """Fixed lobe-surface pairs (planes and rigid spheres; the rock slots after them are stage_rocks').
 
@@ -486,7 +485,7 @@ def stage_lobe_surfaces(K, S, gap):
     return gap
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_lobe_lobe(K, S):
     """Lobes of different bags: each loses its cap beyond the intersection plane."""
     cl_i = K.cl_i
@@ -538,7 +537,7 @@ def stage_lobe_lobe(K, S):
         dVg[c2] += A * (1.0 - dx1) * dd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_deployment(K, S):
     """Deploying bags: the volume follows the distance of the front from the base."""
     for j in range(K.dp_chamber.shape[0]):
@@ -569,7 +568,7 @@ def stage_deployment(K, S):
         S.dp_dVds[j] = dVds
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_geometry(t, y, K, S):
     """Contact geometry, geometric chamber volumes Vg and their rates dVg/dt.
 
@@ -587,7 +586,7 @@ def stage_geometry(t, y, K, S):
         stage_deployment(K, S)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_gas_state(t, y, K, S):
     """Pressure and temperature from gas mass, internal energy and volume law."""
     nb = K.b_mass.shape[0]
@@ -625,7 +624,48 @@ def stage_gas_state(t, y, K, S):
     _ = Rg
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def _table(t, xs, ys, o, n):
+    """``np.interp(t, xs[o:o+n], ys[o:o+n])`` without the slices (the same arithmetic, scalar only)."""
+    if t <= xs[o]:
+        return ys[o]
+    last = o + n - 1
+    if t >= xs[last]:
+        return ys[last]
+    lo = o  # xs[lo] <= t < xs[hi]
+    hi = last
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xs[mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    slope = (ys[hi] - ys[lo]) / (xs[hi] - xs[lo])
+    v = slope * (t - xs[lo]) + ys[lo]
+    if math.isnan(v):
+        v = slope * (t - xs[hi]) + ys[hi]
+        if math.isnan(v) and ys[hi] == ys[lo]:
+            v = ys[lo]
+    return v
+
+
+@njit(cache=True, error_model="numpy")
+def _inflator_flows(t, K, S, cp):
+    """Mass and enthalpy flows of the inflators (tabulated; nothing outside the table's times)."""
+    for i in range(K.if_chamber.shape[0]):
+        c = K.if_chamber[i]
+        o = K.if_off[i]
+        n = K.if_n[i]
+        md = _table(t, K.if_t, K.if_mdot, o, n)
+        Tin = _table(t, K.if_t, K.if_T, o, n)
+        if t < K.if_t[o] or t > K.if_t[o + n - 1]:
+            md = 0.0
+        S.if_mdot[i] = md
+        S.mdot[c] += md
+        S.edot[c] += cp * Tin * md
+
+
+@njit(cache=True, error_model="numpy")
 def stage_flows(t, y, dy, K, S):
     """Orifice, vent and inflator flows; mass and energy balances of the chambers."""
     nb = K.b_mass.shape[0]
@@ -634,15 +674,16 @@ def stage_flows(t, y, dy, K, S):
     pa = K.amb[0]
     Ta = K.amb[1]
     rhoa = K.amb[2]
+    qcrit = critical_ratio(g)  # once for every orifice and vent
     for i in range(K.or_a.shape[0]):
         a = K.or_a[i]
         b = K.or_b[i]
         cda = K.or_cda[i] * S.or_cdf[i]
         if S.p[a] >= S.p[b]:
-            md = orifice_mdot(cda, S.p[a], S.rho[a], S.p[b], g)
+            md = orifice_mdot_q(cda, S.p[a], S.rho[a], S.p[b], g, qcrit)
             h = cp * S.T[a]
         else:
-            md = -orifice_mdot(cda, S.p[b], S.rho[b], S.p[a], g)
+            md = -orifice_mdot_q(cda, S.p[b], S.rho[b], S.p[a], g, qcrit)
             h = cp * S.T[b]
         S.or_mdot[i] = md
         S.mdot[a] -= md
@@ -662,25 +703,16 @@ def stage_flows(t, y, dy, K, S):
             f = 1.0 if t >= topen else 0.0
         cda = K.vt_cda[i] * S.vt_cdf[i] * f
         if S.p[c] >= pa:
-            md = orifice_mdot(cda, S.p[c], S.rho[c], pa, g)
+            md = orifice_mdot_q(cda, S.p[c], S.rho[c], pa, g, qcrit)
             h = cp * S.T[c]
         else:
-            md = -orifice_mdot(cda, pa, rhoa, S.p[c], g)
+            md = -orifice_mdot_q(cda, pa, rhoa, S.p[c], g, qcrit)
             h = cp * Ta
         S.vt_mdot[i] = md
         S.mdot[c] -= md
         S.edot[c] -= h * md
-    for i in range(K.if_chamber.shape[0]):
-        c = K.if_chamber[i]
-        o = K.if_off[i]
-        n = K.if_n[i]
-        md = np.interp(t, K.if_t[o : o + n], K.if_mdot[o : o + n])
-        Tin = np.interp(t, K.if_t[o : o + n], K.if_T[o : o + n])
-        if t < K.if_t[o] or t > K.if_t[o + n - 1]:
-            md = 0.0
-        S.if_mdot[i] = md
-        S.mdot[c] += md
-        S.edot[c] += cp * Tin * md
+    if K.if_chamber.shape[0] > 0:
+        _inflator_flows(t, K, S, cp)
     for c in range(K.ch_V0.shape[0]):
         o = chamber_offset(nb, c)
         p = S.p[c]
@@ -693,13 +725,13 @@ def stage_flows(t, y, dy, K, S):
         dy[o + CH_U] = H - p * dV
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _moment(rx, ry, rz, fx, fy, fz):
     """Moment r x f [N m] of a force f [N] at r [m] from a body's centre (as apply_force)."""
     return ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_force(F, Tq, xb, b, fx, fy, fz, px, py, pz):
     """apply_force on the workspace arrays (for the few calls per evaluation; loops use _moment inline)."""
     F[b, 0] += fx
@@ -711,7 +743,7 @@ def _add_force(F, Tq, xb, b, fx, fy, fz, px, py, pz):
     Tq[b, 2] += mz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _contact_forces(K, S, pa):
     """Pressure force of every lobe-surface contact (and the wrapped skin beyond its depth)."""
     F = S.F
@@ -768,7 +800,7 @@ def _contact_forces(K, S, pa):
         sf_F[s, 2] -= fz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lobe_lobe_forces(K, S, pa):
     F = S.F
     Tq = S.Tq
@@ -815,7 +847,7 @@ def _lobe_lobe_forces(K, S, pa):
         Tq[bb, 2] += mz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tendon_forces(K, S):
     """Tension-only tendons with stiffness factor and damping (set by effects)."""
     F = S.F
@@ -885,7 +917,7 @@ def _tendon_forces(K, S):
             Tq[bb, 2] += mz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _deployment_forces(K, S, pa):
     for j in range(K.dp_chamber.shape[0]):
         c = K.dp_chamber[j]
@@ -903,7 +935,7 @@ def _deployment_forces(K, S, pa):
         _add_force(S.F, S.Tq, S.xb, bb, -fx, -fy, -fz, S.xb[bb, 0], S.xb[bb, 1], S.xb[bb, 2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_forces(t, y, K, S):
     """Pressure contact forces, tendon forces and deployment forces on the bodies."""
     pa = K.amb[0]
@@ -916,7 +948,7 @@ def stage_forces(t, y, K, S):
         _deployment_forces(K, S, pa)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_dynamics(t, y, dy, K, S):
     """Newton-Euler equations of the rigid bodies (free, fixed or on one axis)."""
     g = K.grav
@@ -979,7 +1011,7 @@ def stage_dynamics(t, y, dy, K, S):
         dy[oq + 3] = 0.5 * (q0 * w2 + q1 * w1 - q2 * w0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_record(t, y, K, S, row):
     """Fill one output row (layout: :func:`correlate.sim.assemble.obs_layout`)."""
     grav = K.grav
@@ -1020,7 +1052,7 @@ def stage_record(t, y, K, S, row):
     row[j] = S.gap[0]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs_core(t, y, dy, K, S, P):
     """Right-hand side of the core equations, without effect hooks (the stages in their order).
 
