@@ -24,13 +24,50 @@ from collections import namedtuple
 import numpy as np
 from numba import types
 from numba.core import cgutils
+from numba.core.datamodel import models, register_default
 from numba.experimental import structref
 from numba.extending import intrinsic
 
-F1 = types.float64[::1]
-F2 = types.float64[:, ::1]
-F3 = types.float64[:, :, ::1]
-I1 = types.int64[::1]
+
+class BorrowedArray(types.Array):
+    """A numba array type without reference counting: an array borrowed from a structure.
+
+    Its data model is numba's array model minus the memory owner's reference count: reading a
+    structure field of this type, passing it to a function or letting it go out of scope counts
+    nothing (numba emits no increment/decrement calls for it).  The structure's Python handle
+    keeps the numpy arrays alive (``_arrays``).  Slices and views of it are ordinary arrays
+    (with no owner, so their counts are a test of a null pointer).
+    """
+
+    def __init__(self, dtype, ndim, layout, readonly=False, aligned=True):
+        name = f"borrowed_array({dtype}, {ndim}d, {layout})"
+        super().__init__(dtype, ndim, layout, readonly=readonly, name=name, aligned=aligned)
+
+    def copy(self, dtype=None, ndim=None, layout=None, readonly=None):
+        return types.Array(
+            self.dtype if dtype is None else dtype,
+            self.ndim if ndim is None else ndim,
+            self.layout if layout is None else layout,
+            readonly=self.mutable is False if readonly is None else readonly,
+            aligned=self.aligned,
+        )
+
+
+@register_default(BorrowedArray)
+class BorrowedArrayModel(models.ArrayModel):
+    """numba's array model with no reference-counted member."""
+
+    def traverse(self, builder):
+        return []
+
+    def has_nrt_meminfo(self):
+        return False
+
+
+F1 = BorrowedArray(types.float64, 1, "C")
+F2 = BorrowedArray(types.float64, 2, "C")
+F3 = BorrowedArray(types.float64, 3, "C")
+I1 = BorrowedArray(types.int64, 1, "C")
 
 
 @structref.register
@@ -65,16 +102,17 @@ def borrowed(typingctx, arr):
     """
     if not isinstance(arr, types.Array):
         return None
+    out = BorrowedArray(arr.dtype, arr.ndim, arr.layout)
 
     def codegen(context, builder, sig, args):
         src = context.make_array(arr)(context, builder, value=args[0])
-        dst = context.make_array(arr)(context, builder)
+        dst = context.make_array(out)(context, builder)
         for name in ("parent", "nitems", "itemsize", "data", "shape", "strides"):
             setattr(dst, name, getattr(src, name))
         dst.meminfo = cgutils.get_null_value(src.meminfo.type)
         return dst._getvalue()
 
-    return arr(arr), codegen
+    return out(arr), codegen
 
 
 structref.define_boxing(KernelDataType, KernelDataRef)
