@@ -84,7 +84,7 @@ class Evaluator:
         """The workspace fields (copies) and the state rate ``"dy"`` at time ``t`` [s] and state ``y``."""
         y = np.ascontiguousarray(y, dtype=np.float64)
         self._dy[:] = 0.0
-        self.kernel.rhs(float(t), y, self._dy, self.problem.Kr, self._S, self.problem.P)
+        self.kernel.rhs_at(float(t), y, self._dy, self.problem.Kr, self._S, self.problem.P)
         out = {f: np.array(getattr(self._arrays, f)) for f in fields}
         out["dy"] = self._dy.copy()
         return out

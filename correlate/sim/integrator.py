@@ -41,6 +41,7 @@ from .kernel import (
     stage_record,
 )
 from .kernel import rhs_core as rhs
+from .structs import borrowed
 
 #: the functions codegen compiles with each kernel's own ``rhs`` (they call it)
 TEMPLATE_FUNCTIONS = (
@@ -50,6 +51,8 @@ TEMPLATE_FUNCTIONS = (
     "_dp_stages",
     "_step_events",
     "_record_samples",
+    "_steps",
+    "rhs_at",
     "integrate",
 )
 _CACHE = True  # a generated kernel module sets its own (False when a hook cannot be cached)
@@ -270,20 +273,92 @@ def integrate(
 
     Returns (status, t, h, iout, nsteps); ``y``, ``f``, ``obs``, ``ev`` and ``y_events`` are updated in
     place, so a call that returns ``ST_CHUNK`` (step budget used up) is resumed by calling again.
+    This entry allocates the stage arrays and holds them (and its arguments) for the whole call;
+    :func:`_steps` works on borrowed views of them, which numba does not reference-count.
     """
     n = y.shape[0]
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    k5 = np.empty(n)
-    k6 = np.empty(n)
-    k7 = np.empty(n)
-    yt = np.empty(n)
-    ft = np.empty(n)
-    y1 = np.empty(n)
-    ytmp = np.empty(n)
+    work = np.empty((10, n))  # k2 .. k7, yt, ft, y1, ytmp
     row = np.empty(obs.shape[1])
     pprev = np.empty(K.ch_V0.shape[0])
+    return _steps(
+        borrowed(y),
+        borrowed(f),
+        t,
+        t_end,
+        h,
+        K,
+        S,
+        borrowed(P),
+        rtol,
+        borrowed(atol),
+        hmax,
+        max_steps,
+        borrowed(ts_out),
+        borrowed(obs),
+        iout,
+        borrowed(ev),
+        borrowed(y_events),
+        post,
+        stop_on_rebound,
+        eb,
+        ep,
+        borrowed(eax),
+        work,
+        row,
+        pprev,
+    )
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def rhs_at(t, y, dy, K, S, P):
+    """The right-hand side called from Python (:mod:`correlate.sim.evaluate`): the arrays borrowed,
+    as the integrator passes them, so that ``rhs`` is compiled once."""
+    rhs(t, borrowed(y), borrowed(dy), K, S, borrowed(P))
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _steps(
+    y,
+    f,
+    t,
+    t_end,
+    h,
+    K,
+    S,
+    P,
+    rtol,
+    atol,
+    hmax,
+    max_steps,
+    ts_out,
+    obs,
+    iout,
+    ev,
+    y_events,
+    post,
+    stop_on_rebound,
+    eb,
+    ep,
+    eax,
+    work_owner,
+    row_owner,
+    pprev_owner,
+):
+    """The step loop of :func:`integrate` (which owns the work arrays while this runs)."""
+    n = y.shape[0]
+    work = borrowed(work_owner)
+    k2 = borrowed(work[0])
+    k3 = borrowed(work[1])
+    k4 = borrowed(work[2])
+    k5 = borrowed(work[3])
+    k6 = borrowed(work[4])
+    k7 = borrowed(work[5])
+    yt = borrowed(work[6])
+    ft = borrowed(work[7])
+    y1 = borrowed(work[8])
+    ytmp = borrowed(work[9])
+    row = borrowed(row_owner)
+    pprev = borrowed(pprev_owner)
     nsteps = 0
     hmin = 1e-14 * max(1.0, abs(t_end))
     if ev[EV_NFEV] == 0.0:

@@ -510,8 +510,11 @@ def stage_lobe_lobe(K, S):
         dx = lb_x[i2, 0] - lb_x[i1, 0]
         dy = lb_x[i2, 1] - lb_x[i1, 1]
         dz = lb_x[i2, 2] - lb_x[i1, 2]
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        d2 = dx * dx + dy * dy + dz * dz
         cl_a2[k] = 0.0
+        if d2 >= (R1 + R2) * (R1 + R2):
+            continue  # apart: no square root (most pairs of a layout are)
+        d = math.sqrt(d2)
         if d >= R1 + R2 or d < 1e-9:
             continue
         u0 = dx / d

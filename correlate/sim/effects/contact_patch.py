@@ -8,7 +8,7 @@ from ..geometry import cap_volume
 from ..model import Effect, Parameter, register_effect
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def merged_patch_geometry(t, y, dy, K, S, P, po, so):
     phi = P[po]
     keep = 1.0 - phi

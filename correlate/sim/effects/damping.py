@@ -10,16 +10,18 @@ from ..kernel import apply_contact_force
 from ..model import Effect, Parameter, register_effect
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def damping_geometry(t, y, dy, K, S, P, po, so):
     zeta = P[po]
     for k in range(S.td_c.shape[0]):
         S.td_c[k] += zeta * 2.0 * math.sqrt(K.td_k[k] * S.td_kf[k] * K.td_meff[k])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def damping_forces(t, y, dy, K, S, P, po, so):
     c_skin = P[po + 1]
+    if c_skin == 0.0:
+        return  # the default: the tendon part is all in damping_geometry
     for k in range(K.cs_lobe.shape[0]):
         if S.cs_A[k] == 0.0:
             continue

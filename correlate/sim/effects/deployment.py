@@ -11,7 +11,7 @@ from ..kernel import apply_contact_force, apply_force
 from ..model import Effect, Parameter, register_effect
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fold_forces(t, y, dy, K, S, P, po, so):
     p_fold = P[po]
     s_fold = P[po + 1]
@@ -77,13 +77,13 @@ class FoldResistance(Effect):
         return None if any(b.deploy is not None for b in config.bags) else "no deploying bag ([bags.deploy])"
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _patch_area(A, Ap):
     """Area of the patch in contact [m^2]: the geometric contact area, as far as the patch has spread."""
     return min(A, max(Ap, 0.0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def patch_geometry(t, y, dy, K, S, P, po, so):
     tau = P[po]
     n = K.cs_lobe.shape[0]
@@ -103,7 +103,7 @@ def patch_geometry(t, y, dy, K, S, P, po, so):
         S.dVg[c] += spread * S.cs_hdot[k]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def patch_forces(t, y, dy, K, S, P, po, so):
     tau = P[po]
     if tau == 0.0:

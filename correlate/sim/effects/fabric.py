@@ -9,7 +9,7 @@ from ..kernel import apply_contact_force, apply_force
 from ..model import Effect, Parameter, register_effect
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def elasticity_geometry(t, y, dy, K, S, P, po, so):
     f = P[po]
     for c in range(S.C.shape[0]):
@@ -36,7 +36,7 @@ class FabricElasticity(Effect):
     geometry = elasticity_geometry
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fabric_mass_forces(t, y, dy, K, S, P, po, so):
     f = P[po]
     for k in range(K.cs_lobe.shape[0]):
@@ -81,7 +81,7 @@ class FabricMass(Effect):
     forces = fabric_mass_forces
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def skin_geometry(t, y, dy, K, S, P, po, so):
     r = P[po]
     f = 1.0 / (1.0 + r)
@@ -109,7 +109,7 @@ class SkinCompliance(Effect):
         return None if config.tendons else "no tendons"
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap_damping_forces(t, y, dy, K, S, P, po, so):
     beta = P[po]
     if beta == 0.0:

@@ -10,7 +10,7 @@ from ..kernel import apply_force
 from ..model import Effect, Parameter, register_effect
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def friction_forces(t, y, dy, K, S, P, po, so):
     scale = P[po]
     v_eps = P[po + 1]

@@ -10,7 +10,7 @@ from numba import njit
 from ..model import Effect, Parameter, register_effect
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def inertia_gas(t, y, dy, K, S, P, po, so):
     f = P[po]
     g = K.gas[3]
@@ -52,7 +52,7 @@ class GasInertia(Effect):
         return np.asarray(kd.ch_pref, dtype=np.float64) * 1e-7
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cd_gas(t, y, dy, K, S, P, po, so):
     k = P[po]
     for i in range(K.or_a.shape[0]):

@@ -11,7 +11,7 @@ from ..model import Effect, Parameter, register_effect
 DP_SMOOTH = 1.0  # [Pa] regularises sqrt(dp) at dp = 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def porosity_gas(t, y, dy, K, S, P, po, so):
     frac = P[po]
     pa = K.amb[0]

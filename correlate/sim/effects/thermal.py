@@ -7,7 +7,7 @@ from numba import njit
 from ..model import Effect, Parameter, register_effect
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def heat_loss_gas(t, y, dy, K, S, P, po, so):
     h = P[po]
     Tw = K.amb[1]
