@@ -12,6 +12,11 @@
 4. Batched runs: a finite-difference Jacobian of 5 parameters over 3 runs
    (15 perturbed runs of the AFRL sphere, 3 impact speeds), ``run_many`` per
    run against one run at a time.
+5. Where the kernel's time goes (``--stages``): thread CPU time of one
+   right-hand-side evaluation and of each core stage and active effect hook,
+   each called in a compiled loop at a mid-contact state of the three cases,
+   and where the steps of the 4-chamber drop are spent (before and after the
+   separation).
 
 Every figure is the median of ``--repeat`` repetitions, alternating the
 variants inside each repetition so that they share the machine's load.  Wall
@@ -20,7 +25,7 @@ printed for single-threaded figures because it is much less disturbed by other
 processes on a loaded machine.  The batch speed-up is a wall-time ratio and
 needs idle cores: the load average is printed next to it.
 
-    .venv/bin/python bench/bench_prepared.py [--repeat 7] [--json]
+    .venv/bin/python bench/bench_prepared.py [--repeat 7] [--json] [--stages]
 """
 
 from __future__ import annotations
@@ -39,9 +44,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import four_chamber
 
+from correlate.sim import kernel as kn
 from correlate.sim import prepare, simulate
 from correlate.sim.config import load_config
-from correlate.sim.simulate import assemble, build_channels, headline, integrate
+from correlate.sim.simulate import assemble, build_channels, headline, impact_axis, integrate
 
 
 def timed(fn):
@@ -170,11 +176,145 @@ def batched(repeat: int) -> dict:
     }
 
 
+def _state_at(sim, t_stop: float):
+    """(t, y, workspace) of the prepared problem integrated to ``t_stop`` [s]."""
+    prob, cfg = sim.problem, sim.problem.config
+    _, S = prob.workspace()
+    y = prob.y0.copy()
+    ev = np.zeros(kn.EV_SIZE)
+    lead = float(cfg.impact.lead) if cfg.impact is not None else 0.0
+    eb = prob.body_index[cfg.impact.body]
+    ep = prob.body_index[cfg.impact.payload or cfg.bag(cfg.impact.bag).body or "world"]
+    _, t, *_ = sim.kernel.integrate(
+        y, np.zeros_like(y), -lead, t_stop, 1e-5, prob.Kr, S, prob.P, cfg.solver.rtol, prob.atol, 1e-3, 10**6,
+        np.array([t_stop]), np.zeros((1, prob.n_obs)), 0, ev, np.full((2, y.size), np.nan), 0.0, False, eb, ep,
+        impact_axis(prob),
+    )  # fmt: skip
+    return t, y, S
+
+
+def _stage_loops(sim):
+    """name -> compiled loop ``loop(n, t, y, dy, K, S, P)`` calling one stage or hook n times."""
+    from numba import njit
+
+    def loop_of(call):
+        @njit
+        def loop(n, t, y, dy, K, S, P):
+            for _ in range(n):
+                call(t, y, dy, K, S, P)
+
+        return loop
+
+    rhs = sim.kernel.rhs
+
+    @njit
+    def whole(t, y, dy, K, S, P):
+        rhs(t, y, dy, K, S, P)
+
+    @njit
+    def kinematics(t, y, dy, K, S, P):
+        kn.stage_kinematics(t, y, K, S)
+
+    @njit
+    def geometry(t, y, dy, K, S, P):
+        kn.stage_geometry(t, y, K, S)
+
+    @njit
+    def gas_state(t, y, dy, K, S, P):
+        kn.stage_gas_state(t, y, K, S)
+
+    @njit
+    def flows(t, y, dy, K, S, P):
+        kn.stage_flows(t, y, dy, K, S)
+
+    @njit
+    def forces(t, y, dy, K, S, P):
+        kn.stage_forces(t, y, K, S)
+
+    @njit
+    def dynamics(t, y, dy, K, S, P):
+        kn.stage_dynamics(t, y, dy, K, S)
+
+    calls = {"rhs": whole, "kinematics": kinematics, "geometry": geometry, "gas_state": gas_state}
+    calls.update(flows=flows, forces=forces, dynamics=dynamics)
+    K = sim.problem.K
+    for i, cls in enumerate(sim.problem.library):
+        if not K.eff_active[i]:
+            continue
+        for phase, fn in cls.hooks().items():
+
+            def hook_call(fn=fn, po=int(K.eff_poff[i]), so=int(K.eff_soff[i])):
+                @njit
+                def call(t, y, dy, K, S, P):
+                    fn(t, y, dy, K, S, P, po, so)
+
+                return call
+
+            calls[f"{cls.name}.{phase}"] = hook_call()
+    return {name: loop_of(c) for name, c in calls.items()}
+
+
+def stage_profile(repeat: int, n: int = 20000) -> dict:
+    """Thread CPU time [us] of one evaluation of the rhs, each stage and each active hook, mid-contact."""
+    sims = {
+        "4-chamber drop": prepare(four_chamber.config(rtol=1e-7), "core"),
+        "pathfinder-t3-bottom": prepare("pathfinder-t3-bottom"),
+        "afrl-sphere": prepare("afrl-sphere"),
+    }
+    out = {}
+    for name, sim in sims.items():
+        run = sim.run()
+        f = run.meta["features"]
+        t, y, S = _state_at(sim, f["t_contact_s"] + 0.5 * f.get("contact_time_s", 0.01))
+        prob = sim.problem
+        dy = np.zeros_like(y)
+        loops = _stage_loops(sim)
+        cpu = {k: [] for k in loops}
+        for loop in loops.values():
+            loop(10, t, y, dy, prob.Kr, S, prob.P)
+        for _ in range(repeat):
+            for k, loop in loops.items():
+                c0 = time.thread_time()
+                loop(n, t, y, dy, prob.Kr, S, prob.P)
+                cpu[k].append((time.thread_time() - c0) / n * 1e6)
+        solver = run.meta["solver"]
+        out[name] = {
+            "us_per_call": {k: statistics.median(v) for k, v in cpu.items()},
+            "steps": solver["steps"],
+            "rhs_evaluations": solver["rhs_evaluations"],
+            "samples": next(iter(run)).n,
+        }
+    sim = sims["4-chamber drop"]
+    t_sep = sim.run().meta["features"]["t_separation_s"]
+    before = sim.run(t_end=t_sep).meta["solver"]["steps"]
+    out["4-chamber drop"]["steps_until_separation"] = before
+    out["4-chamber drop"]["t_separation_s"] = t_sep
+    return out
+
+
+def print_stages(prof: dict) -> None:
+    for name, r in prof.items():
+        print(f"\n{name}: {r['steps']} steps, {r['rhs_evaluations']} rhs evaluations + {r['samples']} samples")
+        if "steps_until_separation" in r:
+            print(f"  steps until the separation at {r['t_separation_s'] * 1e3:.1f} ms: {r['steps_until_separation']}")
+        for k, v in r["us_per_call"].items():
+            print(f"  {k:<34} {v:7.3f} us")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--stages", action="store_true", help="only the per-stage profile of the kernel")
     args = ap.parse_args(argv)
+    if args.stages:
+        prof = stage_profile(args.repeat)
+        print(f"load average (1 min) {os.getloadavg()[0]:.2f}")
+        if args.json:
+            print(json.dumps(prof, indent=2))
+        else:
+            print_stages(prof)
+        return 0
     out = {
         "load_average_start": os.getloadavg()[0],
         "four_chamber_drop": four_chamber_drop(args.repeat),

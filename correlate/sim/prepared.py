@@ -18,7 +18,8 @@ assembling the kernel arrays and loading the compiled kernel.  Each
 
 ``sim.run_many(list_of_overrides)`` runs independent variants in parallel
 threads: the integrator is compiled with ``nogil=True``, so the variants'
-step loops run on all cores while Python builds their channels.
+step loops run on all cores while Python builds the next variants and the
+channels of those done.
 
 Results are the same as :func:`correlate.sim.simulate` with the same
 overrides, bit for bit (tested).
@@ -161,8 +162,11 @@ class PreparedSimulator:
     ) -> list[Run]:
         """Simulate independent variants in parallel threads; the Runs in the order of the overrides.
 
-        Every variant is built (and its overrides checked) before any is integrated, so a bad
-        override raises before any work is done.  The first variant that fails raises its error.
+        The variants are built (and their overrides checked) in the calling thread, one after the
+        other, while the worker threads integrate those already built: building is Python, the
+        step loop runs without the GIL, so the two overlap.  A bad override raises its error (the
+        variants already started are abandoned, no Run is returned); otherwise the first variant
+        whose integration fails raises its error.
 
         Parameters
         ----------
@@ -174,27 +178,32 @@ class PreparedSimulator:
             Threads (default: the CPUs this process may use, at most the number of variants).
         """
         items = [dict(o or {}) for o in list_of_overrides]
-        problems = [self.problem_for(o) for o in items]
-        if not problems:
+        if not items:
             return []
-        n = workers or min(len(problems), _cpu_count())
+        n = workers or min(len(items), _cpu_count())
 
-        def one(k: int) -> Run:
+        def one(prob: Problem, overrides: dict) -> Run:
             return run_problem(
-                problems[k],
-                parameters=self.all_overrides(items[k]),
-                run_id=run_id,
-                t_end=t_end,
-                sample_rate=sample_rate,
+                prob, parameters=self.all_overrides(overrides), run_id=run_id, t_end=t_end, sample_rate=sample_rate
             )
 
-        if n <= 1 or len(problems) == 1:
-            return [one(k) for k in range(len(problems))]
-        # every thread gets its own kernel-data structure: variants share the arrays, and the
-        # reference counts of one shared structure, hit by both cores at once, serialise them
-        problems = [dataclasses.replace(p, Kr=make_kernel_data(*p.K)) for p in problems]
+        if n <= 1 or len(items) == 1:
+            problems = [self.problem_for(o) for o in items]  # every override checked before any run
+            return [one(p, o) for p, o in zip(problems, items)]
         with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
-            return list(pool.map(one, range(len(problems))))
+            futures = []
+            try:
+                for o in items:
+                    prob = self.problem_for(o)
+                    # every variant its own kernel-data structure: variants share the arrays, and the
+                    # reference count of one shared structure, hit by both cores at once, serialises them
+                    prob = dataclasses.replace(prob, Kr=make_kernel_data(*prob.K))
+                    futures.append(pool.submit(one, prob, o))
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+            return [fut.result() for fut in futures]
 
 
 def _cpu_count() -> int:
