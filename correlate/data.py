@@ -241,6 +241,25 @@ class Channel:
             "cfc": self.meta.get("cfc"),
         }
 
+    #: The columns of a channel summary table: (key of :meth:`summary`, heading).
+    SUMMARY_COLUMNS = (
+        ("name", "channel"),
+        ("quantity", "quantity"),
+        ("unit", "unit (SI)"),
+        ("original_unit", "file unit"),
+        ("sample_rate_hz", "rate [Hz]"),
+        ("samples", "samples"),
+        ("duration_s", "duration [s]"),
+        ("min", "min (SI)"),
+        ("max", "max (SI)"),
+    )
+
+    @classmethod
+    def summary_table(cls, summaries) -> tuple[list[str], list[list[Any]]]:
+        """Headings and rows of a channel table from :meth:`summary` dictionaries."""
+        headings = [heading for _, heading in cls.SUMMARY_COLUMNS]
+        return headings, [[s[key] for key, _ in cls.SUMMARY_COLUMNS] for s in summaries]
+
     def __repr__(self) -> str:
         base = f"dt={self.dt:g} s" if self.is_uniform else "explicit time"
         return f"Channel({self.name!r}, {self.quantity} [{self.unit}], n={self.n}, {base})"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from correlate.commands._arguments import add_fit_arguments
+
 NAME = "add-effect"
 HELP = "add a library effect to the current model, recalibrate with its parameters free, add a ladder step"
 DESCRIPTION = """Add a library effect (see `correlate diagnose`) to the campaign's current model,
@@ -16,10 +18,7 @@ Example:
 def add_arguments(p):
     p.add_argument("campaign", help="campaign folder or manifest")
     p.add_argument("effect", help="library effect name, e.g. heat_loss")
-    p.add_argument("--free", action="append", default=[], metavar="PARAM", help="further parameter to fit (repeat)")
-    p.add_argument("--channel", action="append", dest="channels", metavar="NAME", help="fit only these channels")
-    p.add_argument("--store", help="store file (default: the campaign's store)")
-    p.add_argument("--stride", type=int, default=1, help="use every N-th measured sample (speed)")
+    add_fit_arguments(p, free_help="further parameter to fit (repeat)")
 
 
 def run(args) -> dict:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from correlate.commands._arguments import add_fit_arguments
+
 NAME = "calibrate"
 HELP = "calibrate the campaign's current model (free parameters by name) and add a ladder step"
 DESCRIPTION = """Fit the chosen parameters of the campaign's current model (the last ladder step,
@@ -16,17 +18,11 @@ Example:
 
 def add_arguments(p):
     p.add_argument("campaign", help="campaign folder or manifest")
-    p.add_argument(
-        "--free",
-        action="append",
-        default=[],
-        metavar="PARAM",
-        help="parameter to fit (repeat); effect parameters as effect.param, configuration ones as config.*",
+    add_fit_arguments(
+        p,
+        free_help="parameter to fit (repeat); effect parameters as effect.param, configuration ones as config.*",
     )
     p.add_argument("--model", help="model name for the first ladder step (default: the campaign's model)")
-    p.add_argument("--channel", action="append", dest="channels", metavar="NAME", help="fit only these channels")
-    p.add_argument("--store", help="store file (default: the campaign's store)")
-    p.add_argument("--stride", type=int, default=1, help="use every N-th measured sample (speed)")
     p.add_argument("--label", help="label of the ladder step")
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from correlate.commands._arguments import add_fit_arguments
+
 NAME = "diagnose"
 HELP = "rank the library effects the current model lacks (score test, refits, verdict)"
 DESCRIPTION = """Calibrate the campaign's current model, screen every library effect it lacks
@@ -16,16 +18,11 @@ Example:
 
 def add_arguments(p):
     p.add_argument("campaign", help="campaign folder or manifest")
-    p.add_argument(
-        "--free",
-        action="append",
-        default=[],
-        metavar="PARAM",
-        help="current-model parameter that recalibration may move (repeat)",
+    add_fit_arguments(
+        p,
+        free_help="current-model parameter that recalibration may move (repeat)",
+        channel_help="use only these channels",
     )
-    p.add_argument("--channel", action="append", dest="channels", metavar="NAME", help="use only these channels")
-    p.add_argument("--store", help="store file (default: the campaign's store)")
-    p.add_argument("--stride", type=int, default=1, help="use every N-th measured sample (speed)")
 
 
 def run(args) -> dict:

@@ -168,28 +168,11 @@ def _unit(quantity):
 
 
 def render(result: dict) -> str:
+    from correlate.data import Channel
     from correlate.textable import format_table
 
-    rows = [
-        [
-            c["name"],
-            c["quantity"],
-            c["unit"],
-            c["original_unit"],
-            c["sample_rate_hz"],
-            c["samples"],
-            c["duration_s"],
-            c["min"],
-            c["max"],
-        ]
-        for c in result["channels"]
-    ]
-    out = [
-        f"{result['file']}  (run {result['run']})",
-        format_table(
-            ["channel", "quantity", "unit", "file unit", "rate [Hz]", "samples", "duration [s]", "min", "max"], rows
-        ),
-    ]
+    headings, rows = Channel.summary_table(result["channels"])
+    out = [f"{result['file']}  (run {result['run']})", format_table(headings, rows)]
     if result.get("skipped"):
         out.append("")
         out.append(

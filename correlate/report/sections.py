@@ -22,7 +22,7 @@ from markupsafe import Markup
 
 from .. import plots
 from ..campaign import Campaign
-from ..data import Run
+from ..data import Channel, Run
 from ..errors import CorrelateError
 from ..study import Study
 from . import content
@@ -255,36 +255,10 @@ def provenance(ctx: Context, sec) -> None:
 def channels(ctx: Context, sec) -> None:
     runs = ctx.runs_for_display()
     for run in runs:
-        rows = [
-            [
-                c["name"],
-                c["quantity"],
-                c["unit"],
-                c["original_unit"],
-                c["sample_rate_hz"],
-                c["samples"],
-                c["duration_s"],
-                c["min"],
-                c["max"],
-            ]
-            for c in content.channel_rows(run)
-        ]
+        headings, rows = Channel.summary_table(content.channel_rows(run))
         sec.add(
             "table",
-            table_from_rows(
-                [
-                    "channel",
-                    "quantity",
-                    "unit (SI)",
-                    "file unit",
-                    "rate [Hz]",
-                    "samples",
-                    "duration [s]",
-                    "min (SI)",
-                    "max (SI)",
-                ],
-                rows,
-            ),
+            table_from_rows(headings, rows),
             f"Run {run.id}",
         )
         for q in dict.fromkeys(c.quantity for c in run):
