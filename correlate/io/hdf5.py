@@ -355,6 +355,65 @@ def _need(attrs, key: str, source, where: str):
     return attrs[key]
 
 
+_VSTR_MTYPE = []  # h5py's memory type of a variable-length UTF-8 string, made once
+
+
+def _low_level_read(ds, raw: bytes, kind: type):
+    """One scalar attribute read straight into a str or float, or None when it is of another type or shape.
+
+    HDF5 converts the stored type to the memory type or refuses (a number to
+    a string, a fixed-length to a variable-length string, an array to a
+    scalar), and a refusal falls back to h5py's own reading.
+    """
+    from h5py import h5a
+
+    if kind is str and not _VSTR_MTYPE:
+        import h5py
+        from h5py import h5t
+
+        _VSTR_MTYPE.append(h5t.py_create(h5py.string_dtype()))
+    try:
+        aid = h5a.open(ds.id, raw)
+        if aid.shape != ():  # h5py's low-level read fills a scalar with an array's first element
+            return None
+        if kind is float:
+            buf = np.empty((), dtype=np.float64)
+            aid.read(buf)
+            return float(buf)
+        buf = np.empty((), dtype=object)
+        aid.read(buf, mtype=_VSTR_MTYPE[0])
+    except (TypeError, ValueError, OSError, RuntimeError):
+        return None
+    value = buf[()]
+    return value.decode("utf-8", "surrogateescape") if isinstance(value, bytes) else value
+
+
+def _dataset_attrs(ds, kinds: Mapping[str, type]) -> tuple[set[str], dict[str, Any]]:
+    """The attribute names of a dataset, and the values of those named in ``kinds`` ({name: str or float}).
+
+    h5py's ``ds.attrs[name]`` costs about 100 us (most of it translating the
+    HDF5 type), which made up most of a large read's overhead over bare h5py:
+    the run store's own attributes are read as the type they are written with,
+    through the low-level API; any other type goes through ``ds.attrs[name]``,
+    which gives what it always gave.
+    """
+    from h5py import h5a
+
+    raw_names: list[bytes] = []
+    h5a.iterate(ds.id, raw_names.append)
+    names = {raw.decode("utf-8", "surrogateescape"): raw for raw in raw_names}
+    values: dict[str, Any] = {}
+    for name, kind in kinds.items():
+        if name in names:
+            value = _low_level_read(ds, names[name], kind)
+            values[name] = ds.attrs[name] if value is None else value
+    return set(names), values
+
+
+#: The attributes of a channel dataset that the reader uses, and the type it reads them as.
+_CHANNEL_ATTRS = {"quantity": str, "unit": str, "meta": str, "dt": float, "t0": float, "time": str}
+
+
 def _read_group(grp, source) -> Run:
     where = grp.name
     run_id = _attr_str(_need(grp.attrs, "run_id", source, where))
@@ -381,16 +440,14 @@ def _read_group(grp, source) -> Run:
     for key in chan_grp:
         ds = chan_grp[key]
         dwhere = f"{chan_path}/{key}"
-        # One listing of the attribute names, then one read per attribute
-        # (each h5py attribute access costs tens of microseconds).
-        attrs = ds.attrs
-        present = set(attrs.keys())
+        # The attributes the reader uses, in one low-level pass; the key is the
+        # percent-encoded name, so the name attribute need not be read.
+        present, attrs = _dataset_attrs(ds, _CHANNEL_ATTRS)
         if "quantity" not in present:
             _need(attrs, "quantity", source, dwhere)
-        # The key is the percent-encoded name, so the name attribute need not be read.
         name = urllib.parse.unquote(key)
         if name.endswith("~") and "name" in present:  # "." and ".." are stored as ".~", "..~"
-            name = _attr_str(attrs["name"])
+            name = _attr_str(ds.attrs["name"])
         quantity = _attr_str(attrs["quantity"])
         unit = _attr_str(attrs["unit"]) if "unit" in present else QUANTITY_SI.get(quantity, "")
         ch_meta = _from_json(attrs["meta"], source, f"attribute 'meta' of {dwhere}") if "meta" in present else {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 
 import h5py
@@ -153,6 +154,33 @@ def test_missing_attribute_is_named(tmp_path, drop_run):
     with pytest.raises(InputError, match="missing attribute 'quantity'") as ei:
         hdf5.read_runs(path)
     assert ei.value.field == "attribute 'quantity' of /runs/drop_t/channels/P1"
+
+
+def test_attributes_another_tool_wrote_in_other_types_read_as_before(tmp_path, drop_run):
+    # The reader takes the store's own attribute types (UTF-8 strings, float64)
+    # through h5py's low-level API; fixed-length bytes, ASCII strings, integers,
+    # and float32 must read as h5py itself reads them.
+    path = hdf5.write_runs(tmp_path / "t.h5", drop_run)
+    p1 = drop_run["P1"]
+    with h5py.File(path, "r+") as f:
+        a = f["runs"]["drop_t"]["channels"]["P1"].attrs
+        a.create("quantity", np.bytes_(b"pressure"))  # fixed-length ASCII
+        a.create("unit", "Pa", dtype=h5py.string_dtype("ascii"))
+        a.create("meta", np.bytes_(json.dumps({"bag": "caf\u00e9"}, ensure_ascii=False).encode()))  # fixed-length bytes
+        a.create("dt", np.float32(p1.dt))
+        a.create("t0", np.int64(0))
+    got = hdf5.read_run(path, "drop_t", hash_source=False)["P1"]
+    assert got.quantity == "pressure" and got.meta == {"bag": "caf\u00e9"}
+    assert got.dt == float(np.float32(p1.dt)) and got.t0 == 0.0
+    np.testing.assert_array_equal(got.values, p1.values)
+    for ch in drop_run:  # the other channels are untouched
+        if ch.name != "P1":
+            other = hdf5.read_run(path, "drop_t", hash_source=False)[ch.name]
+            assert (other.dt, other.t0, other.quantity, other.meta) == (ch.dt, ch.t0, ch.quantity, ch.meta)
+    with h5py.File(path, "r+") as f:  # an array is not a sample interval (not its first element)
+        f["runs"]["drop_t"]["channels"]["P1"].attrs["dt"] = np.array([p1.dt, p1.dt])
+    with pytest.raises(InputError):
+        hdf5.read_run(path, "drop_t", hash_source=False)
 
 
 def test_generic_reader_with_mapping(tmp_path):
