@@ -29,8 +29,11 @@ batch per run instead.
 from __future__ import annotations
 
 import collections
+import concurrent.futures
 import dataclasses
 import math
+import os
+import threading
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
@@ -47,11 +50,23 @@ CACHE_SIZE = 512
 
 @dataclasses.dataclass
 class SimulationCounter:
-    """Counts simulations (single-run solves) and prediction calls; shared by derived problems."""
+    """Counts simulations (single-run solves) and prediction calls; shared by derived problems.
+
+    Its ``lock`` guards the counts and the simulation cache the derived problems
+    share, so that problems may simulate from several threads at once.
+    """
 
     simulations: int = 0
     calls: int = 0
     cache_hits: int = 0
+    lock: threading.Lock = dataclasses.field(default_factory=threading.Lock, repr=False, compare=False)
+
+
+def _cpu_count() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,6 +132,7 @@ class FitProblem:
         name: str = "",
         _counter: SimulationCounter | None = None,
         _cache=None,
+        _blocks: list[Block] | None = None,
     ):
         if (predict_run is None) == (predict is None):
             raise InputError("give exactly one of predict_run and predict", field="FitProblem")
@@ -154,7 +170,9 @@ class FitProblem:
                     self.events[rid] = PhaseEvents(0.0, 0.0, 0.0, source="none")
         self.parameters = list(parameters)
         self.parameter_set = ParameterSet(self.parameters, run_ids)
-        self.blocks = self._build_blocks()
+        # a problem derived with other parameters only has the same blocks: their noise estimates
+        # are the costly part of building a problem, which the diagnosis does dozens of times
+        self.blocks = _blocks if _blocks is not None else self._build_blocks()
         self.n = self.blocks[-1].rows.stop
         self._y = np.concatenate([b.y for b in self.blocks])
         self._sqrt_w = np.concatenate([np.full(b.y.size, b.sqrt_w) for b in self.blocks])
@@ -265,6 +283,7 @@ class FitProblem:
             name=self.name if name is None else name,
             _counter=self.counter,
             _cache=self._cache,
+            _blocks=self.blocks if targets is None else None,
         )
 
     def with_parameters(self, extra: Sequence[FitParameter]) -> FitProblem:
@@ -334,67 +353,109 @@ class FitProblem:
         return (id(self.predict_run_fn), run_id, tuple(sorted((k, float(v)) for k, v in params.items())))
 
     def simulate_many(self, value_sets: Sequence[Mapping[str, float]]) -> list[dict[str, Run]]:
-        """Simulate every run for several parameter sets; runs already simulated come from the cache."""
+        """Simulate every run for several parameter sets; runs already simulated come from the cache.
+
+        Safe to call from several threads at once (on this problem or problems derived from it).
+        """
         for vals in value_sets:
             self.parameter_set.check(vals)
         if self.predict_fn is not None:
-            out = []
-            for vals in value_sets:
-                key = ("batch", tuple(sorted(vals.items())))
-                if key in self._cache:
-                    self.counter.cache_hits += 1
-                    out.append(self._cache[key])
-                    continue
-                self.counter.calls += 1
-                runs = dict(self.predict_fn(dict(vals)))
-                self.counter.simulations += len(runs)
-                missing = [r for r in self.run_ids if r not in runs]
-                if missing:
-                    raise SolverError(
-                        "the prediction returned no run " + ", ".join(map(repr, missing)),
-                        field="predict",
-                        expected="one simulated run per measured run",
-                    )
-                self._remember(key, runs)
-                out.append(runs)
-            return out
+            return self._simulate_many_whole(value_sets)
         jobs: dict[tuple, tuple[str, dict]] = {}
+        found: dict[tuple, Run] = {}
+        plan = self._plan(value_sets, jobs, found)
+        self._execute(jobs, found)
+        return [{rid: found[key] for rid, key in row.items()} for row in plan]
+
+    def _plan(self, value_sets, jobs: dict, found: dict) -> list[dict[str, tuple]]:
+        """Cache keys of every run of every set; cached runs into ``found``, the others into ``jobs``."""
         plan = []
-        for vals in value_sets:
-            row = {}
-            for rid in self.run_ids:
-                params = self.parameter_set.for_run(rid, vals)
-                key = self._run_key(rid, params)
-                row[rid] = key
-                if key not in self._cache and key not in jobs:
-                    jobs[key] = (rid, params)
-                elif key in self._cache:
-                    self.counter.cache_hits += 1
-            plan.append(row)
-        if jobs:
-            items = list(jobs.items())
+        with self.counter.lock:
+            for vals in value_sets:
+                row = {}
+                for rid in self.run_ids:
+                    params = self.parameter_set.for_run(rid, vals)
+                    key = self._run_key(rid, params)
+                    row[rid] = key
+                    if key in self._cache:
+                        self.counter.cache_hits += 1
+                        found[key] = self._cache[key]
+                    elif key not in jobs:
+                        jobs[key] = (rid, params)
+                plan.append(row)
+        return plan
+
+    def _execute(self, jobs: dict, found: dict) -> None:
+        """Simulate the jobs (one batch) and remember them."""
+        if not jobs:
+            return
+        with self.counter.lock:
             self.counter.calls += 1
-            batch = getattr(self.predict_run_fn, "many", None)
-            if batch is not None and len(items) > 1:
-                results = self._predict_batched(batch, [it[1] for it in items])
-            elif self.executor is not None and len(items) > 1:
-                results = list(self.executor.map(self._call_predict, [it[1] for it in items]))
-            else:
-                results = [self._call_predict(it[1]) for it in items]
+        items = list(jobs.items())
+        batch = getattr(self.predict_run_fn, "many", None)
+        if batch is not None and len(items) > 1:
+            results = self._predict_batched(batch, [it[1] for it in items])
+        elif self.executor is not None and len(items) > 1:
+            results = list(self.executor.map(self._call_predict, [it[1] for it in items]))
+        else:
+            results = [self._call_predict(it[1]) for it in items]
+        with self.counter.lock:
             self.counter.simulations += len(items)
             for (key, _), run in zip(items, results):
                 self._remember(key, run)
-        return [{rid: self._cache[key] for rid, key in row.items()} for row in plan]
+                found[key] = run
+
+    def _simulate_many_whole(self, value_sets: Sequence[Mapping[str, float]]) -> list[dict[str, Run]]:
+        """simulate_many through ``predict(params) -> {run_id: Run}`` (one call per parameter set)."""
+        out = []
+        for vals in value_sets:
+            key = ("batch", tuple(sorted(vals.items())))
+            with self.counter.lock:
+                hit = self._cache.get(key)
+                if hit is not None:
+                    self.counter.cache_hits += 1
+                else:
+                    self.counter.calls += 1
+            if hit is not None:
+                out.append(hit)
+                continue
+            runs = dict(self.predict_fn(dict(vals)))
+            missing = [r for r in self.run_ids if r not in runs]
+            if missing:
+                raise SolverError(
+                    "the prediction returned no run " + ", ".join(map(repr, missing)),
+                    field="predict",
+                    expected="one simulated run per measured run",
+                )
+            with self.counter.lock:
+                self.counter.simulations += len(runs)
+                self._remember(key, runs)
+            out.append(runs)
+        return out
 
     def _predict_batched(self, batch, jobs: list[tuple[str, dict]]) -> list[Run]:
-        """The jobs through the prediction's batch form ``many(run_id, list_of_params)``: one batch per run."""
+        """The jobs through the prediction's batch form ``many(run_id, list_of_params)``: one batch per run.
+
+        The runs' batches go to parallel threads (the simulations release the GIL): one
+        residual evaluation is one simulation of each run, which would otherwise run one
+        after the other.
+        """
         by_run: dict[str, list[int]] = {}
         for i, (rid, _) in enumerate(jobs):
             by_run.setdefault(rid, []).append(i)
+
+        def one_run(rid: str) -> list[Run]:
+            return batch(rid, [dict(jobs[i][1]) for i in by_run[rid]])
+
+        workers = min(len(by_run), _cpu_count())
+        if workers > 1:
+            with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+                per_run = dict(zip(by_run, pool.map(one_run, by_run)))
+        else:
+            per_run = {rid: one_run(rid) for rid in by_run}
         results: list[Run | None] = [None] * len(jobs)
         for rid, idx in by_run.items():
-            runs = batch(rid, [dict(jobs[i][1]) for i in idx])
-            for i, run in zip(idx, runs):
+            for i, run in zip(idx, per_run[rid]):
                 if not isinstance(run, Run):
                     raise SolverError(f"the prediction for run {rid!r} is not a Run", field="predict_run")
                 results[i] = run
@@ -469,6 +530,18 @@ class FitProblem:
         r = self.residual(values)
         return float(r @ r)
 
+    @staticmethod
+    def sensitivity_sets(
+        values: Mapping[str, float], keys: Sequence[str], steps: Sequence[float], *, base: bool = True
+    ) -> list[dict[str, float]]:
+        """The parameter sets :meth:`sensitivities` simulates: the base point (``base``), then one per key."""
+        value_sets = [dict(values)] if base else []  # a given r0 saves the base simulation
+        for k, h in zip(keys, steps):
+            v = dict(values)
+            v[k] = v[k] + h
+            value_sets.append(v)
+        return value_sets
+
     def sensitivities(
         self, values: Mapping[str, float], keys: Sequence[str], steps: Sequence[float], r0: np.ndarray | None = None
     ) -> np.ndarray:
@@ -477,11 +550,7 @@ class FitProblem:
         ``steps`` are signed parameter increments (negative for a backward
         difference at an upper bound).  X = -dr/dk.
         """
-        value_sets = [] if r0 is not None else [dict(values)]  # a given r0 saves the base simulation
-        for k, h in zip(keys, steps):
-            v = dict(values)
-            v[k] = v[k] + h
-            value_sets.append(v)
+        value_sets = self.sensitivity_sets(values, keys, steps, base=r0 is None)
         sims = self.simulate_many(value_sets)
         if r0 is None:
             r_base, sims = self.residual_from_runs(sims[0]), sims[1:]
@@ -514,3 +583,33 @@ class FitProblem:
                 f"noise tau={tau} ({b.tau_method})"
             )
         return "\n".join(lines)
+
+
+def simulate_together(
+    requests: Sequence[tuple[FitProblem, Sequence[Mapping[str, float]]]],
+) -> list[list[dict[str, Run]]]:
+    """:meth:`FitProblem.simulate_many` of several problems derived from one, as one batch.
+
+    The simulations of all requests run together (in parallel threads), which
+    balances the cores better than one request after the other; the results,
+    the cache and the counts are those of the requests made one by one.
+    Problems that do not share their prediction and cache are simulated one by one.
+    """
+    if not requests:
+        return []
+    first = requests[0][0]
+    shared = all(
+        p.predict_fn is None and p.predict_run_fn is first.predict_run_fn and p._cache is first._cache
+        for p, _ in requests
+    )
+    if not shared:
+        return [p.simulate_many(sets) for p, sets in requests]
+    jobs: dict[tuple, tuple[str, dict]] = {}
+    found: dict[tuple, Run] = {}
+    plans = []
+    for p, sets in requests:
+        for vals in sets:
+            p.parameter_set.check(vals)
+        plans.append(p._plan(sets, jobs, found))
+    first._execute(jobs, found)
+    return [[{rid: found[key] for rid, key in row.items()} for row in plan] for plan in plans]

@@ -11,6 +11,7 @@ and ``"config.<key path>"`` for configuration parameters (``overrides``).
 
 from __future__ import annotations
 
+import concurrent.futures
 import math
 import threading
 from collections.abc import Mapping, Sequence
@@ -19,7 +20,7 @@ from .. import sim
 from ..data import Run
 from ..errors import ParameterError, SchemaError
 from .parameters import FitParameter
-from .problem import FitProblem
+from .problem import FitProblem, _cpu_count
 from .targets import ChannelTarget
 
 
@@ -151,12 +152,28 @@ def sim_predictor(
         groups: dict[tuple[str, ...], list[int]] = {}
         for i, params in enumerate(list_of_params):
             groups.setdefault(added_effects(params), []).append(i)
+        sims = {added: simulator(run_id, added) for added in groups}  # prepared (and checked) before any run
+
+        def one_group(added: tuple[str, ...], workers: int | None = None) -> list[Run]:
+            return sims[added].run_many(
+                [dict(list_of_params[i]) for i in groups[added]],
+                run_id=run_id,
+                t_end=t_end,
+                sample_rate=sample_rate,
+                workers=workers,
+            )
+
+        # several effect sets (the screen's candidates): the groups in parallel threads, each one
+        # simulated in its thread; one effect set (a Jacobian): its variants in parallel (run_many)
+        n = min(len(groups), _cpu_count())
+        if n > 1:
+            with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
+                done = dict(zip(groups, pool.map(lambda added: one_group(added, 1), groups)))
+        else:
+            done = {added: one_group(added) for added in groups}
         out: list[Run | None] = [None] * len(list_of_params)
         for added, idx in groups.items():
-            runs = simulator(run_id, added).run_many(
-                [dict(list_of_params[i]) for i in idx], run_id=run_id, t_end=t_end, sample_rate=sample_rate
-            )
-            for i, run in zip(idx, runs):
+            for i, run in zip(idx, done[added]):
                 out[i] = finish(run)
         return out
 

@@ -42,6 +42,8 @@
 
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
 import dataclasses
 import math
 import time
@@ -53,7 +55,7 @@ from scipy import stats
 from ..calibrate.calibration import CalibrationResult, calibrate
 from ..calibrate.candidates import EffectCandidate
 from ..calibrate.failure_map import failure_map
-from ..calibrate.problem import FitProblem
+from ..calibrate.problem import FitProblem, simulate_together
 from ..errors import CorrelateError
 from .score_test import WRONG_SIGN, WRONG_SIGN_BUT_REFIT, Screen, screen
 from .signatures import separation
@@ -443,9 +445,18 @@ def probe(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandi
     :data:`PROBE_SIZES` simulations per run.  Returns ``(drop [weighted SSE], size)``;
     the drop is negative when every trial makes things worse.
     """
+    ext, sets = _probe_sets(problem, calibration, cand)
+    return _probe_drop(ext, sets, calibration)
+
+
+def _probe_sets(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandidate):
+    """The problem with the candidate (fixed at its off value) and the probe's parameter sets."""
     ext = problem.with_values(calibration.values).with_parameters(cand.off_parameters(free=False))
     base = ext.values()
-    sets = [{**base, **_trial_values(cand, size)} for size in PROBE_SIZES]
+    return ext, [{**base, **_trial_values(cand, size)} for size in PROBE_SIZES]
+
+
+def _probe_drop(ext: FitProblem, sets, calibration: CalibrationResult) -> tuple[float, float]:
     try:
         runs = ext.simulate_many(sets)
     except CorrelateError:
@@ -455,6 +466,16 @@ def probe(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandi
         res = ext.residual_from_runs(r)
         drops.append((float(calibration.cost_after - res @ res), size))
     return max(drops)
+
+
+def _probe_all(problem: FitProblem, calibration: CalibrationResult, cands: Sequence[EffectCandidate]) -> dict:
+    """:func:`probe` of every candidate, their simulations as one parallel batch: {name: (drop, size)}."""
+    requests = [_probe_sets(problem, calibration, c) for c in cands]
+    # into the shared cache, which the probes below read; when a candidate fails, each probe
+    # simulates its own again and reports its own failure
+    with contextlib.suppress(CorrelateError):
+        simulate_together(requests)
+    return {c.name: _probe_drop(ext, sets, calibration) for c, (ext, sets) in zip(cands, requests)}
 
 
 def misfit_of(problem: FitProblem, calibration: CalibrationResult) -> Misfit:
@@ -511,41 +532,26 @@ def diagnose(
     sims0 = problem.n_simulations
     scr = screen(problem, calibration, candidates, progress=lambda d, t, m: progress(d, 2 * len(candidates), m))
     by_name = {c.name: c for c in candidates}
-    probes, sizes = {}, {}
-    for s in scr.scores:
-        if s.error is None and not (s.admissible and s.predicted_drop > 0):
-            probes[s.name], sizes[s.name] = probe(problem, calibration, by_name[s.name])
+    to_probe = [by_name[s.name] for s in scr.scores if s.error is None and not (s.admissible and s.predicted_drop > 0)]
+    probed = _probe_all(problem, calibration, to_probe)
+    probes = {name: d for name, (d, _) in probed.items()}
+    sizes = {name: size for name, (_, size) in probed.items()}
     chosen, promise = _refit_order(scr, probes, refit_top)
     total = len(candidates) + len(chosen) + (1 if cross_check else 0)
     val_before = float(validate(calibration.values)) if validate is not None else None
-    refits: list[Refit] = []
-    best_drop = 0.0
-    for i, name in enumerate(chosen):
-        if i >= 3 and promise[name] < PRUNE * best_drop:
-            continue  # it cannot come near the best refit: its refit would not change the verdict
-        progress(len(candidates) + i, total, f"refitting with {name}")
-        s = scr.score(name)
-        cand = by_name[name]
-        if s.admissible and s.predicted_drop > 0:
-            start = s.step
-        else:  # admitted by the finite-step probe: start at its best trial size
-            trial = _trial_values(cand, sizes.get(name, 1.0))
-            start = {q.name: trial[q.name] - q.off_value for q in cand.parameters}
-        refits.append(
-            refit(
-                problem,
-                calibration,
-                by_name[name],
-                start,
-                s.p_value,
-                n_eff=calibration.n_eff,
-                max_nfev=max_nfev,
-                validate=validate,
-                validation_before=val_before,
-            )
-        )
-        if refits[-1].error is None and math.isfinite(refits[-1].sse_after):
-            best_drop = max(best_drop, refits[-1].sse_before - refits[-1].sse_after)
+    refits = _refit_all(
+        problem,
+        calibration,
+        scr,
+        by_name,
+        chosen,
+        promise,
+        sizes,
+        max_nfev=max_nfev,
+        validate=validate,
+        validation_before=val_before,
+        progress=lambda i, name: progress(len(candidates) + i, total, f"refitting with {name}"),
+    )
     refits.sort(
         key=lambda r: (r.error is None, -r.sse_after if math.isfinite(r.sse_after) else -math.inf), reverse=True
     )
@@ -568,6 +574,46 @@ def diagnose(
         misfit=misfit,
         probes=probes,
     )
+
+
+#: The refits that always run (the best candidates by promise): they run in parallel threads.
+ALWAYS_REFIT = 3
+
+
+def _refit_all(problem, calibration, scr, by_name, chosen, promise, sizes, *, progress, **refit_kw) -> list[Refit]:
+    """Refit the chosen candidates, best first: the first :data:`ALWAYS_REFIT` at once in
+    parallel threads (their simulations release the GIL), the others one by one unless
+    their promise cannot come near the best refit's drop (:data:`PRUNE`)."""
+
+    def one(name: str) -> Refit:
+        s = scr.score(name)
+        cand = by_name[name]
+        if s.admissible and s.predicted_drop > 0:
+            start = s.step
+        else:  # admitted by the finite-step probe: start at its best trial size
+            trial = _trial_values(cand, sizes.get(name, 1.0))
+            start = {q.name: trial[q.name] - q.off_value for q in cand.parameters}
+        return refit(problem, calibration, cand, start, s.p_value, n_eff=calibration.n_eff, **refit_kw)
+
+    def drop(r: Refit) -> float:
+        return r.sse_before - r.sse_after if r.error is None and math.isfinite(r.sse_after) else 0.0
+
+    first = chosen[:ALWAYS_REFIT]
+    for i, name in enumerate(first):
+        progress(i, name)
+    if len(first) > 1:
+        with concurrent.futures.ThreadPoolExecutor(max_workers=len(first)) as pool:
+            refits = list(pool.map(one, first))
+    else:
+        refits = [one(name) for name in first]
+    best_drop = max([0.0] + [drop(r) for r in refits])
+    for i, name in enumerate(chosen[ALWAYS_REFIT:], start=ALWAYS_REFIT):
+        if promise[name] < PRUNE * best_drop:
+            continue  # it cannot come near the best refit: its refit would not change the verdict
+        progress(i, name)
+        refits.append(one(name))
+        best_drop = max(best_drop, drop(refits[-1]))
+    return refits
 
 
 def _refit_order(scr: Screen, probes: dict[str, float], refit_top: int | None) -> tuple[list[str], dict[str, float]]:

@@ -24,6 +24,7 @@ Cost: one simulation per run and effect parameter.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
@@ -33,7 +34,7 @@ from scipy import stats
 
 from ..calibrate.calibration import CalibrationResult
 from ..calibrate.candidates import EffectCandidate
-from ..calibrate.problem import FitProblem
+from ..calibrate.problem import FitProblem, simulate_together
 from ..errors import CorrelateError
 from .signatures import separation, signature
 
@@ -208,6 +209,34 @@ def explain(score: CandidateScore) -> str:
     )
 
 
+def _steps(cand: EffectCandidate, diff_step: float) -> tuple[list[int], list[float]]:
+    """Each effect parameter's admissible direction and its finite-difference step from the off value."""
+    dirs, steps = [], []
+    for q in cand.parameters:
+        d = cand.direction(q)
+        dirs.append(d)
+        steps.append((d if d != 0 else 1) * diff_step * q.scale)
+    return dirs, steps
+
+
+def _prefetch(problem: FitProblem, candidates, known: set, base_values: dict, steps_of: dict) -> dict:
+    """Every candidate's problem and point at its off value ({name: (problem, values)}), its
+    finite-difference simulations made as one batch in parallel threads (into the shared cache,
+    which the score tests read); a failing candidate simulates again on its own and reports it."""
+    exts, requests = {}, []
+    for cand in candidates:
+        if any(q in known for q in cand.names):
+            continue
+        ext = problem.with_parameters(cand.off_parameters(free=False))
+        values = dict(base_values)
+        values.update({q.name: q.off_value for q in cand.parameters})
+        exts[cand.name] = (ext, values)
+        requests.append((ext, ext.sensitivity_sets(values, cand.names, steps_of[cand.name][1], base=False)))
+    with contextlib.suppress(CorrelateError):
+        simulate_together(requests)
+    return exts
+
+
 def screen(
     problem: FitProblem,
     calibration: CalibrationResult,
@@ -250,6 +279,8 @@ def screen(
     M = _projector(X) if project else (lambda z: z)
     base_values = dict(calibration.values)
     known = set(problem.parameter_set.full_values())
+    steps_of = {cand.name: _steps(cand, diff_step) for cand in candidates}
+    exts = _prefetch(problem, candidates, known, base_values, steps_of)
     scores: list[CandidateScore] = []
     for k, cand in enumerate(candidates):
         progress(k, len(candidates), f"score test of {cand.name}")
@@ -274,14 +305,8 @@ def screen(
                 )
             )
             continue
-        ext = problem.with_parameters(cand.off_parameters(free=False))
-        values = dict(base_values)
-        values.update({q.name: q.off_value for q in cand.parameters})
-        dirs, steps = [], []
-        for q in cand.parameters:
-            d = cand.direction(q)
-            dirs.append(d)
-            steps.append((d if d != 0 else 1) * diff_step * q.scale)
+        ext, values = exts[cand.name]
+        dirs, steps = steps_of[cand.name]
         try:
             Z = ext.sensitivities(values, cand.names, steps, r0=r0)
         except CorrelateError as exc:
