@@ -43,7 +43,7 @@ from .calibrate.targets import ChannelTarget
 from .campaign import Campaign, MeasuredValue, file_stamp
 from .data import Run
 from .diagnose import Diagnosis, diagnose, screen
-from .diagnose.diagnosis import NO_EFFECT, STRUCTURED_CHI2, _start_values
+from .diagnose.diagnosis import NO_EFFECT, PULL_LIMIT, STRUCTURED_CHI2, _start_values, pulls_of
 from .discover import Discovery, effect_from_spec, reconstruct, spec_of
 from .discover import discover as _discover
 from .discover import library as _term_library
@@ -1153,25 +1153,40 @@ class Study:
         library (``not_in_library``); when a rung makes the held-out runs worse (that rung is
         undone); when after a rung the misfit is what the noise explains (chi2/n at most
         ``STRUCTURED_CHI2``: a final ``none`` rung, no diagnosis run); or after ``max_rungs`` rungs.
+
+        A ``partial`` verdict whose candidate removes most of the misfit but leaves structure
+        (``Diagnosis.leaves_structure``: a second missing effect, or a library form unlike the
+        physics) is added **on trial** (``"trial": true``).  The next rungs decide: a rung that
+        leaves what the noise explains confirms the trial rungs before it (a pair of effects found
+        one after the other); if the loop stops otherwise, the trial rungs are undone and the final
+        verdict is ``partial``, naming the first of them and where the misfit is (issue 11: an effect
+        outside the library is not named as the library effect that resembles it most).
         """
         rungs: list[dict] = []
+        trial: list[tuple[dict, int]] = []  # rungs added on trial, with the ladder step before each
         if not self.ladder.steps:
             self.calibrate(label="baseline", progress=progress)
         for _ in range(max_rungs):
             d = self.diagnose(progress=progress).diagnosis
             rung = {"verdict_kind": d.kind, "effects": list(d.effects), "verdict": d.verdict, "why": d.explanation}
             rungs.append(rung)
-            if d.kind not in ("missing_effect", "instrument"):
-                return LoopResult(rungs, f"the diagnosis says {d.kind}: {d.verdict}", self.ladder_summary())
+            on_trial = d.kind == "partial" and d.leaves_structure and d.accepted is not None
+            if d.kind not in ("missing_effect", "instrument") and not on_trial:
+                return self._loop_end(rungs, trial, f"the diagnosis says {d.kind}: {d.verdict}")
             previous = self.ladder.last.index
             step = self.add_effect(d.accepted, progress=progress)
             rung.update(added=d.accepted, ladder_step=step.step.index, validated=step.validated)
             if step.validated is False:
                 rung["undone"] = self.undo(previous)
-                return LoopResult(
-                    rungs, f"adding {d.accepted} made the held-out runs worse: undone", self.ladder_summary()
-                )
+                return self._loop_end(rungs, trial, f"adding {d.accepted} made the held-out runs worse: undone")
             chi2 = step.calibration.cost_after / max(step.calibration.n, 1)
+            if on_trial and (chi2 > STRUCTURED_CHI2 or _pulled(step.calibration)):
+                rung["trial"] = True
+                trial.append((rung, previous))
+                continue
+            for r, _ in trial:  # what remains is noise: the rungs on trial were a pair (or more) of effects
+                r["confirmed"] = f"by the rung that added {d.accepted}"
+            trial = []
             if chi2 <= STRUCTURED_CHI2:
                 # the ladder stops when what remains is what the noise and the instrument models explain:
                 # a further effect would only absorb the form differences of the ones added (issue 11)
@@ -1181,7 +1196,25 @@ class Study:
                 )
                 rungs.append({"verdict_kind": "none", "effects": [], "verdict": NO_EFFECT, "why": text})
                 return LoopResult(rungs, f"stopped: {text}", self.ladder_summary())
-        return LoopResult(rungs, f"stopped after {max_rungs} rungs", self.ladder_summary())
+        return self._loop_end(rungs, trial, f"stopped after {max_rungs} rungs")
+
+    def _loop_end(self, rungs: list[dict], trial: list[tuple[dict, int]], stopped: str) -> LoopResult:
+        """The loop's result; rungs still on trial are undone and the final verdict is ``partial``."""
+        if not trial:
+            return LoopResult(rungs, stopped, self.ladder_summary())
+        first, before = trial[0]
+        undone = self.undo(before)
+        for r, _ in trial:
+            r["undone"] = undone
+        names = ", ".join(r["added"] for r, _ in trial)
+        why = (
+            f"Added on trial: {names}; no later rung left only what the noise explains, so they are undone. "
+            + first["why"]
+        )
+        rungs.append(
+            {"verdict_kind": "partial", "effects": list(first["effects"]), "verdict": first["verdict"], "why": why}
+        )
+        return LoopResult(rungs, f"{stopped}; the rungs on trial ({names}) are undone", self.ladder_summary())
 
     def step_model_runs(
         self, index: int, run_ids: Sequence[str] | None = None
@@ -1294,6 +1327,11 @@ class Study:
         if export_json:
             out["json"] = str(lad.export_json(export_json))
         return out
+
+
+def _pulled(cal: CalibrationResult) -> dict[str, float]:
+    """Measured values a calibration leaves more than ``PULL_LIMIT`` sigma from their measurements."""
+    return {k: v for k, v in pulls_of(cal.problem, cal.residual).items() if abs(v) > PULL_LIMIT}
 
 
 def _effect_defaults(candidate: EffectCandidate) -> dict[str, float]:

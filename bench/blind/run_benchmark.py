@@ -1,6 +1,6 @@
 """The blind benchmark of issue 11: generate campaigns, run the loop as a user would, score the verdicts.
 
-    python bench/blind/run_benchmark.py [-n 60] [--seed 11] [--out DIR] [--workers 2] [--keep]
+    python bench/blind/run_benchmark.py [-n 60] [--seed 11] [--out DIR] [--workers 2] [--keep] [--only 14,21]
 
 For each index it draws a campaign with the independent truth generator
 (:mod:`bench.blind.truth`), writes it to a scratch folder (the truth to a separate
@@ -73,9 +73,13 @@ def outcome(truth: dict, loop: dict) -> dict:
         right = added == [_instrument_truth(truth["sensor"])] and final not in ("missing_effect", "instrument")
     first = rungs[0] if rungs else {"verdict_kind": "error", "effects": []}
     col = first["verdict_kind"]
+    if first.get("added") and "undone" not in first:  # a rung added on trial and confirmed counts as named
+        col = "instrument" if first["added"].startswith("sensor_") else "missing_effect"
     if col in ("missing_effect", "instrument"):
         col += ":right" if first.get("added") and _is_truth(first["added"], truth) else ":wrong"
-    return {"right": bool(right), "wrong_names": wrong, "final": final, "first": col, "added": added}
+    # names added on trial and undone by the loop (not in its answer, but reported)
+    tried = [r["added"] for r in rungs if r.get("trial") and "undone" in r]
+    return {"right": bool(right), "wrong_names": wrong, "final": final, "first": col, "added": added, "tried": tried}
 
 
 def run_one(args: tuple) -> dict:
@@ -146,6 +150,13 @@ def targets(results: list[dict]) -> dict:
             "campaigns": [r["truth"]["campaign"] for r in wrong_names],
             "target": 0,
         },
+        # added on trial by the loop, then undone (not in the answer): reported, not counted as named
+        "wrong_names_tried_and_undone": {
+            "value": sum(
+                1 for r in results if any(not _is_truth(a, r["truth"]) for a in r["outcome"].get("tried", []))
+            ),
+            "target": None,
+        },
     }
 
 
@@ -188,6 +199,8 @@ def markdown(results: list[dict], summary: dict) -> str:
         "",
         "## Every campaign",
         "",
+        "Rungs: `+` added, `+?` added on trial and confirmed by a later rung, `+-` added and undone.",
+        "",
         "| campaign | truth | S | set-up | rungs | final | right |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -196,13 +209,20 @@ def markdown(results: list[dict], summary: dict) -> str:
         what = ", ".join(t["hidden"]) or t["sensor"].get("kind", "-")
         su = t["setup"]
         setup = f"{t['chambers']}ch/{t['lobes']}l, speed {su['speed']}, fit {'+'.join(su['channels'])}"
-        rungs = "; ".join(
-            f"{x['verdict_kind']}({','.join(x['effects'])})" + ("+" if "added" in x else "") for x in r["loop"]["rungs"]
-        )
+        rungs = "; ".join(f"{x['verdict_kind']}({','.join(x['effects'])})" + _mark(x) for x in r["loop"]["rungs"])
         lines.append(
             f"| {t['campaign']} | {t['class']}: {what} | {t['effect_size']:.2f} | {setup} | {rungs or r['error']} | {o['final']} | {'yes' if o['right'] else 'NO'} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _mark(rung: dict) -> str:
+    """``+`` added, ``+?`` added on trial and confirmed, ``+-`` added on trial and undone (or undone)."""
+    if "added" not in rung:
+        return ""
+    if "undone" in rung:
+        return "+-"
+    return "+?" if rung.get("trial") else "+"
 
 
 def summarize(results: list[dict], seed: int, workers: int, wall: float) -> dict:
@@ -236,6 +256,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("bench/blind/results"), help="where results.json/.md go")
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--first", type=int, default=0, help="first campaign index (default 0)")
+    ap.add_argument(
+        "--only",
+        type=lambda s: [int(x) for x in s.split(",") if x.strip()],
+        default=None,
+        help="only these campaign indices, comma-separated (e.g. 14,21,22: iterate on failing campaigns)",
+    )
     ap.add_argument("--keep", action="store_true", help="keep the campaign folders (under OUT/scratch)")
     ap.add_argument("--summarize", action="store_true", help="only rebuild results.json/.md from OUT/campaigns.jsonl")
     a = ap.parse_args(argv)
@@ -245,7 +271,7 @@ def main(argv=None) -> int:
     scratch = a.out / "scratch" if a.keep else Path(tempfile.mkdtemp(prefix="blind-"))
     # campaigns run in a spread order (7 i mod n: 7 is prime to 60), so that a run stopped early
     # still covers every truth class; the results are reported by index
-    order = (
+    order = a.only or (
         [a.first + (7 * k) % a.n for k in range(a.n)] if math.gcd(7, a.n) == 1 else list(range(a.first, a.first + a.n))
     )
     jobs = [(a.seed, i, str(scratch), a.keep) for i in order]

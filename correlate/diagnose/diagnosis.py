@@ -26,8 +26,15 @@
    the excess of the weighted SSE over what the noise explains (``SSE - n``):
 
    ==================  ========================================================
-   ``missing_effect``  it removes at least :data:`EXPLAINED_FULL` of the excess
-   ``partial``         it removes :data:`EXPLAINED_PARTIAL` to EXPLAINED_FULL
+   ``missing_effect``  it removes at least :data:`EXPLAINED_FULL` of the excess and
+                       leaves what the noise explains: chi2/n after it at most
+                       :data:`STRUCTURED_CHI2`, or at least :data:`EXPLAINED_CLEAN`
+                       of the excess removed (what remains is its form difference),
+                       and no measured value pulled beyond :data:`PULL_LIMIT`
+   ``partial``         it removes :data:`EXPLAINED_PARTIAL` to EXPLAINED_FULL, or
+                       more but leaves structure (``leaves_structure``: a second
+                       missing effect, or a library form unlike the physics; the
+                       loop adds it on trial, :meth:`correlate.study.Study.run_loop`)
    ``not_in_library``  it removes less, or nothing is accepted while the misfit
                        stays far above the noise (chi2/n > :data:`STRUCTURED_CHI2`)
                        or measured parameters are pulled far from their
@@ -69,6 +76,10 @@ EXPLAINED_FULL = 0.5
 EXPLAINED_PARTIAL = 0.2
 #: chi2 per residual above which a misfit nothing explains is "not in the library" rather than noise.
 STRUCTURED_CHI2 = 2.0
+#: Share of the structured misfit a named effect must remove when its refit leaves chi2/n above
+#: STRUCTURED_CHI2: the right effect in a slightly different form leaves a few per cent of a large
+#: misfit (its form difference); a library form that only resembles the physics leaves more.
+EXPLAINED_CLEAN = 0.9
 #: Pull of a measured parameter (|fitted - measured| / uncertainty) that counts as evidence.
 PULL_LIMIT = 3.0
 #: Evaluation budget of a refit: this plus 5 per free parameter (Jacobians not counted).
@@ -196,6 +207,9 @@ class Diagnosis:
     explained_fraction: float | None = None
     misfit: Misfit | None = None
     probes: dict[str, float] = dataclasses.field(default_factory=dict)
+    #: The best candidate removes most of the structured misfit but leaves more than the noise explains
+    #: (a ``partial`` verdict): a second missing effect, or a library form unlike the physics.
+    leaves_structure: bool = False
 
     @property
     def best(self) -> Refit | None:
@@ -215,6 +229,7 @@ class Diagnosis:
             "verdict_kind": self.kind,
             "effects": list(self.effects),
             "explained_fraction": self.explained_fraction,
+            "leaves_structure": self.leaves_structure,
             "misfit": None if self.misfit is None else self.misfit.to_dict(),
             "finite_step_probes": self.probes,
             "explanation": self.explanation,
@@ -229,6 +244,7 @@ class Diagnosis:
                 "explained_full": EXPLAINED_FULL,
                 "explained_partial": EXPLAINED_PARTIAL,
                 "structured_chi2": STRUCTURED_CHI2,
+                "explained_clean": EXPLAINED_CLEAN,
                 "pull_limit": PULL_LIMIT,
             },
         }
@@ -567,6 +583,7 @@ def diagnose(
         explained_fraction=verdict["explained"],
         misfit=misfit,
         probes=probes,
+        leaves_structure=bool(verdict.get("leaves_structure", False)),
     )
 
 
@@ -622,7 +639,17 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
             "text": f"missing effect: {' or '.join(names)} (they look alike at this noise level)",
             "explanation": why + f" To separate them: {seps}." + refit_text + released,
         }
-    if win.kind == "instrument" and explained >= EXPLAINED_FULL:
+    chi2_after = win.sse_after / misfit.n if misfit.n else math.nan
+    still_pulled = {k: v for k, v in win.pulls.items() if abs(v) > PULL_LIMIT}
+    noise_left = _leaves_noise(chi2_after, explained)
+    leaves = explained >= EXPLAINED_FULL and (not noise_left or bool(still_pulled))
+    if leaves:
+        kind = "partial"
+        text = f"partly explained: {win.name} removes {100 * explained:.0f} % of the structured misfit and leaves "
+        text += f"chi2/n = {chi2_after:.2f}" + (
+            f", {len(still_pulled)} measured value(s) pulled" if still_pulled else ""
+        )
+    elif win.kind == "instrument" and explained >= EXPLAINED_FULL:
         kind, text = "instrument", f"an instrument effect, not the physics: {win.name}"
     elif explained >= EXPLAINED_FULL:
         kind, text = "missing_effect", f"missing effect: {win.name}"
@@ -631,7 +658,17 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
     else:
         return _not_in_library(misfit, win, explained)
     explanation = why + refit_text + released
-    if kind == "partial":
+    if leaves:
+        left = f"chi2/n = {chi2_after:.2f}"
+        if not noise_left:
+            left += f" > {STRUCTURED_CHI2:g} with less than {100 * EXPLAINED_CLEAN:.0f} % of the misfit removed"
+        left += "".join(f"; {k} still {v:+.1f} sigma from its measurement" for k, v in still_pulled.items())
+        explanation += (
+            f" It leaves more structured misfit than the noise and the measurements explain ({left}): "
+            + _where_text(win)
+            + ". Either a second effect is missing as well, or the physics is not this library form."
+        )
+    elif kind == "partial":
         explanation += " The rest is not explained by it: " + _where_text(win) + "."
     if also:
         explanation += " Given it, " + ", ".join(also) + " still looks significant and may also be missing."
@@ -644,7 +681,19 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
         "explained": explained,
         "text": text,
         "explanation": explanation,
+        "leaves_structure": leaves,
     }
+
+
+def _leaves_noise(chi2_after: float, explained: float) -> bool:
+    """Whether a refit leaves only what the noise and the instrument models explain.
+
+    Either chi2/n after it is at most :data:`STRUCTURED_CHI2`, or it removed at least
+    :data:`EXPLAINED_CLEAN` of the structured misfit: what is left of a large misfit is then the
+    form difference between the library term and the physics of the test, which no further
+    effect should absorb.
+    """
+    return chi2_after <= STRUCTURED_CHI2 or explained >= EXPLAINED_CLEAN
 
 
 def _ties(scr: Screen, win: Refit, accepted: list[Refit], n_eff: float) -> list[str]:

@@ -73,8 +73,14 @@ class MergedLobePatch(Effect):
     def cannot_act(cls, config) -> str | None:
         if config.impact is None:
             return "no impact ([impact])"
-        kinds = {s.name: s.kind for s in config.surfaces}
-        return None if kinds.get(config.impact.surface) == "plane" else "the impact surface is not a plane"
+        surface = next((s for s in config.surfaces if s.name == config.impact.surface), None)
+        if surface is None or surface.kind != "plane":
+            return "the impact surface is not a plane"
+        # lobes merge into one envelope only where a bag has neighbouring lobes: one lobe's patch is its cap
+        touching = [b for b in config.bags if surface.bags is None or b.name in surface.bags]
+        if not any(len(b.lobes) >= 2 for b in touching):
+            return "no bag with two or more lobes on the impact surface"
+        return None
 
 
 register_effect(MergedLobePatch, builtin=True)

@@ -149,6 +149,11 @@ class WallPatch(Effect):
     forces = patch_forces
 
     @classmethod
+    def cannot_act(cls, config) -> str | None:
+        # the patch spreads with an unfolding front; a bag inflated before contact meets the wall with its cap
+        return None if any(b.deploy is not None for b in config.bags) else "no deploying bag ([bags.deploy])"
+
+    @classmethod
     def n_states(cls, kd) -> int:
         return 2 * kd.cs_lobe.shape[0]
 
