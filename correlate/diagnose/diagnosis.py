@@ -640,7 +640,7 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
             "explanation": why + f" To separate them: {seps}." + refit_text + released,
         }
     chi2_after = win.sse_after / misfit.n if misfit.n else math.nan
-    still_pulled = {k: v for k, v in win.pulls.items() if abs(v) > PULL_LIMIT}
+    still_pulled = _still_pulled(misfit, win)
     noise_left = _leaves_noise(chi2_after, explained)
     leaves = explained >= EXPLAINED_FULL and (not noise_left or bool(still_pulled))
     if leaves:
@@ -694,6 +694,20 @@ def _leaves_noise(chi2_after: float, explained: float) -> bool:
     effect should absorb.
     """
     return chi2_after <= STRUCTURED_CHI2 or explained >= EXPLAINED_CLEAN
+
+
+def _still_pulled(misfit: Misfit, win: Refit) -> dict[str, float]:
+    """Measured values the refit leaves beyond :data:`PULL_LIMIT`, unless it released the pulls.
+
+    Released: the sum of the squared pulls fell by at least :data:`EXPLAINED_CLEAN`, as a large
+    misfit falls with the right effect; what is left is then its form difference.  A library form
+    that only resembles the physics leaves them or pulls harder (issue 11: 4-20 sigma after every
+    wrong name of the blind benchmark).
+    """
+    left = {k: v for k, v in win.pulls.items() if abs(v) > PULL_LIMIT}
+    before = sum(v * v for v in misfit.pulls.values())
+    after = sum(v * v for v in win.pulls.values())
+    return {} if left and after <= (1 - EXPLAINED_CLEAN) * before else left
 
 
 def _ties(scr: Screen, win: Refit, accepted: list[Refit], n_eff: float) -> list[str]:

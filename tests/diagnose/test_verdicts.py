@@ -172,3 +172,20 @@ def test_every_verdict_names_its_kind_in_the_json():
     out = d.to_dict()
     assert out["verdict_kind"] == d.kind and out["effects"] == d.effects
     assert math.isclose(out["misfit"]["chi2_per_n"], d.misfit.chi2)
+
+
+def test_a_candidate_that_leaves_structure_is_partial_not_named():
+    # the leak removes most of the misfit, but a ripple no candidate makes stays far above the noise:
+    # naming the leak as "the" missing effect would be a confident claim the data do not support
+    truth = {"base": 1.0, "decay": 1.0, "ripple": 1.0}
+    expected = _explained_share(truth)
+    assert 0.5 < expected < 0.9  # the case is built so: most of the excess, not all
+    d = diagnosed(truth, names=["leak", "vent"])
+    assert d.kind == "partial" and d.leaves_structure and d.accepted == "leak", str(d)
+    assert d.explained_fraction == pytest.approx(expected, abs=0.1)
+    assert "P1" in d.explanation  # where the misfit is left
+
+
+def test_the_right_effect_alone_is_named_not_partial():
+    d = diagnosed({"base": 1.0, "decay": 1.0}, names=["leak", "vent"])
+    assert d.kind == "missing_effect" and not d.leaves_structure and d.accepted == "leak", str(d)
