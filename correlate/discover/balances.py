@@ -283,6 +283,13 @@ def _walk(prob, t, b, d, vel, disp, pressure) -> dict:
     o = ev.body_offset(b)
     x0 = y[o : o + 3].copy()
     nc = prob.K.ch_V0.shape[0]
+    y[o : o + 3] = x0 + d * disp[0]
+    y[o + 7 : o + 10] = d * vel[0]
+    # the gas masses start from the measured pressures at the configured temperature: a calibration
+    # without the missing term can move a fill pressure far from the measured one
+    p_model = ev.at(t[0], y, ("p",))["p"]
+    for c, p in pressure.items():
+        y[ev.chamber_slice(c)[0]] *= p[0] / p_model[c]
     snaps = []
     for i in range(t.size):
         y[o : o + 3] = x0 + d * disp[i]
@@ -332,9 +339,18 @@ def _contact_values(tr: Trajectory) -> tuple[dict, np.ndarray]:
         "dp": pf - pa,
         "dT": f["T"][:, ch] - Tw,
         "R": np.broadcast_to(np.asarray(K.lb_R)[lobe], f["cs_A"].shape),
-        "dp0": np.broadcast_to(np.asarray(K.ch_pref)[ch] - pa, f["cs_A"].shape),
+        "dp0": np.broadcast_to(_initial_pressures(tr)[ch] - pa, f["cs_A"].shape),
     }
     return values, proj
+
+
+def _initial_pressures(tr: Trajectory) -> np.ndarray:
+    """(nc,) initial pressure of every chamber [Pa]: the measured one at the window's start where
+    there is a channel, else the configured fill pressure."""
+    p0 = np.array(tr.problem.K.ch_pref, dtype=float)
+    for c, p in tr.pressure.items():
+        p0[c] = p[0]
+    return p0
 
 
 def _chamber_values(tr: Trajectory, c: int) -> dict:
@@ -350,7 +366,7 @@ def _chamber_values(tr: Trajectory, c: int) -> dict:
         "A_wall": np.full_like(V, float(K.ch_wall_area[c])),
         "V": V,
         "u": np.abs(f["dVg"][:, c]) / V ** (2.0 / 3.0),
-        "dp0": np.full_like(V, float(K.ch_pref[c]) - pa),
+        "dp0": np.full_like(V, _initial_pressures(tr)[c] - pa),
     }
 
 
@@ -414,7 +430,13 @@ def energy_balance(tr: Trajectory, c: int, terms: Sequence[Term]) -> tuple[dict,
     # pointwise residual (for plots only: the measured pressure differentiated after the CFC filter)
     dpdt = np.gradient(p, tr.t)
     strong = (V + g * p * f["C"][:, c]) * dpdt / (g - 1.0) + g * p * f["dVg"][:, c] / (g - 1.0) - H
-    weak = {"times": centres, "residual": residual, "sigma": sigma, "nuisance": phi @ _vent_flows(tr, c) * dt}
+    weak = {
+        "times": centres,
+        "residual": residual,
+        "sigma": sigma,
+        "nuisance": phi @ _vent_flows(tr, c) * dt,
+        "orifices": phi @ _orifice_flows(tr, c) * dt,
+    }
     return weak, phi @ theta_t * dt, (strong, theta_t)
 
 
@@ -427,6 +449,23 @@ def _vent_flows(tr: Trajectory, c: int) -> np.ndarray:
     for i in np.flatnonzero(np.asarray(K.vt_chamber) == c):
         md = f["vt_mdot"][:, i]
         cols.append(-md * cp * np.where(md >= 0, f["T"][:, c], Ta))
+    return np.column_stack(cols) if cols else np.zeros((tr.t.size, 0))
+
+
+def _orifice_flows(tr: Trajectory, c: int) -> np.ndarray:
+    """(n, n_orifices) enthalpy flow into chamber ``c`` through each orifice [W] (0 for an orifice not
+    on ``c``): the model's term a recalibrated orifice discharge coefficient scales, one column per
+    orifice shared by the two chambers it joins."""
+    K, f = tr.problem.K, tr.fields
+    cp = float(K.gas[0])
+    or_a, or_b = np.asarray(K.or_a), np.asarray(K.or_b)
+    cols = []
+    for i in range(or_a.shape[0]):
+        md = f["or_mdot"][:, i]  # a -> b
+        a, b = int(or_a[i]), int(or_b[i])
+        h = cp * np.where(md >= 0, f["T"][:, a], f["T"][:, b])
+        sign = (c == b) - (c == a)
+        cols.append(sign * h * md)
     return np.column_stack(cols) if cols else np.zeros((tr.t.size, 0))
 
 
@@ -462,7 +501,8 @@ def chambers_balance(tr: Trajectory, chambers: Sequence[int], terms: Sequence[Te
         block[:, sum(widths[:k]) : sum(widths[: k + 1])] = w["nuisance"]
         blocks.append(block)
     weak = {key: np.concatenate([w[key] for w, _, _ in parts]) for key in ("times", "residual", "sigma")}
-    weak["nuisance"] = np.vstack(blocks)
+    # each orifice's column is shared by the chambers it joins (one discharge coefficient)
+    weak["nuisance"] = np.hstack([np.vstack(blocks), np.vstack([w["orifices"] for w, _, _ in parts])])
     theta = np.vstack([th for _, th, _ in parts])
     strong = (np.concatenate([r for _, _, (r, _) in parts]), np.vstack([tt for _, _, (_, tt) in parts]))
     return weak, theta, strong
@@ -497,5 +537,5 @@ def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
         np.vstack(thetas),
         strong,
         nuisance[:, keep],
-        [f"vent {j + 1} discharge (recalibration)" for j in keep],
+        [f"discharge coefficient {j + 1} (vents, then orifices: recalibration)" for j in keep],
     )

@@ -44,6 +44,9 @@ MIN_THRESHOLD = 3.0  # scaled coefficient (noise units) below which a term is no
 N_THRESHOLDS = 24
 MIN_GAIN = 9.0  # held-out chi-square a denser model must gain per extra term (3 sigma)
 RIDGE = 1e-6  # STLSQ ridge on the unit-norm columns (collinear terms stay finite)
+#: a support whose terms' separate contributions exceed their sum by this factor (in squared norm) is
+#: made of near copies that cancel each other: not a form the data hold
+MAX_CANCELLATION = 2.0
 
 
 def required_gain(null_chi2: float, n_terms: int, n_bumps: int = 0) -> float:
@@ -185,6 +188,19 @@ def candidate_supports(X, y) -> dict[tuple[int, ...], float]:
     return out
 
 
+def cancellation(X, N, y, support) -> float:
+    """How much the terms of ``support`` cancel each other in the least-squares fit: the sum of the
+    squared norms of their separate contributions over the squared norm of their sum (1 for one term
+    or orthogonal terms; large for near copies fitted with large opposite coefficients, such as
+    ``A_wall dp`` and ``A_wall rho dp`` at an almost constant density)."""
+    if len(support) < 2:
+        return 1.0
+    beta, *_ = np.linalg.lstsq(_design(X, N, support), y, rcond=None)
+    parts = X[:, list(support)] * beta[N.shape[1] :]
+    total = float(np.sum(parts.sum(axis=1) ** 2))
+    return float(np.sum(parts**2)) / total if total > 0 else np.inf
+
+
 def _choose(path) -> int:
     """Index of the chosen support: the best of each size, from no term up, a denser one taken only
     when it lowers the held-out chi-square by more than MIN_GAIN per extra term."""
@@ -208,6 +224,8 @@ def fit_balance(balance: Balance) -> Fit:
     supports = candidate_supports(Xp, yp) if len(np.unique(runs)) >= 2 else {(): np.inf}
     path = []
     for sup, lam in supports.items():
+        if cancellation(X, N, y, sup) > MAX_CANCELLATION:
+            continue
         cv, per = _cv_support(X, N, y, runs, sup)
         path.append((lam, sup, cv, per))
     lam, sup, cv, per = path[_choose(path)]

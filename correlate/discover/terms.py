@@ -197,7 +197,7 @@ def default_library(config=None, *, max_degree: int = 3) -> list[Term]:
     near copies of one another and a sparse fit cannot choose between them), plus ``dp A h / R``.
     Energy: heat flows ``A_wall dT`` times 1, ``dT``, ``dp``, ``u``; outflows ``A_wall dp``,
     ``A_wall rho dp``, ``A_wall sqrt(2 rho |dp|) sign(dp)`` (Bernoulli), ``A_wall dp^2`` and the
-    Bernoulli leak times ``dp / dp0`` and ``(dp / dp0)^2`` (pores opening with pressure).
+    Bernoulli leak times ``(dp / dp0)^n``, ``n = 1..max_degree`` (pores opening with pressure).
 
     Parameters
     ----------
@@ -211,6 +211,9 @@ def default_library(config=None, *, max_degree: int = 3) -> list[Term]:
     if with_contacts:
         for combo in _monomials(("dp", "A", "h", "hdot"), max_degree, {"A": 1, "h": 1}):
             terms.append(Term(sp.Mul(*(fs[f] for f in combo)), "force", "force"))
+        # the patch growing with penetration relative to the lobe's size: one coefficient fits lobes of
+        # every radius (dp A h alone needs one per radius)
+        terms.append(Term(fs["dp"] * fs["A"] * fs["h"] / fs["R"], "force", "force"))
     es = symbols("energy")
     aw, dT, dp, rho, u = es["A_wall"], es["dT"], es["dp"], es["rho"], es["u"]
     for extra in (1, dT, dp, u):
@@ -218,7 +221,8 @@ def default_library(config=None, *, max_degree: int = 3) -> list[Term]:
     bernoulli = aw * sp.sqrt(2 * rho * sp.Abs(dp)) * sp.sign(dp)
     dp0 = es["dp0"]
     # pores opening with pressure: the Bernoulli leak times (dp / dp0)^n, dp0 the initial gauge pressure
-    for expr in (aw * dp, aw * rho * dp, bernoulli, aw * dp**2, bernoulli * dp / dp0, bernoulli * (dp / dp0) ** 2):
+    opening = [bernoulli * (dp / dp0) ** n for n in range(1, max_degree + 1)]
+    for expr in (aw * dp, aw * rho * dp, bernoulli, aw * dp**2, *opening):
         terms.append(Term(expr, "energy", "flow"))
     return terms
 
