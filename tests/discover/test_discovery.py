@@ -87,6 +87,8 @@ def test_growing_patch_right_state_dependence_and_error_falls(patch_campaign):
     if main.term.text == "A*dp*h":
         # the configuration's lobe radius R = 0.30 m: coefficient kappa / R
         assert main.coefficient == pytest.approx(KAPPA / 0.30, rel=0.05)
+    elif main.term.text == "A*dp*h/R":
+        assert main.coefficient == pytest.approx(KAPPA, rel=0.05)  # the truth's own form
     # independent check along the measured trajectory: the discovered force against the truth formula
     for tr in d.trajectories:
         f = tr.fields
