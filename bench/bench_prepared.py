@@ -308,11 +308,12 @@ def main(argv=None) -> int:
     ap.add_argument("--stages", action="store_true", help="only the per-stage profile of the kernel")
     args = ap.parse_args(argv)
     if args.stages:
+        load0 = os.getloadavg()[0]
         prof = stage_profile(args.repeat)
-        print(f"load average (1 min) {os.getloadavg()[0]:.2f}")
         if args.json:
-            print(json.dumps(prof, indent=2))
+            print(json.dumps({"load_average_start": load0, "load_average_end": os.getloadavg()[0], **prof}, indent=2))
         else:
+            print(f"load average (1 min) at start {load0:.2f}, at end {os.getloadavg()[0]:.2f}")
             print_stages(prof)
         return 0
     out = {
