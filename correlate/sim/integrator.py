@@ -21,6 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .borrowed import borrowed
 from .kernel import (
     BODY_V,
     EV_HAD,
@@ -41,7 +42,6 @@ from .kernel import (
     stage_record,
 )
 from .kernel import rhs_core as rhs
-from .structs import borrowed
 
 #: the functions codegen compiles with each kernel's own ``rhs`` (they call it)
 TEMPLATE_FUNCTIONS = (

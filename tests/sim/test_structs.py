@@ -1,6 +1,7 @@
 """The kernel structures borrow their arrays; the kernel's table lookup is numpy's interpolation."""
 
 import gc
+import weakref
 
 import numpy as np
 import pytest
@@ -29,6 +30,19 @@ def test_structure_keeps_its_borrowed_arrays_alive_and_shares_them():
     U = y[kn.chamber_offset(prob.K.b_mass.shape[0], 0) + kn.CH_U]
     assert p[0] == pytest.approx((g - 1.0) * U / V[0], rel=1e-14)
     assert p[0] == pytest.approx(1.2e5, rel=1e-12)  # the configured initial pressure
+
+
+def test_arrays_live_exactly_as_long_as_the_structure():
+    prob = assemble_problem(drop_config(), "core")
+    arrays = [np.array(a, copy=True) for a in workspace_arrays(prob.K)]
+    refs = [weakref.ref(a) for a in arrays]
+    S = make_workspace(*arrays)
+    del arrays
+    gc.collect()
+    assert all(r() is not None for r in refs)  # the handle holds what the structure borrows
+    del S
+    gc.collect()
+    assert all(r() is None for r in refs)  # and releases it with the structure
 
 
 @pytest.mark.parametrize("seed", range(3))
