@@ -15,8 +15,16 @@ compiled kernel the workbench needs for that:
 
 The accumulated cost is computed one anti-diagonal at a time: the cells of one
 anti-diagonal do not depend on each other, so the inner loop has no serial
-dependency and compiles to vector code.  Only the step taken into each cell is
-stored (one byte per band cell), not the cost matrix.
+dependency and compiles to vector code.  Nothing is stored per cell: storing
+the step taken into each of the 2 n w band cells (one byte each, packed from
+the vector compares) cost as much as the recurrence itself.  Instead every
+:data:`SEGMENT`-th pair of anti-diagonals is kept (a checkpoint), and the
+backtrack recomputes, segment by segment, only the cells it can reach: from a
+path cell on anti-diagonal ``s`` at row ``i`` the path stays on rows
+``>= i - (s - t)`` of anti-diagonal ``t``, a region the recurrence closes over
+(row ``r`` needs rows ``r - 1`` and ``r`` only), so the recomputed costs are
+bit for bit those of the forward pass and the backtrack takes the same steps.
+That is about ``SEGMENT / 2`` cells per anti-diagonal instead of ``2 w``.
 """
 
 from __future__ import annotations
@@ -34,12 +42,16 @@ TIE_ORDERS = ("reference", "diagonal")
 _INF = np.inf
 
 
-@numba.njit(cache=True, nogil=True)
-def _diagonal(xs, ys, a_, b_, g_, out, st, diagonal_first):
-    """One anti-diagonal: ``out = min(a, b, g) + (xs - ys)^2`` and the step taken.
+#: Anti-diagonals per checkpoint segment of the backtrack (see the module text).
+SEGMENT = 32
 
-    Written as selects on contiguous slices (no branches, no index
-    wrap-around) so that LLVM vectorises it.
+
+@numba.njit(cache=True, nogil=True)
+def _diagonal(xs, ys, a_, b_, g_, out, diagonal_first):
+    """One anti-diagonal: ``out = min(a, b, g) + (xs - ys)^2``, the minimum taken in the tie order.
+
+    Selects on contiguous slices (no branches, no index wrap-around): LLVM
+    vectorises it.
     """
     for q in range(xs.size):
         diff = xs[q] - ys[q]
@@ -47,28 +59,25 @@ def _diagonal(xs, ys, a_, b_, g_, out, st, diagonal_first):
         b = b_[q]
         g = g_[q]
         if diagonal_first:
-            ag = a < g
-            m1 = a if ag else g
-            k1 = np.uint8(0) if ag else np.uint8(2)
-            bm = b < m1
-            out[q] = (b if bm else m1) + diff * diff
-            st[q] = np.uint8(1) if bm else k1
+            m1 = a if a < g else g
+            out[q] = (b if b < m1 else m1) + diff * diff
         else:
-            ba = b < a
-            m1 = b if ba else a
-            k1 = np.uint8(1) if ba else np.uint8(0)
-            gm = g < m1
-            out[q] = (g if gm else m1) + diff * diff
-            st[q] = np.uint8(2) if gm else k1
+            m1 = b if b < a else a
+            out[q] = (g if g < m1 else m1) + diff * diff
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _band(s, n, m, w):
+    """First and last row of anti-diagonal ``s`` in the band (first > last: empty)."""
+    return max(0, s - m + 1, (s - w + 1) // 2), min(n - 1, s, (s + w) // 2)
 
 
 @numba.njit(cache=True, nogil=True)
-def _dtw_band_kernel(x, y, w, diagonal_first):
-    """Accumulated cost in the band and the backtracked L1 sums.
+def _forward(x, y, w, diagonal_first, seg):
+    """Accumulated cost in the band; returns ``(total, checkpoints)``.
 
-    Returns ``(total_cost, sum_abs_diff, sum_abs_y, path_length)`` where the
-    sums run over the cells of the warping path: ``sum |x[i] - y[j]|`` and
-    ``sum |y[j]|``.
+    ``checkpoints[c, k, r - lo]`` is the cost on anti-diagonal ``c seg - 2 + k``
+    at row ``r`` (``lo``: the diagonal's first row), for ``c >= 1``.
     """
     n = x.size
     m = y.size
@@ -79,20 +88,20 @@ def _dtw_band_kernel(x, y, w, diagonal_first):
     d0 = np.full(n + 1, _INF)  # diagonal s
     d1 = np.full(n + 1, _INF)  # diagonal s-1
     d2 = np.full(n + 1, _INF)  # diagonal s-2
-    # step into each cell: 0 = from (i-1, j), 1 = from (i, j-1), 2 = from (i-1, j-1);
-    # row s holds diagonal s, column i - ceil((s - w) / 2)
     n_diag = n + m - 1
-    steps = np.empty((n_diag, w + 1), dtype=np.uint8)
+    ck = np.empty(((n_diag - 1) // seg + 1, 2, w + 1))
     for s in range(n_diag):
-        lo = max(0, s - m + 1, (s - w + 1) // 2)
-        hi = min(n - 1, s, (s + w) // 2)
-        base = (s - w + 1) // 2
+        if s > 0 and s % seg == 0:
+            for k in range(2):
+                lo, hi = _band(s - 2 + k, n, m, w)
+                if lo <= hi:
+                    ck[s // seg, k, : hi - lo + 1] = (d2 if k == 0 else d1)[lo + 1 : hi + 2]
+        lo, hi = _band(s, n, m, w)
         if lo > hi:
             d0[:] = _INF  # an empty diagonal (odd s in a band of half width 0)
         elif s == 0:
             diff = x[0] - y[0]
             d0[1] = diff * diff
-            steps[0, -base] = 0
         else:
             off = m - 1 - s
             _diagonal(
@@ -102,7 +111,6 @@ def _dtw_band_kernel(x, y, w, diagonal_first):
                 d1[lo + 1 : hi + 2],
                 d2[lo : hi + 1],
                 d0[lo + 1 : hi + 2],
-                steps[s, lo - base : hi - base + 1],
                 diagonal_first,
             )
         if lo <= hi:
@@ -114,27 +122,87 @@ def _dtw_band_kernel(x, y, w, diagonal_first):
         d2 = d1
         d1 = d0
         d0 = tmp
-    total = d1[n]
-    # backtrack from (n-1, m-1)
-    i = n - 1
-    j = m - 1
+    return d1[n], ck
+
+
+@numba.njit(cache=True, nogil=True)
+def _segment(x, y, w, ck, seg, s0, s, i, diagonal_first, loc):
+    """Recompute the costs the backtrack from row ``i`` of anti-diagonal ``s`` can read down to ``s0 - 2``.
+
+    Rows ``>= i - (s - t)`` of each anti-diagonal ``t`` (from the checkpoint at
+    ``s0``, or from the start), into ``loc[t - s0 + 2, r - base]``; every other
+    entry is +inf.  Returns ``base``.
+    """
+    n = x.size
+    m = y.size
+    base = i - (s - s0) - 3  # row of column 0 (one below the lowest row read)
+    loc[: s - s0 + 3, : i - base + 1] = _INF
+    if s0 > 0:
+        for k in range(2):
+            t = s0 - 2 + k
+            lo, hi = _band(t, n, m, w)
+            for r in range(max(lo, i - (s - t)), min(hi, i) + 1):
+                loc[k, r - base] = ck[s0 // seg, k, r - lo]
+    for t in range(s0, s + 1):
+        d = t - s0 + 2
+        lo, hi = _band(t, n, m, w)
+        for r in range(max(lo, i - (s - t)), min(hi, i) + 1):
+            q = r - base
+            diff = x[r] - y[t - r]
+            if t == 0:
+                loc[d, q] = diff * diff
+                continue
+            a = loc[d - 1, q - 1]
+            b = loc[d - 1, q]
+            g = loc[d - 2, q - 1]
+            if diagonal_first:
+                m1 = a if a < g else g
+                loc[d, q] = (b if b < m1 else m1) + diff * diff
+            else:
+                m1 = b if b < a else a
+                loc[d, q] = (g if g < m1 else m1) + diff * diff
+    return base
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _step(a, b, g, diagonal_first):
+    """The predecessor taken: 0 = (i-1, j), 1 = (i, j-1), 2 = (i-1, j-1), ties in the tie order."""
+    if diagonal_first:
+        k = 0 if a < g else 2
+        return 1 if b < (a if a < g else g) else k
+    k = 1 if b < a else 0
+    return 2 if g < (b if b < a else a) else k
+
+
+@numba.njit(cache=True, nogil=True)
+def _dtw_band_kernel(x, y, w, diagonal_first, seg):
+    """Accumulated cost in the band and the backtracked L1 sums.
+
+    Returns ``(total_cost, sum_abs_diff, sum_abs_y, path_length)`` where the
+    sums run over the cells of the warping path: ``sum |x[i] - y[j]|`` and
+    ``sum |y[j]|``.
+    """
+    total, ck = _forward(x, y, w, diagonal_first, seg)
+    loc = np.empty((seg + 2, seg + 4))
+    i = x.size - 1
+    j = y.size - 1
     sum_diff = abs(x[i] - y[j])
     sum_y = abs(y[j])
     length = 1
     while i > 0 or j > 0:
-        s = i + j
-        base = (s - w + 1) // 2
-        k = steps[s, i - base]
-        if k == 0:
-            i -= 1
-        elif k == 1:
-            j -= 1
-        else:
-            i -= 1
-            j -= 1
-        sum_diff += abs(x[i] - y[j])
-        sum_y += abs(y[j])
-        length += 1
+        s0 = ((i + j) // seg) * seg
+        base = _segment(x, y, w, ck, seg, s0, i + j, i, diagonal_first, loc)
+        while (i > 0 or j > 0) and i + j >= s0:
+            d = i + j - s0 + 2
+            q = i - base
+            k = _step(loc[d - 1, q - 1], loc[d - 1, q], loc[d - 2, q - 1], diagonal_first)
+            if k != 1:
+                i -= 1
+            if k != 0:
+                j -= 1
+            sum_diff += abs(x[i] - y[j])
+            sum_y += abs(y[j])
+            length += 1
     return total, sum_diff, sum_y, length
 
 
@@ -184,7 +252,7 @@ def dtw_l1(x, y, *, half_width: int, ties: str = "reference") -> tuple[float, fl
             f"curves of {x.size} and {y.size} samples", field="parameter 'y'", expected="curves of equal length"
         )
     w = max(0, int(half_width))
-    _, sd, sy, length = _dtw_band_kernel(x, y, w, ties == "diagonal")
+    _, sd, sy, length = _dtw_band_kernel(x, y, w, ties == "diagonal", SEGMENT)
     return float(sd), float(sy), int(length)
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from correlate.errors import ParameterError
 from correlate.metrics import iso18571 as iso
-from correlate.metrics.dtw import band_half_width, dtw_l1, dtw_path
+from correlate.metrics.dtw import TIE_ORDERS, band_half_width, dtw_l1, dtw_path
 from correlate.metrics.shift import pick_best
 from correlate.synthetic import AnalyticDrop
 
@@ -239,6 +239,31 @@ def test_dtw_matches_dtwalign_path_and_tie_order():
         assert length == len(p)
         assert sd == pytest.approx(np.abs(x[p[:, 0]] - y[p[:, 1]]).sum())
         assert sy == pytest.approx(np.abs(y[p[:, 1]]).sum())
+
+
+@pytest.mark.parametrize("segment", [1, 2, 3, 5, 32])
+def test_dtw_checkpointed_backtrack_follows_the_full_matrix_path(segment):
+    """The kernel keeps only every segment-th pair of anti-diagonals and recomputes the
+    rest on the backtrack: its path must be the one of the plain full-matrix DP
+    (dtw_path, both tie orders), also when segment boundaries cut the path often."""
+    from correlate.metrics.dtw import _dtw_band_kernel
+
+    rng = np.random.default_rng(segment)
+    for trial in range(24):
+        n = int(rng.integers(1, 40))
+        w = int(rng.integers(0, n + 1))
+        if trial % 3 == 0:  # integer values: many ties
+            x, y = rng.integers(0, 3, n).astype(float), rng.integers(0, 3, n).astype(float)
+        elif trial % 3 == 1:
+            x, y = np.zeros(n), np.zeros(n)  # every step a tie
+        else:
+            x, y = rng.standard_normal(n), rng.standard_normal(n)
+        for ties in TIE_ORDERS:
+            p = dtw_path(x, y, half_width=w, ties=ties)
+            _, sd, sy, length = _dtw_band_kernel(x, y, w, ties == "diagonal", segment)
+            assert length == len(p), (n, w, ties)
+            assert sd == pytest.approx(np.abs(x[p[:, 0]] - y[p[:, 1]]).sum(), rel=1e-12, abs=1e-12)
+            assert sy == pytest.approx(np.abs(y[p[:, 1]]).sum(), rel=1e-12, abs=1e-12)
 
 
 def test_dtw_tie_order_hand_case():
