@@ -53,6 +53,7 @@ import concurrent.futures
 import contextlib
 import dataclasses
 import math
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 
@@ -616,6 +617,8 @@ def _refit_all(problem, calibration, scr, by_name, chosen, promise, sizes, *, pr
         return r.sse_before - r.sse_after if r.error is None and math.isfinite(r.sse_after) else 0.0
 
     first = chosen[:ALWAYS_REFIT]
+    if refit_kw.get("validate") is not None and len(first) > 1:
+        refit_kw = {**refit_kw, "validate": _one_at_a_time(refit_kw["validate"])}
     for i, name in enumerate(first):
         progress(i, name)
     if len(first) > 1:
@@ -631,6 +634,19 @@ def _refit_all(problem, calibration, scr, by_name, chosen, promise, sizes, *, pr
         refits.append(one(name))
         best_drop = max(best_drop, drop(refits[-1]))
     return refits
+
+
+def _one_at_a_time(fn: Callable) -> Callable:
+    """``fn`` behind a lock: a validation may change process-wide state (the study's held-out
+    prediction sets the warnings filters, which ``warnings.catch_warnings`` restores in the
+    wrong order when two threads nest it)."""
+    lock = threading.Lock()
+
+    def serial(*args, **kwargs):
+        with lock:
+            return fn(*args, **kwargs)
+
+    return serial
 
 
 def _refit_order(scr: Screen, probes: dict[str, float], refit_top: int | None) -> tuple[list[str], dict[str, float]]:

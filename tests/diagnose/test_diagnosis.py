@@ -121,3 +121,53 @@ def test_candidate_already_in_the_model_is_reported(null_case):
     prob, res = null_case
     scr = screen(prob, res, [EffectCandidate("vent", [toy_parameter("vent_cda")])])
     assert scr.scores[0].error and "already a parameter" in scr.scores[0].error
+
+
+def test_parallel_refits_validate_one_at_a_time(monkeypatch):
+    """The first refits run in parallel threads; the held-out validation they call sets the
+    warnings filters (as Study's does), so it must run one call at a time and leave the
+    process's filters as they were."""
+    import threading
+    import time
+    import warnings
+
+    import correlate.diagnose.diagnosis as diagnosis
+
+    lock, active, seen = threading.Lock(), [0], []
+
+    def validate(values):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with lock:
+                active[0] += 1
+                seen.append(active[0])
+            time.sleep(0.02)  # long enough for the other threads to come in meanwhile
+            with lock:
+                active[0] -= 1
+        return 0.0
+
+    def fake_refit(problem, calibration, cand, start, p_value, *, n_eff, validate=None, **kw):
+        validate({})
+        return types.SimpleNamespace(name=cand.name, error=None, sse_before=1.0, sse_after=0.5)
+
+    monkeypatch.setattr(diagnosis, "refit", fake_refit)
+    names = ["a", "b", "c"]
+    score = types.SimpleNamespace(admissible=True, predicted_drop=1.0, step={}, p_value=0.1)
+    scr = types.SimpleNamespace(score=lambda name: score)
+    filters = list(warnings.filters)
+    out = diagnosis._refit_all(
+        None,
+        types.SimpleNamespace(n_eff=10.0),
+        scr,
+        {n: types.SimpleNamespace(name=n) for n in names},
+        names,
+        dict.fromkeys(names, 1.0),
+        {},
+        progress=lambda i, name: None,
+        max_nfev=None,
+        validate=validate,
+        validation_before=0.0,
+    )
+    assert [r.name for r in out] == names  # in the order of promise, whatever thread finished first
+    assert seen == [1, 1, 1]
+    assert warnings.filters == filters
