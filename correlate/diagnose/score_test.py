@@ -280,6 +280,7 @@ def screen(
     base_values = dict(calibration.values)
     known = set(problem.parameter_set.full_values())
     steps_of = {cand.name: _steps(cand, diff_step) for cand in candidates}
+    progress(0, len(candidates), f"simulating the {len(candidates)} candidates at their off values")
     exts = _prefetch(problem, candidates, known, base_values, steps_of)
     scores: list[CandidateScore] = []
     for k, cand in enumerate(candidates):
