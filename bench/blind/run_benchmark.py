@@ -40,6 +40,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository r
 DETECTION_LIMIT = 1.0  # effect size S [noise rms] above which an in-library effect must be found
 VERDICT_COLUMNS = ["missing_effect:right", "missing_effect:wrong", "instrument:right", "instrument:wrong"]
 VERDICT_COLUMNS += ["partial", "tie", "not_in_library", "none"]
+#: Library effects that can act in the benchmark's rig and stand for none of its hidden truths (the
+#: truth -> library map is bench.blind.truth.effects.LIBRARY_NAME): a verdict naming one is a wrong
+#: name.  The library's other effects cannot act in the rig (Effect.cannot_act: no tendons, no
+#: deploying bag, no wrapped skin); tests/blind/test_independence.py keeps this list complete.
+NOT_A_TRUTH = {
+    "merged_lobe_patch": "a patch smaller than the lobes' caps (merged envelope); patch_growth makes it larger",
+    "ground_friction": "slip along the surface: the plate is guided along the vertical",
+}
 
 
 def _instrument_truth(sensor: dict) -> str | None:

@@ -84,3 +84,31 @@ def test_no_function_of_the_generator_comes_from_the_library():
         assert seen > 30
     finally:
         sys.path.remove(str(REPO))
+
+
+def test_every_library_effect_that_can_act_in_the_rig_maps_to_a_truth_or_is_declared(tmp_path):
+    # the library grows (wall_patch, merged_lobe_patch came during issue 11): an effect that can act
+    # in the benchmark's rig must be a truth's library name or be declared as standing for none
+    import tomli_w
+
+    from bench.blind.run_benchmark import NOT_A_TRUTH
+    from bench.blind.truth.campaigns import draw
+    from bench.blind.truth.effects import LIBRARY_NAME
+    from correlate.calibrate.simulator import effect_candidates
+    from correlate.sim import Model, load_config
+
+    sys.path.insert(0, str(REPO))
+    try:
+        can_act = set()
+        # a rig of one lobe and one of three on the impacted chamber (blind010 and blind008 of seed 11):
+        # what can act depends on the rig, not on what is hidden
+        for index in (8, 10):
+            plan = draw(11, index)
+            (tmp_path / "bag.toml").write_text(tomli_w.dumps(plan.nominal))
+            config = load_config(tmp_path / "bag.toml")
+            can_act |= {c.name for c in effect_candidates(Model.named("core"), configurations=[config])}
+    finally:
+        sys.path.remove(str(REPO))
+    mapped = {v for v in LIBRARY_NAME.values() if v} | set(NOT_A_TRUTH)
+    assert can_act - mapped == set()
+    assert "wall_patch" not in can_act  # a bag inflated before contact has no unfolding front
