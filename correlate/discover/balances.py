@@ -128,6 +128,10 @@ class Balance:
         Bump integrals of what recalibration can still move (each vent's enthalpy flow: its discharge
         coefficient), fitted beside every support and never reported as a discovery.
     nuisance_names : list of str
+    offset : (k,) array
+        Bump integrals of a constant of each run's own (the force balance: the impact body's mass times
+        1 m/s^2, an accelerometer zero offset), projected out within every run; empty where the balance
+        has none.
     """
 
     name: str
@@ -142,6 +146,7 @@ class Balance:
     strong: dict
     nuisance: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
     nuisance_names: list = dataclasses.field(default_factory=list)
+    offset: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 def noise_level(values: np.ndarray) -> float:
@@ -408,7 +413,8 @@ def force_balance(tr: Trajectory, terms: Sequence[Term]) -> tuple[dict, np.ndarr
     c_imp = tr.problem.bag_index[tr.problem.config.impact.bag]
     var = (tr.mass * tr.noise["accel"]) ** 2 + (dF_dp * tr.noise.get(c_imp, 0.0)) ** 2
     sigma = np.sqrt((phi * dt) ** 2 @ var)
-    out = {"times": centres, "residual": phi @ r * dt, "sigma": sigma}
+    # an accelerometer zero offset (a bias the reduction left) is a force m b of the run's own, in flight too
+    out = {"times": centres, "residual": phi @ r * dt, "sigma": sigma, "offset": phi.sum(axis=1) * dt * tr.mass}
     return out, phi @ theta_t * dt, (r, theta_t)
 
 
@@ -426,7 +432,7 @@ def energy_balance(tr: Trajectory, c: int, terms: Sequence[Term]) -> tuple[dict,
     residual = (-dphi @ U + phi @ (p * dV - H)) * dt
     theta_t = energy_terms(tr, c, terms)
     w = (-dphi * V / (g - 1.0) + phi * dV) * dt
-    sigma = np.sqrt((w**2).sum(axis=1)) * tr.noise.get(c, 0.0)
+    sigma = np.sqrt(((w**2).sum(axis=1)) * tr.noise.get(c, 0.0) ** 2 + ((phi * dt) ** 2) @ _flow_noise(tr, c))
     # pointwise residual (for plots only: the measured pressure differentiated after the CFC filter)
     dpdt = np.gradient(p, tr.t)
     strong = (V + g * p * f["C"][:, c]) * dpdt / (g - 1.0) + g * p * f["dVg"][:, c] / (g - 1.0) - H
@@ -450,6 +456,38 @@ def _vent_flows(tr: Trajectory, c: int) -> np.ndarray:
         md = f["vt_mdot"][:, i]
         cols.append(-md * cp * np.where(md >= 0, f["T"][:, c], Ta))
     return np.column_stack(cols) if cols else np.zeros((tr.t.size, 0))
+
+
+def _flow_noise(tr: Trajectory, c: int) -> np.ndarray:
+    """(n,) variance [W^2] of the model's enthalpy flow into chamber ``c`` from the noise of the measured
+    pressures it is computed from, per sample.
+
+    An orifice's (or vent's) flow goes as the square root of its pressure drop, ``dm/d(dp) = m / (2 dp)``:
+    between two chambers at almost the same pressure the drop is a small difference of two noisy
+    channels and the flow follows their noise (linearised, the drop floored at its own noise level).
+    """
+    K, f = tr.problem.K, tr.fields
+    cp, pa = float(K.gas[0]), float(K.amb[0])
+    p, T = f["p"], f["T"]
+    var = np.zeros(tr.t.size)
+
+    def add(md, dp, s2, Tu):
+        s = float(np.sqrt(s2))
+        if s == 0.0:
+            return var
+        slope = np.abs(md) / (2.0 * np.maximum(np.abs(dp), s))
+        return var + (cp * Tu * slope) ** 2 * s2
+
+    or_a, or_b = np.asarray(K.or_a), np.asarray(K.or_b)
+    for i in np.flatnonzero((or_a == c) | (or_b == c)):
+        a, b = int(or_a[i]), int(or_b[i])
+        md = f["or_mdot"][:, i]
+        s2 = tr.noise.get(a, 0.0) ** 2 + tr.noise.get(b, 0.0) ** 2
+        var = add(md, p[:, a] - p[:, b], s2, np.where(md >= 0, T[:, a], T[:, b]))
+    for i in np.flatnonzero(np.asarray(K.vt_chamber) == c):
+        md = f["vt_mdot"][:, i]
+        var = add(md, p[:, c] - pa, tr.noise.get(c, 0.0) ** 2, np.where(md >= 0, T[:, c], float(K.amb[1])))
+    return var
 
 
 def _orifice_flows(tr: Trajectory, c: int) -> np.ndarray:
@@ -509,7 +547,7 @@ def chambers_balance(tr: Trajectory, chambers: Sequence[int], terms: Sequence[Te
 
 
 def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
-    runs, times, res, sig, thetas, nuis, strong = [], [], [], [], [], [], {}
+    runs, times, res, sig, thetas, nuis, offs, strong = [], [], [], [], [], [], [], {}
     for tr in trajectories:
         weak, theta, (r, theta_t) = fn(tr, terms)
         runs += [tr.run_id] * len(weak["times"])
@@ -518,6 +556,7 @@ def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
         sig.append(weak["sigma"])
         thetas.append(theta)
         nuis.append(weak.get("nuisance", np.zeros((len(weak["times"]), 0))))
+        offs.append(weak.get("offset", np.zeros(0)))
         strong[tr.run_id] = (np.resize(tr.t, len(r)), r, theta_t)  # chambers one after the other
     q = min(n.shape[1] for n in nuis)  # the vents every run has (a run may have one taped shut: area 0)
     nuisance = np.vstack([n[:, :q] for n in nuis])
@@ -538,4 +577,5 @@ def _stack(name, kind, unit, trajectories, terms, fn) -> Balance:
         strong,
         nuisance[:, keep],
         [f"discharge coefficient {j + 1} (vents, then orifices: recalibration)" for j in keep],
+        np.concatenate(offs) if all(o.size for o in offs) else np.zeros(0),
     )

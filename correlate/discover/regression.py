@@ -136,7 +136,26 @@ def _weighted(balance: Balance) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     N = balance.nuisance * w[:, None] if balance.nuisance.size else np.zeros((len(w), 0))
     nn = np.linalg.norm(N, axis=0)
     nn[nn == 0] = 1.0
-    return X / norms, N / nn, balance.residual * w, norms
+    X, N, y = X / norms, N / nn, balance.residual * w
+    if balance.offset.size:
+        X, N, y = _within_runs(balance.offset * w, balance.runs, X, N, y)
+    return X, N, y, norms
+
+
+def _within_runs(c, runs, *arrays):
+    """The arrays with their part along the column ``c`` removed run by run (least squares on each
+    run's own rows): a constant of each run's own, fitted in every run, the held-out one too, without
+    carrying anything from one run to another."""
+    out = [np.array(a, dtype=float) for a in arrays]
+    for r in np.unique(runs):
+        rows = runs == r
+        cr = c[rows]
+        cc = float(cr @ cr)
+        if cc == 0.0:
+            continue
+        for a in out:
+            a[rows] -= np.multiply.outer(cr, cr @ a[rows]) / cc if a.ndim == 2 else cr * (cr @ a[rows]) / cc
+    return tuple(out)
 
 
 def _design(X, N, support) -> np.ndarray:

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+import pytest
 
 from correlate.discover import reconstruct
 from correlate.discover.regression import MAX_CANCELLATION, cancellation
@@ -52,3 +55,76 @@ def test_gas_state_starts_from_the_measured_pressure(bundled):
     assert abs(rho0 / (p0 / (287.0 * 293.15)) - 1.0) < 1e-3
     assert abs(off.fields["T"][0, 0] - 293.15) < 0.3
     np.testing.assert_allclose(off.fields["rho"], good.fields["rho"], rtol=1e-3)
+
+
+def _synthetic_balance(offsets, rng):
+    """A force balance of three runs: the residual is 2 x term 0 plus a constant of each run's own."""
+    from correlate.discover.balances import Balance
+
+    terms = [t for t in default_library() if t.balance == "force"][:3]
+    k = 60
+    runs = np.repeat(["r1", "r2", "r3"], k)
+    theta = rng.normal(size=(3 * k, 3))
+    one = np.ones(3 * k)
+    residual = 2.0 * theta[:, 0] + np.repeat(offsets, k) * one + 0.01 * rng.normal(size=3 * k)
+    return Balance(
+        "force on plate",
+        "force",
+        "N",
+        runs,
+        np.arange(3 * k) * 1e-3,
+        residual,
+        np.full(3 * k, 0.01),
+        terms,
+        theta,
+        {},
+        np.zeros((3 * k, 0)),
+        [],
+        one,
+    )
+
+
+def test_each_runs_offset_is_fitted_within_the_run():
+    from correlate.discover.regression import fit_balance
+
+    rng = np.random.default_rng(3)
+    bal = _synthetic_balance([5.0, -3.0, 1.0], rng)
+    fit = fit_balance(bal)
+    # the term the residual was built from, with its coefficient, the offsets projected out run by run
+    assert fit.support == [0]
+    assert abs(fit.coefficients[0] - 2.0) < 5 * np.sqrt(fit.covariance[0, 0])
+    assert fit.significant
+    # without the offset column, the constants are left in the residual: the held-out error stays large
+    no_offset = fit_balance(dataclasses.replace(bal, offset=np.zeros(0)))
+    assert no_offset.cv_chi2 > 100 * fit.cv_chi2
+
+
+def test_flow_noise_follows_the_square_root_law():
+    from types import SimpleNamespace
+
+    from correlate.discover.balances import _flow_noise
+
+    # one vent on chamber 0: mdot = k sqrt(dp); its noise through d(mdot)/d(dp) = mdot / (2 dp)
+    n, cp, T, pa, s = 5, 1005.0, 300.0, 1.0e5, 200.0
+    dp = np.array([1e4, 2e4, 4e4, 100.0, 0.0])
+    md = 1e-3 * np.sqrt(dp)
+    K = SimpleNamespace(
+        gas=np.array([cp, 718.0, 287.0, 1.4]),
+        amb=np.array([pa, 293.15, 1.2]),
+        or_a=np.zeros(0, int),
+        or_b=np.zeros(0, int),
+        vt_chamber=np.array([0]),
+    )
+    tr = SimpleNamespace(
+        problem=SimpleNamespace(K=K),
+        t=np.arange(n) * 1e-4,
+        noise={0: s},
+        fields={"p": (pa + dp)[:, None], "T": np.full((n, 1), T), "vt_mdot": md[:, None], "or_mdot": np.zeros((n, 0))},
+    )
+    var = _flow_noise(tr, 0)
+    h = 1.0  # [Pa]: central difference of the square-root law, an independent derivative
+    slope = 1e-3 * (np.sqrt(dp[:3] + h) - np.sqrt(dp[:3] - h)) / (2 * h)
+    np.testing.assert_allclose(np.sqrt(var[:3]), cp * T * slope * s, rtol=1e-6)
+    # below its own noise level the drop is floored at the noise (finite, not the infinite slope at 0)
+    assert np.isfinite(var).all() and var[4] == 0.0
+    assert np.sqrt(var[3]) == pytest.approx(cp * T * md[3] / (2 * s) * s)
