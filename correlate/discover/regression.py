@@ -47,6 +47,8 @@ RIDGE = 1e-6  # STLSQ ridge on the unit-norm columns (collinear terms stay finit
 #: a support whose terms' separate contributions exceed their sum by this factor (in squared norm) is
 #: made of near copies that cancel each other: not a form the data hold
 MAX_CANCELLATION = 2.0
+#: a kept term's coefficient must exceed its jackknife standard error across runs by this factor
+MIN_STABILITY = 2.0
 
 
 def required_gain(null_chi2: float, n_terms: int, n_bumps: int = 0) -> float:
@@ -165,17 +167,46 @@ def _design(X, N, support) -> np.ndarray:
 def _cv_support(X, N, y, runs, support) -> tuple[float, dict]:
     """Held-out chi-square of least squares on ``support`` (and the nuisance columns), each run left
     out in turn."""
+    cv, per, _ = _cv_folds(X, N, y, runs, support)
+    return cv, per
+
+
+def _cv_folds(X, N, y, runs, support) -> tuple[float, dict, np.ndarray]:
+    """:func:`_cv_support` and the coefficients of the support's terms fitted without each run
+    (folds, terms)."""
     A = _design(X, N, support)
-    per = {}
+    q = N.shape[1]
+    per, betas = {}, []
     for r in np.unique(runs):
         held = runs == r
         if A.shape[1]:
             beta, *_ = np.linalg.lstsq(A[~held], y[~held], rcond=None)
             pred = A[held] @ beta
+            betas.append(beta[q:])
         else:
             pred = 0.0
         per[str(r)] = (float(np.sum((y[held] - pred) ** 2)), float(np.sum(y[held] ** 2)))
-    return sum(m for m, _ in per.values()), per
+    return sum(m for m, _ in per.values()), per, np.array(betas).reshape(len(per), len(support))
+
+
+def stable(X, N, y, support, folds: np.ndarray) -> bool:
+    """Every term of ``support`` keeps the sign of its fit on all runs in every fit without one run,
+    and its coefficient is more than :data:`MIN_STABILITY` times its uncertainty from zero (the one
+    reported: the larger of the least-squares one, scaled by the reduced chi-square when above 1, and
+    the jackknife across runs): a term the runs do not agree on, or the noise could give, is not kept."""
+    n = folds.shape[0]
+    if not support or n < 2:
+        return True
+    A = _design(X, N, support)
+    beta, *_ = np.linalg.lstsq(A, y, rcond=None)
+    dof = max(len(y) - A.shape[1], 1)
+    chi2 = float(np.sum((y - A @ beta) ** 2))
+    q = N.shape[1]
+    ls = np.sqrt(np.maximum(np.diag(np.linalg.pinv(A.T @ A))[q:] * max(1.0, chi2 / dof), 0.0))
+    jack = np.sqrt((n - 1) / n * np.sum((folds - folds.mean(axis=0)) ** 2, axis=0))
+    beta = beta[q:]
+    same_sign = np.all(np.sign(folds) == np.sign(beta), axis=0)
+    return bool(np.all(same_sign & (np.abs(beta) > MIN_STABILITY * np.maximum(ls, jack))))
 
 
 def _project_out(N, *arrays):
@@ -245,7 +276,9 @@ def fit_balance(balance: Balance) -> Fit:
     for sup, lam in supports.items():
         if cancellation(X, N, y, sup) > MAX_CANCELLATION:
             continue
-        cv, per = _cv_support(X, N, y, runs, sup)
+        cv, per, folds = _cv_folds(X, N, y, runs, sup)
+        if not stable(X, N, y, sup, folds):
+            continue
         path.append((lam, sup, cv, per))
     lam, sup, cv, per = path[_choose(path)]
     cv_null = path[0][2]

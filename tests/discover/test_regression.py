@@ -128,3 +128,17 @@ def test_flow_noise_follows_the_square_root_law():
     # below its own noise level the drop is floored at the noise (finite, not the infinite slope at 0)
     assert np.isfinite(var).all() and var[4] == 0.0
     assert np.sqrt(var[3]) == pytest.approx(cp * T * md[3] / (2 * s) * s)
+
+
+def test_a_term_the_runs_do_not_need_is_not_kept():
+    from correlate.discover.regression import _cv_folds, stable
+
+    rng = np.random.default_rng(4)
+    runs = np.repeat(["r1", "r2", "r3"], 50)
+    q, _ = np.linalg.qr(rng.normal(size=(150, 3)))
+    X = q[:, :2] * 10.0
+    y = 2.0 * X[:, 0] + 0.5 * q[:, 2]  # the second column is orthogonal to y: its coefficient is exactly 0
+    N = np.zeros((150, 0))
+    for support, expected in (((0,), True), ((0, 1), False)):
+        _, _, folds = _cv_folds(X, N, y, runs, support)
+        assert stable(X, N, y, support, folds) is expected
