@@ -26,8 +26,15 @@
    the excess of the weighted SSE over what the noise explains (``SSE - n``):
 
    ==================  ========================================================
-   ``missing_effect``  it removes at least :data:`EXPLAINED_FULL` of the excess
-   ``partial``         it removes :data:`EXPLAINED_PARTIAL` to EXPLAINED_FULL
+   ``missing_effect``  it removes at least :data:`EXPLAINED_FULL` of the excess and
+                       leaves what the noise explains: chi2/n after it at most
+                       :data:`STRUCTURED_CHI2`, or at least :data:`EXPLAINED_CLEAN`
+                       of the excess removed (what remains is its form difference),
+                       and no measured value pulled beyond :data:`PULL_LIMIT`
+   ``partial``         it removes :data:`EXPLAINED_PARTIAL` to EXPLAINED_FULL, or
+                       more but leaves structure (``leaves_structure``: a second
+                       missing effect, or a library form unlike the physics; the
+                       loop adds it on trial, :meth:`correlate.study.Study.run_loop`)
    ``not_in_library``  it removes less, or nothing is accepted while the misfit
                        stays far above the noise (chi2/n > :data:`STRUCTURED_CHI2`)
                        or measured parameters are pulled far from their
@@ -42,6 +49,8 @@
 
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
 import dataclasses
 import math
 import time
@@ -53,7 +62,7 @@ from scipy import stats
 from ..calibrate.calibration import CalibrationResult, calibrate
 from ..calibrate.candidates import EffectCandidate
 from ..calibrate.failure_map import failure_map
-from ..calibrate.problem import FitProblem
+from ..calibrate.problem import FitProblem, simulate_together
 from ..errors import CorrelateError
 from .score_test import WRONG_SIGN, WRONG_SIGN_BUT_REFIT, Screen, screen
 from .signatures import separation
@@ -69,6 +78,10 @@ EXPLAINED_FULL = 0.5
 EXPLAINED_PARTIAL = 0.2
 #: chi2 per residual above which a misfit nothing explains is "not in the library" rather than noise.
 STRUCTURED_CHI2 = 2.0
+#: Share of the structured misfit a named effect must remove when its refit leaves chi2/n above
+#: STRUCTURED_CHI2: the right effect in a slightly different form leaves a few per cent of a large
+#: misfit (its form difference); a library form that only resembles the physics leaves more.
+EXPLAINED_CLEAN = 0.9
 #: Pull of a measured parameter (|fitted - measured| / uncertainty) that counts as evidence.
 PULL_LIMIT = 3.0
 #: Evaluation budget of a refit: this plus 5 per free parameter (Jacobians not counted).
@@ -196,6 +209,9 @@ class Diagnosis:
     explained_fraction: float | None = None
     misfit: Misfit | None = None
     probes: dict[str, float] = dataclasses.field(default_factory=dict)
+    #: The best candidate removes most of the structured misfit but leaves more than the noise explains
+    #: (a ``partial`` verdict): a second missing effect, or a library form unlike the physics.
+    leaves_structure: bool = False
 
     @property
     def best(self) -> Refit | None:
@@ -215,6 +231,7 @@ class Diagnosis:
             "verdict_kind": self.kind,
             "effects": list(self.effects),
             "explained_fraction": self.explained_fraction,
+            "leaves_structure": self.leaves_structure,
             "misfit": None if self.misfit is None else self.misfit.to_dict(),
             "finite_step_probes": self.probes,
             "explanation": self.explanation,
@@ -229,6 +246,7 @@ class Diagnosis:
                 "explained_full": EXPLAINED_FULL,
                 "explained_partial": EXPLAINED_PARTIAL,
                 "structured_chi2": STRUCTURED_CHI2,
+                "explained_clean": EXPLAINED_CLEAN,
                 "pull_limit": PULL_LIMIT,
             },
         }
@@ -443,9 +461,18 @@ def probe(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandi
     :data:`PROBE_SIZES` simulations per run.  Returns ``(drop [weighted SSE], size)``;
     the drop is negative when every trial makes things worse.
     """
+    ext, sets = _probe_sets(problem, calibration, cand)
+    return _probe_drop(ext, sets, calibration)
+
+
+def _probe_sets(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandidate):
+    """The problem with the candidate (fixed at its off value) and the probe's parameter sets."""
     ext = problem.with_values(calibration.values).with_parameters(cand.off_parameters(free=False))
     base = ext.values()
-    sets = [{**base, **_trial_values(cand, size)} for size in PROBE_SIZES]
+    return ext, [{**base, **_trial_values(cand, size)} for size in PROBE_SIZES]
+
+
+def _probe_drop(ext: FitProblem, sets, calibration: CalibrationResult) -> tuple[float, float]:
     try:
         runs = ext.simulate_many(sets)
     except CorrelateError:
@@ -455,6 +482,16 @@ def probe(problem: FitProblem, calibration: CalibrationResult, cand: EffectCandi
         res = ext.residual_from_runs(r)
         drops.append((float(calibration.cost_after - res @ res), size))
     return max(drops)
+
+
+def _probe_all(problem: FitProblem, calibration: CalibrationResult, cands: Sequence[EffectCandidate]) -> dict:
+    """:func:`probe` of every candidate, their simulations as one parallel batch: {name: (drop, size)}."""
+    requests = [_probe_sets(problem, calibration, c) for c in cands]
+    # into the shared cache, which the probes below read; when a candidate fails, each probe
+    # simulates its own again and reports its own failure
+    with contextlib.suppress(CorrelateError):
+        simulate_together(requests)
+    return {c.name: _probe_drop(ext, sets, calibration) for c, (ext, sets) in zip(cands, requests)}
 
 
 def misfit_of(problem: FitProblem, calibration: CalibrationResult) -> Misfit:
@@ -511,41 +548,26 @@ def diagnose(
     sims0 = problem.n_simulations
     scr = screen(problem, calibration, candidates, progress=lambda d, t, m: progress(d, 2 * len(candidates), m))
     by_name = {c.name: c for c in candidates}
-    probes, sizes = {}, {}
-    for s in scr.scores:
-        if s.error is None and not (s.admissible and s.predicted_drop > 0):
-            probes[s.name], sizes[s.name] = probe(problem, calibration, by_name[s.name])
+    to_probe = [by_name[s.name] for s in scr.scores if s.error is None and not (s.admissible and s.predicted_drop > 0)]
+    probed = _probe_all(problem, calibration, to_probe)
+    probes = {name: d for name, (d, _) in probed.items()}
+    sizes = {name: size for name, (_, size) in probed.items()}
     chosen, promise = _refit_order(scr, probes, refit_top)
     total = len(candidates) + len(chosen) + (1 if cross_check else 0)
     val_before = float(validate(calibration.values)) if validate is not None else None
-    refits: list[Refit] = []
-    best_drop = 0.0
-    for i, name in enumerate(chosen):
-        if i >= 3 and promise[name] < PRUNE * best_drop:
-            continue  # it cannot come near the best refit: its refit would not change the verdict
-        progress(len(candidates) + i, total, f"refitting with {name}")
-        s = scr.score(name)
-        cand = by_name[name]
-        if s.admissible and s.predicted_drop > 0:
-            start = s.step
-        else:  # admitted by the finite-step probe: start at its best trial size
-            trial = _trial_values(cand, sizes.get(name, 1.0))
-            start = {q.name: trial[q.name] - q.off_value for q in cand.parameters}
-        refits.append(
-            refit(
-                problem,
-                calibration,
-                by_name[name],
-                start,
-                s.p_value,
-                n_eff=calibration.n_eff,
-                max_nfev=max_nfev,
-                validate=validate,
-                validation_before=val_before,
-            )
-        )
-        if refits[-1].error is None and math.isfinite(refits[-1].sse_after):
-            best_drop = max(best_drop, refits[-1].sse_before - refits[-1].sse_after)
+    refits = _refit_all(
+        problem,
+        calibration,
+        scr,
+        by_name,
+        chosen,
+        promise,
+        sizes,
+        max_nfev=max_nfev,
+        validate=validate,
+        validation_before=val_before,
+        progress=lambda i, name: progress(len(candidates) + i, total, f"refitting with {name}"),
+    )
     refits.sort(
         key=lambda r: (r.error is None, -r.sse_after if math.isfinite(r.sse_after) else -math.inf), reverse=True
     )
@@ -567,7 +589,48 @@ def diagnose(
         explained_fraction=verdict["explained"],
         misfit=misfit,
         probes=probes,
+        leaves_structure=bool(verdict.get("leaves_structure", False)),
     )
+
+
+#: The refits that always run (the best candidates by promise): they run in parallel threads.
+ALWAYS_REFIT = 3
+
+
+def _refit_all(problem, calibration, scr, by_name, chosen, promise, sizes, *, progress, **refit_kw) -> list[Refit]:
+    """Refit the chosen candidates, best first: the first :data:`ALWAYS_REFIT` at once in
+    parallel threads (their simulations release the GIL), the others one by one unless
+    their promise cannot come near the best refit's drop (:data:`PRUNE`)."""
+
+    def one(name: str) -> Refit:
+        s = scr.score(name)
+        cand = by_name[name]
+        if s.admissible and s.predicted_drop > 0:
+            start = s.step
+        else:  # admitted by the finite-step probe: start at its best trial size
+            trial = _trial_values(cand, sizes.get(name, 1.0))
+            start = {q.name: trial[q.name] - q.off_value for q in cand.parameters}
+        return refit(problem, calibration, cand, start, s.p_value, n_eff=calibration.n_eff, **refit_kw)
+
+    def drop(r: Refit) -> float:
+        return r.sse_before - r.sse_after if r.error is None and math.isfinite(r.sse_after) else 0.0
+
+    first = chosen[:ALWAYS_REFIT]
+    for i, name in enumerate(first):
+        progress(i, name)
+    if len(first) > 1:
+        with concurrent.futures.ThreadPoolExecutor(max_workers=len(first)) as pool:
+            refits = list(pool.map(one, first))
+    else:
+        refits = [one(name) for name in first]
+    best_drop = max([0.0] + [drop(r) for r in refits])
+    for i, name in enumerate(chosen[ALWAYS_REFIT:], start=ALWAYS_REFIT):
+        if promise[name] < PRUNE * best_drop:
+            continue  # it cannot come near the best refit: its refit would not change the verdict
+        progress(i, name)
+        refits.append(one(name))
+        best_drop = max(best_drop, drop(refits[-1]))
+    return refits
 
 
 def _refit_order(scr: Screen, probes: dict[str, float], refit_top: int | None) -> tuple[list[str], dict[str, float]]:
@@ -622,7 +685,17 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
             "text": f"missing effect: {' or '.join(names)} (they look alike at this noise level)",
             "explanation": why + f" To separate them: {seps}." + refit_text + released,
         }
-    if win.kind == "instrument" and explained >= EXPLAINED_FULL:
+    chi2_after = win.sse_after / misfit.n if misfit.n else math.nan
+    still_pulled = _still_pulled(misfit, win)
+    noise_left = _leaves_noise(chi2_after, explained)
+    leaves = explained >= EXPLAINED_FULL and (not noise_left or bool(still_pulled))
+    if leaves:
+        kind = "partial"
+        text = f"partly explained: {win.name} removes {100 * explained:.0f} % of the structured misfit and leaves "
+        text += f"chi2/n = {chi2_after:.2f}" + (
+            f", {len(still_pulled)} measured value(s) pulled" if still_pulled else ""
+        )
+    elif win.kind == "instrument" and explained >= EXPLAINED_FULL:
         kind, text = "instrument", f"an instrument effect, not the physics: {win.name}"
     elif explained >= EXPLAINED_FULL:
         kind, text = "missing_effect", f"missing effect: {win.name}"
@@ -631,7 +704,17 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
     else:
         return _not_in_library(misfit, win, explained)
     explanation = why + refit_text + released
-    if kind == "partial":
+    if leaves:
+        left = f"chi2/n = {chi2_after:.2f}"
+        if not noise_left:
+            left += f" > {STRUCTURED_CHI2:g} with less than {100 * EXPLAINED_CLEAN:.0f} % of the misfit removed"
+        left += "".join(f"; {k} still {v:+.1f} sigma from its measurement" for k, v in still_pulled.items())
+        explanation += (
+            f" It leaves more structured misfit than the noise and the measurements explain ({left}): "
+            + _where_text(win)
+            + ". Either a second effect is missing as well, or the physics is not this library form."
+        )
+    elif kind == "partial":
         explanation += " The rest is not explained by it: " + _where_text(win) + "."
     if also:
         explanation += " Given it, " + ", ".join(also) + " still looks significant and may also be missing."
@@ -644,7 +727,33 @@ def _verdict(problem, calibration, scr, refits, by_name, misfit, cross_check, pr
         "explained": explained,
         "text": text,
         "explanation": explanation,
+        "leaves_structure": leaves,
     }
+
+
+def _leaves_noise(chi2_after: float, explained: float) -> bool:
+    """Whether a refit leaves only what the noise and the instrument models explain.
+
+    Either chi2/n after it is at most :data:`STRUCTURED_CHI2`, or it removed at least
+    :data:`EXPLAINED_CLEAN` of the structured misfit: what is left of a large misfit is then the
+    form difference between the library term and the physics of the test, which no further
+    effect should absorb.
+    """
+    return chi2_after <= STRUCTURED_CHI2 or explained >= EXPLAINED_CLEAN
+
+
+def _still_pulled(misfit: Misfit, win: Refit) -> dict[str, float]:
+    """Measured values the refit leaves beyond :data:`PULL_LIMIT`, unless it released the pulls.
+
+    Released: the sum of the squared pulls fell by at least :data:`EXPLAINED_CLEAN`, as a large
+    misfit falls with the right effect; what is left is then its form difference.  A library form
+    that only resembles the physics leaves them or pulls harder (issue 11: 4-20 sigma after every
+    wrong name of the blind benchmark).
+    """
+    left = {k: v for k, v in win.pulls.items() if abs(v) > PULL_LIMIT}
+    before = sum(v * v for v in misfit.pulls.values())
+    after = sum(v * v for v in win.pulls.values())
+    return {} if left and after <= (1 - EXPLAINED_CLEAN) * before else left
 
 
 def _ties(scr: Screen, win: Refit, accepted: list[Refit], n_eff: float) -> list[str]:
