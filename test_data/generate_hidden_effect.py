@@ -22,7 +22,9 @@ humans; no workbench code reads that file, and the manifests do not carry the
 
 Test set-up (``plate_drop.toml``, copied into each campaign folder): a 25 kg
 rigid plate guided along z falls onto a pre-inflated spherical air bag
-(r = 0.30 m) on a rigid floor with one open vent.  Four runs: two impact
+(r = 0.30 m) on a rigid floor with one vent, sealed until contact (its tape
+bursts at contact, so the pre-trigger record holds the inflation state: the
+configuration says so with open_time = 0, ramp = 0).  Four runs: two impact
 velocities (nominal 4.0 and 6.0 m/s) x two inflation pressures (nominal 10
 and 20 kPa gauge).  The "real" test differs from the nominal set-up the way a
 real one does: the vent discharge coefficient is 0.60 (nominal 0.65) and the

@@ -96,6 +96,7 @@ def test_every_library_effect_that_can_act_in_the_rig_maps_to_a_truth_or_is_decl
     from bench.blind.truth.effects import LIBRARY_NAME
     from correlate.calibrate.simulator import effect_candidates
     from correlate.sim import Model, load_config
+    from correlate.sim.model import BUILTIN_ORDER
 
     sys.path.insert(0, str(REPO))
     try:
@@ -109,6 +110,8 @@ def test_every_library_effect_that_can_act_in_the_rig_maps_to_a_truth_or_is_decl
             can_act |= {c.name for c in effect_candidates(Model.named("core"), configurations=[config])}
     finally:
         sys.path.remove(str(REPO))
+    # the library's own effects: a user's or a discovered effect registered by another test is not the library
+    can_act &= {cls.name for cls in BUILTIN_ORDER}
     mapped = {v for v in LIBRARY_NAME.values() if v} | set(NOT_A_TRUTH)
     assert can_act - mapped == set()
     assert "wall_patch" not in can_act  # a bag inflated before contact has no unfolding front
