@@ -106,6 +106,32 @@ def condition_defaults(config: Mapping[str, Any]) -> dict[str, float | None]:
     return out
 
 
+#: Time-zero methods the builder offers (the reduction's ``time_zero``, docs/formats.md).
+TIME_ZERO_CHOICES = ("none", "threshold")
+
+
+def default_time_zero(record_starts: Sequence[float]) -> str:
+    """The time-zero method a campaign built from these files starts with.
+
+    Parameters
+    ----------
+    record_starts : sequence of float
+        Time [s] of the first sample of each file's record, on the file's own time axis.
+
+    Returns
+    -------
+    str
+        ``"none"`` when every record starts before 0: the recorder was triggered (by a contact
+        switch or a level) and its file already puts t = 0 at the trigger, with the pre-trigger at
+        negative times; detecting contact again from the accelerometer would move t = 0 by the
+        detector's jitter (a fraction of a millisecond, different in the test and in the noiseless
+        model), which a correlation then reads as a misfit.  ``"threshold"`` otherwise (records
+        that start at the trigger or at an arbitrary time: contact is found in the data).
+    """
+    starts = [float(t) for t in record_starts]
+    return "none" if starts and all(t < 0 for t in starts) else "threshold"
+
+
 @dataclasses.dataclass
 class RunDraft:
     """One run of the campaign being built.

@@ -119,4 +119,15 @@ def test_build_page_from_a_server_folder(app, tmp_path):
     assert camp.manifest.model.free and camp.manifest.model.base == "core"
     assert camp.run_spec("drop01").overrides["config.impact.speed"] == 4.0
     assert camp.run_spec("drop04").role == "validate"
+    # the bundled files carry a 20 ms pre-trigger at negative times: their t = 0 is the trigger
+    assert camp.manifest.reduction == {"time_zero": "none"}
     assert len(app.get("download_button")) == 1
+
+
+def test_time_zero_default_follows_the_records():
+    # a record with its pre-trigger at negative times was put on the trigger by the recorder
+    assert builder.default_time_zero([-0.02, -0.03]) == "none"
+    # one record starting at 0 (or later): contact is found in the data
+    assert builder.default_time_zero([-0.02, 0.0]) == "threshold"
+    assert builder.default_time_zero([0.5]) == "threshold"
+    assert builder.default_time_zero([]) == "threshold"

@@ -99,11 +99,13 @@ for p in data:
 st.subheader("Channels")
 maps: dict[str, dict[str, str]] = {}
 found: list[str] = []
+record_starts: list[float] = []
 for p in data:
     with ui.user_errors(f"Reading {p.name}"):
         from correlate.io import read
 
         run = read(p)
+        record_starts += [float(ch.time[0]) for ch in run if ch.n > 0]
         taken: list[str] = []
         mapping = []
         for ch in run:
@@ -125,6 +127,15 @@ fit_channels = st.multiselect(
     found,
     default=[c for c in found if c.startswith(("accel_", "P"))],
     key="build_channels",
+)
+time_zero_default = builder.default_time_zero(record_starts)
+time_zero = st.selectbox(
+    "time zero",
+    builder.TIME_ZERO_CHOICES,
+    index=builder.TIME_ZERO_CHOICES.index(time_zero_default),
+    key="build_time_zero",
+    help="none: the files' t = 0 is the trigger (records with a pre-trigger at negative times); "
+    "threshold: contact is found from the accelerometer's rise",
 )
 name = st.text_input("campaign name", value=folder.name, key="build_name")
 
@@ -153,7 +164,13 @@ def _draft() -> builder.CampaignDraft:
             )
         )
     return builder.CampaignDraft(
-        name=name, configuration=config, runs=runs, keys=keys, free=free, channels=fit_channels
+        name=name,
+        configuration=config,
+        runs=runs,
+        keys=keys,
+        free=free,
+        channels=fit_channels,
+        reduction={"time_zero": time_zero},
     )
 
 
