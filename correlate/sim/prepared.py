@@ -18,8 +18,7 @@ assembling the kernel arrays and loading the compiled kernel.  Each
 
 ``sim.run_many(list_of_overrides)`` runs independent variants in parallel
 threads: the integrator is compiled with ``nogil=True``, so the variants'
-step loops run on all cores while Python builds the next variants and the
-channels of those done.
+step loops run on all cores while Python builds the channels of those done.
 
 Results are the same as :func:`correlate.sim.simulate` with the same
 overrides, bit for bit (tested).
@@ -162,11 +161,10 @@ class PreparedSimulator:
     ) -> list[Run]:
         """Simulate independent variants in parallel threads; the Runs in the order of the overrides.
 
-        The variants are built (and their overrides checked) in the calling thread, one after the
-        other, while the worker threads integrate those already built: building is Python, the
-        step loop runs without the GIL, so the two overlap.  A bad override raises its error (the
-        variants already started are abandoned, no Run is returned); otherwise the first variant
-        whose integration fails raises its error.
+        Every variant is built (and its overrides checked) in the calling thread before any is
+        integrated, so a bad override raises before any work is done; the worker threads then
+        integrate the variants (the step loop runs without the GIL) and build their channels.
+        The first variant whose integration fails raises its error.
 
         Parameters
         ----------
@@ -187,23 +185,17 @@ class PreparedSimulator:
                 prob, parameters=self.all_overrides(overrides), run_id=run_id, t_end=t_end, sample_rate=sample_rate
             )
 
+        problems = [self.problem_for(o) for o in items]  # every override checked before any run
         if n <= 1 or len(items) == 1:
-            problems = [self.problem_for(o) for o in items]  # every override checked before any run
             return [one(p, o) for p, o in zip(problems, items)]
+        # every variant its own kernel-data structure: variants share the arrays, and the
+        # reference count of one shared structure, hit by both cores at once, serialises them
+        problems = [dataclasses.replace(p, Kr=make_kernel_data(*p.K)) for p in problems]
+        # Built before any is integrated: a calling thread building variants holds the GIL
+        # while a worker that has finished its step loop waits for it (up to the interpreter's
+        # switch interval, 5 ms, longer than an AFRL run), which serialised the batch.
         with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
-            futures = []
-            try:
-                for o in items:
-                    prob = self.problem_for(o)
-                    # every variant its own kernel-data structure: variants share the arrays, and the
-                    # reference count of one shared structure, hit by both cores at once, serialises them
-                    prob = dataclasses.replace(prob, Kr=make_kernel_data(*prob.K))
-                    futures.append(pool.submit(one, prob, o))
-            except BaseException:
-                for fut in futures:
-                    fut.cancel()
-                raise
-            return [fut.result() for fut in futures]
+            return list(pool.map(one, problems, items))
 
 
 def _cpu_count() -> int:
