@@ -23,11 +23,20 @@ from numba import njit
 
 from .borrowed import borrowed
 from .kernel import (
+    BODY_Q,
     BODY_V,
+    BODY_W,
     EV_HAD,
+    EV_HLU,
     EV_IN,
+    EV_JAGE,
+    EV_MODE,
     EV_NFEV,
+    EV_NJAC,
+    EV_NONSTIFF,
     EV_NREJ,
+    EV_NSTIFFSTEPS,
+    EV_STIFF,
     EV_TC,
     EV_TS,
     EV_TSTOP,
@@ -49,6 +58,10 @@ TEMPLATE_FUNCTIONS = (
     "_locate",
     "_first_evaluation",
     "_dp_stages",
+    "_jacobian",
+    "_w_step",
+    "_dp_attempt",
+    "_w_attempt",
     "_step_events",
     "_record_samples",
     "_steps",
@@ -70,6 +83,179 @@ _E4 = 71.0 / 1920.0
 _E5 = -17253.0 / 339200.0
 _E6 = 22.0 / 525.0
 _E7 = -1.0 / 40.0
+
+
+# Rosenbrock-W method ROS34PW2 (Rang and Angermann, BIT 45 (2005) 761-787): 4 stages, order 3 for
+# any matrix W in place of the Jacobian (so the Jacobian is reused over many steps), embedded order
+# 2, stiffly accurate, L-stable.  Its tableau (alpha, Gamma, b, b_hat) is written below in the
+# transformed variables U_i = sum_j Gamma_ij k_j, which need no product with the Jacobian:
+#   (I / (h gamma) - J) U_i = f(t + c_i h, y + sum_j a_ij U_j) + sum_j (c_ij / h) U_j + h g_i f_t
+#   y1 = y + sum_i m_i U_i,   error = sum_i e_i U_i
+# with a = alpha Gamma^-1, c = diag(1/gamma) - Gamma^-1, m = b Gamma^-1, e = (b - b_hat) Gamma^-1.
+def _ros34pw2():
+    g = 0.435866521508459
+    alpha = np.array(
+        [
+            [0.0, 0.0, 0.0, 0.0],
+            [0.87173304301691801, 0.0, 0.0, 0.0],
+            [0.84457060015369423, -0.11299064236484185, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+        ]
+    )
+    gam = np.array(
+        [
+            [g, 0.0, 0.0, 0.0],
+            [-0.87173304301691801, g, 0.0, 0.0],
+            [-0.90338057013044082, 0.054180672388095326, g, 0.0],
+            [0.24212380706095346, -1.2232505839045147, 0.54526025533510214, g],
+        ]
+    )
+    b = np.array([0.24212380706095346, -1.2232505839045147, 1.5452602553351020, g])
+    bhat = np.array([0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295])
+    gi = np.linalg.inv(gam)
+    a = alpha @ gi
+    c = np.diag(1.0 / np.diag(gam)) - gi
+    return g, a, c, b @ gi, (b - bhat) @ gi, alpha.sum(axis=1), gam.sum(axis=1)
+
+
+_RG, _RA, _RC, _RM, _RE, _RT, _RGS = _ros34pw2()
+_RA21 = float(_RA[1, 0])
+_RA31, _RA32 = float(_RA[2, 0]), float(_RA[2, 1])
+_RA41, _RA42, _RA43 = float(_RA[3, 0]), float(_RA[3, 1]), float(_RA[3, 2])
+_RC21 = float(_RC[1, 0])
+_RC31, _RC32 = float(_RC[2, 0]), float(_RC[2, 1])
+_RC41, _RC42, _RC43 = float(_RC[3, 0]), float(_RC[3, 1]), float(_RC[3, 2])
+_RM1, _RM2, _RM3, _RM4 = (float(x) for x in _RM)
+_RE1, _RE2, _RE3, _RE4 = (float(x) for x in _RE)
+_RT2, _RT3, _RT4 = float(_RT[1]), float(_RT[2]), float(_RT[3])
+_RG1, _RG2, _RG3, _RG4 = (float(x) for x in _RGS)
+_RG = float(_RG)
+del _RA, _RC, _RM, _RE, _RT, _RGS
+
+# stiffness switch.  Hairer's DOPRI5 test estimates h |lambda| from the last two stages of each
+# accepted Dormand-Prince step; after _STIFF_N steps above _STIFF_HL (before _NONSTIFF_N steps that
+# are not) the Jacobian is evaluated and its spectral radius rho estimated: the Rosenbrock-W method
+# takes over while h rho >= _BACK_HL.  Dormand-Prince is stable to h rho of about 3.3 on the negative
+# real axis, but its error estimate grows with h rho well before: in the equalisation of chambers
+# it settles at h rho = 1.5-2.7 (measured), its steps limited by the stiff mode, not the solution.
+# Problems with more than _STIFF_MAX_STATES changing states stay with Dormand-Prince: a
+# forward-difference Jacobian costs one right-hand side per state (the 30-DOF Pathfinder model,
+# 73 of them, took more evaluations with the switch than without).
+_STIFF_HL = 1.0
+_STIFF_N = 15
+_NONSTIFF_N = 6
+_BACK_HL = 1.0
+_STIFF_MAX_STATES = 48
+_JAC_AGE = 20  # accepted Rosenbrock-W steps before the Jacobian is evaluated again
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _active_states(K, act):
+    """Indices of the states whose derivative is not identically zero (fixed bodies, the attitude of
+    bodies on an axis are not); returns their number (the first entries of ``act``)."""
+    n = act.shape[0]
+    na = 0
+    nb = K.b_mass.shape[0]
+    for i in range(n):
+        b = i // NB_STATE
+        if b < nb:
+            mode = K.b_mode[b]
+            k = i - NB_STATE * b
+            if mode == 1 or (mode == 2 and (BODY_Q <= k < BODY_V or k >= BODY_W)):
+                continue
+        act[na] = i
+        na += 1
+    return na
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _lu(a, piv, na):
+    """LU factorisation with partial pivoting of ``a[:na, :na]`` in place; False if singular."""
+    for k in range(na):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, na):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                p = i
+        piv[k] = p
+        if big == 0.0:
+            return False
+        if p != k:
+            for j in range(na):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, na):
+            lik = a[i, k] * inv
+            a[i, k] = lik
+            if lik != 0.0:
+                for j in range(k + 1, na):
+                    a[i, j] -= lik * a[k, j]
+    return True
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _lu_solve(a, piv, x, na):
+    """Solve with the factors of :func:`_lu`, ``x[:na]`` in place."""
+    for k in range(na):
+        p = piv[k]
+        if p != k:
+            tmp = x[k]
+            x[k] = x[p]
+            x[p] = tmp
+    for i in range(na):
+        s = x[i]
+        for j in range(i):
+            s -= a[i, j] * x[j]
+        x[i] = s
+    for i in range(na - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, na):
+            s -= a[i, j] * x[j]
+        x[i] = s / a[i, i]
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _spectral_radius(jac, na, sc, v, w):
+    """Power-iteration estimate of the spectral radius of ``jac[:na, :na]`` (scaled by ``sc``)."""
+    for i in range(na):
+        v[i] = math.cos(1.7 * i + 0.3)  # not ones: conserved totals (mass, energy) make that a null direction
+    rho = 0.0
+    for _ in range(20):
+        nv = 0.0
+        nw = 0.0
+        for i in range(na):
+            s = 0.0
+            for j in range(na):
+                s += jac[i, j] * sc[j] * v[j]
+            w[i] = s / sc[i]
+            nv += v[i] * v[i]
+            nw += w[i] * w[i]
+        if nw == 0.0 or nv == 0.0:
+            return 0.0
+        rho = math.sqrt(nw / nv)
+        nw = math.sqrt(nw)
+        for i in range(na):
+            v[i] = w[i] / nw
+    return rho
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _stiffness(h, y1, ysti, k6, k7, atol, rtol, n):
+    """Hairer's estimate h |lambda| of a Dormand-Prince step: stages 6 and 7 share the time t + h."""
+    num = 0.0
+    den = 0.0
+    for i in range(n):
+        sc = atol[i] + rtol * abs(y1[i])
+        df = (k7[i] - k6[i]) / sc
+        dy = (y1[i] - ysti[i]) / sc
+        num += df * df
+        den += dy * dy
+    if den <= 0.0:
+        return 0.0
+    return h * math.sqrt(num / den)
 
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -236,12 +422,194 @@ def _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, row, ts_out, obs
 
 
 @njit(cache=_CACHE, error_model="numpy")
+def _jacobian(t, y, f, K, S, P, jac, act, na, atol, rtol, yt, ft, dfdt):
+    """Forward-difference Jacobian of the active states (``jac[:na, :na]``) and ``dfdt``, at (t, y) with f = y'."""
+    n = y.shape[0]
+    for i in range(n):
+        yt[i] = y[i]
+    for jj in range(na):
+        j = act[jj]
+        yt[j] = y[j] + 1.4901161193847656e-08 * max(abs(y[j]), atol[j] / rtol)
+        d = yt[j] - y[j]  # the increment as represented
+        rhs(t, yt, ft, K, S, P)
+        for ii in range(na):
+            jac[ii, jj] = (ft[act[ii]] - f[act[ii]]) / d
+        yt[j] = y[j]
+    dt = 1.4901161193847656e-08 * max(abs(t), 1e-3)
+    rhs(t + dt, yt, ft, K, S, P)
+    for i in range(n):
+        dfdt[i] = (ft[i] - f[i]) / dt
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _w_solve(u, lu, piv, act, na, hg, rb):
+    """One stage's solve: ``u`` holds the stage's right-hand side on entry, the stage value on exit.
+
+    The rows of states that never change are zero in the Jacobian: their value is h gamma times
+    the right-hand side (zero); the others solve the factored ``I / (h gamma) - J`` of :func:`_lu`."""
+    for ii in range(na):
+        rb[ii] = u[act[ii]]
+    _lu_solve(lu, piv, rb, na)
+    for i in range(u.shape[0]):
+        u[i] *= hg
+    for ii in range(na):
+        u[act[ii]] = rb[ii]
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _w_step(t, h, y, f, K, S, P, lu, piv, act, na, dfdt, u1, u2, u3, u4, ytmp, rb, y1, k7):
+    """One ROS34PW2 step from (t, y) with f = y'(t); y1 the solution, k7 = y'(t + h, y1) (as the FSAL stage)."""
+    n = y.shape[0]
+    hg = h * _RG
+    for i in range(n):
+        u1[i] = f[i] + h * _RG1 * dfdt[i]
+    _w_solve(u1, lu, piv, act, na, hg, rb)
+    for i in range(n):
+        ytmp[i] = y[i] + _RA21 * u1[i]
+    rhs(t + _RT2 * h, ytmp, u2, K, S, P)
+    for i in range(n):
+        u2[i] += _RC21 / h * u1[i] + h * _RG2 * dfdt[i]
+    _w_solve(u2, lu, piv, act, na, hg, rb)
+    for i in range(n):
+        ytmp[i] = y[i] + _RA31 * u1[i] + _RA32 * u2[i]
+    rhs(t + _RT3 * h, ytmp, u3, K, S, P)
+    for i in range(n):
+        u3[i] += (_RC31 * u1[i] + _RC32 * u2[i]) / h + h * _RG3 * dfdt[i]
+    _w_solve(u3, lu, piv, act, na, hg, rb)
+    for i in range(n):
+        ytmp[i] = y[i] + _RA41 * u1[i] + _RA42 * u2[i] + _RA43 * u3[i]
+    rhs(t + _RT4 * h, ytmp, u4, K, S, P)
+    for i in range(n):
+        u4[i] += (_RC41 * u1[i] + _RC42 * u2[i] + _RC43 * u3[i]) / h + h * _RG4 * dfdt[i]
+    _w_solve(u4, lu, piv, act, na, hg, rb)
+    for i in range(n):
+        y1[i] = y[i] + _RM1 * u1[i] + _RM2 * u2[i] + _RM3 * u3[i] + _RM4 * u4[i]
+    rhs(t + h, y1, k7, K, S, P)
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _w_error(y, y1, k7, u1, u2, u3, u4, rtol, atol):
+    """(max-norm of the scaled error estimate of a ROS34PW2 step, whether the new state is finite)."""
+    err = 0.0
+    for i in range(y.shape[0]):
+        if not (math.isfinite(y1[i]) and math.isfinite(k7[i])):
+            return err, False
+        e = _RE1 * u1[i] + _RE2 * u2[i] + _RE3 * u3[i] + _RE4 * u4[i]
+        r = abs(e) / (atol[i] + rtol * max(abs(y[i]), abs(y1[i])))
+        if r > err:
+            err = r
+    return err, True
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _w_matrix(lu, jac, na, h):
+    """``I / (h gamma) - J`` of the active states (factored by :func:`_lu` afterwards)."""
+    d = 1.0 / (h * _RG)
+    for i in range(na):
+        for j in range(na):
+            lu[i, j] = -jac[i, j]
+        lu[i, i] += d
+
+
+@njit(cache=_CACHE, error_model="numpy")
 def _next_step(h, err):
     """Step size after an accepted step with error norm ``err`` (growth at most 5x)."""
     fac = 0.9 * err ** (-0.2) if err > 0.0 else 5.0
     if fac > 5.0:
         fac = 5.0
     return h * fac
+
+
+_RETRY = 98  # internal status: step rejected, try again with the new h
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _dp_attempt(t, h, hmin, y, f, K, S, P, k2, k3, k4, k5, k6, k7, y1, ytmp, rtol, atol, ev):
+    """One Dormand-Prince step attempt: (_GO, h, next h) if accepted, (_RETRY, new h, 0) or (status, h, 0)."""
+    S.flag[0] = 0
+    _dp_stages(t, h, y, f, K, S, P, k2, k3, k4, k5, k6, k7, y1, ytmp)
+    ev[EV_NFEV] += 6.0
+    err, finite = _error_norm(h, y, y1, f, k3, k4, k5, k6, k7, rtol, atol)
+    if S.flag[0] == 2:
+        return ST_CONTACTS, h, 0.0
+    if (not finite) or S.flag[0] != 0:
+        h *= 0.25
+        ev[EV_NREJ] += 1.0
+        if h < hmin:
+            return ST_NAN if not finite else ST_VOLUME, h, 0.0
+        return _RETRY, h, 0.0
+    if err > 1.0:
+        fac = 0.9 * err ** (-0.2)
+        if fac < 0.2:
+            fac = 0.2
+        ev[EV_NREJ] += 1.0
+        return _RETRY, h * fac, 0.0
+    # accepted: Hairer's stiffness test (stages 6 and 7 are both at t + h)
+    if ev[EV_NONSTIFF] < 0.0:
+        pass  # too many states for the Rosenbrock-W method (see _STIFF_MAX_STATES)
+    elif _stiffness(h, y1, ytmp, k6, k7, atol, rtol, y.shape[0]) > _STIFF_HL:
+        ev[EV_NONSTIFF] = 0.0
+        ev[EV_STIFF] += 1.0
+        if ev[EV_STIFF] >= _STIFF_N:
+            ev[EV_MODE] = 1.0
+            ev[EV_STIFF] = 0.0
+            ev[EV_JAGE] = -1.0
+    else:
+        ev[EV_NONSTIFF] += 1.0
+        if ev[EV_NONSTIFF] >= _NONSTIFF_N:
+            ev[EV_STIFF] = 0.0
+    return _GO, h, _next_step(h, err)
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _w_attempt(
+    t, h, hmin, y, f, K, S, P, u1, u2, u3, u4, k7, y1, ytmp, yt, ft, dfdt, rb, sc, jac, lu, act, piv, na, rtol, atol, ev
+):
+    """One Rosenbrock-W step attempt, as :func:`_dp_attempt`; evaluates the Jacobian when due."""
+    if ev[EV_JAGE] < 0.0:
+        _jacobian(t, y, f, K, S, P, jac, act, na, atol, rtol, yt, ft, dfdt)
+        ev[EV_NFEV] += na + 1.0
+        ev[EV_NJAC] += 1.0
+        ev[EV_JAGE] = 0.0
+        ev[EV_HLU] = -1.0
+        for ii in range(na):
+            sc[ii] = atol[act[ii]] + rtol * abs(y[act[ii]])
+        if h * _spectral_radius(jac, na, sc, yt, ft) < _BACK_HL:
+            ev[EV_MODE] = 0.0  # not stiff at this step size: Dormand-Prince again
+            ev[EV_STIFF] = 0.0
+            ev[EV_NONSTIFF] = 0.0
+            return _RETRY, h, 0.0
+    if h != ev[EV_HLU]:
+        _w_matrix(lu, jac, na, h)
+        ev[EV_HLU] = h
+        if not _lu(lu, piv, na):
+            ev[EV_HLU] = -1.0
+            ev[EV_NREJ] += 1.0
+            h *= 0.25
+            return (ST_HMIN if h < hmin else _RETRY), h, 0.0
+    S.flag[0] = 0
+    _w_step(t, h, y, f, K, S, P, lu, piv, act, na, dfdt, u1, u2, u3, u4, ytmp, rb, y1, k7)
+    ev[EV_NFEV] += 4.0
+    err, finite = _w_error(y, y1, k7, u1, u2, u3, u4, rtol, atol)
+    if S.flag[0] == 2:
+        return ST_CONTACTS, h, 0.0
+    if (not finite) or S.flag[0] != 0 or err > 1.0:
+        ev[EV_NREJ] += 1.0
+        if ev[EV_JAGE] > 0.0 and not (err <= 5.0):
+            ev[EV_JAGE] = -1.0  # a large error with an old Jacobian: the Jacobian may be what failed
+        if (not finite) or S.flag[0] != 0:
+            h *= 0.25
+            if h < hmin:
+                return ST_NAN if not finite else ST_VOLUME, h, 0.0
+            return _RETRY, h, 0.0
+        h *= max(0.2, 0.9 * err ** (-1.0 / 3.0))
+        return (ST_HMIN if h < hmin else _RETRY), h, 0.0
+    ev[EV_NSTIFFSTEPS] += 1.0
+    ev[EV_JAGE] += 1.0
+    if ev[EV_JAGE] >= _JAC_AGE:
+        ev[EV_JAGE] = -1.0
+    fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
+    return _GO, h, (h if 1.0 <= fac <= 1.2 else h * fac)  # a small change keeps the factored matrix
 
 
 @njit(cache=_CACHE, nogil=True, error_model="numpy")  # run_many: variants integrate in parallel threads
@@ -277,9 +645,11 @@ def integrate(
     :func:`_steps` works on borrowed views of them, which numba does not reference-count.
     """
     n = y.shape[0]
-    work = np.empty((10, n))  # k2 .. k7, yt, ft, y1, ytmp
+    work = np.empty((13, n))  # k2 .. k7, yt, ft, y1, ytmp; Rosenbrock-W: dfdt, solve buffer, scales
     row = np.empty(obs.shape[1])
     pprev = np.empty(K.ch_V0.shape[0])
+    mats = np.empty((2, n, n))  # Jacobian, factored iteration matrix (Rosenbrock-W)
+    iwork = np.empty((2, n), dtype=np.int64)  # active states, pivots
     return _steps(
         borrowed(y),
         borrowed(f),
@@ -306,6 +676,8 @@ def integrate(
         work,
         row,
         pprev,
+        mats,
+        iwork,
     )
 
 
@@ -343,8 +715,16 @@ def _steps(
     work_owner,
     row_owner,
     pprev_owner,
+    mats_owner,
+    iwork_owner,
 ):
-    """The step loop of :func:`integrate` (which owns the work arrays while this runs)."""
+    """The step loop of :func:`integrate` (which owns the work arrays while this runs).
+
+    Dormand-Prince steps while the problem is not stiff; after _STIFF_N steps at its stability
+    limit (Hairer's test), ROS34PW2 steps with a Jacobian reused over up to _JAC_AGE steps, until
+    that method's step times the Jacobian's spectral radius is small again.  Both give the state
+    and derivative at the step's end, so events and samples (Hermite dense output) are the same code.
+    """
     n = y.shape[0]
     work = borrowed(work_owner)
     k2 = borrowed(work[0])
@@ -357,8 +737,19 @@ def _steps(
     ft = borrowed(work[7])
     y1 = borrowed(work[8])
     ytmp = borrowed(work[9])
+    dfdt = borrowed(work[10])
+    rb = borrowed(work[11])
+    sc = borrowed(work[12])
     row = borrowed(row_owner)
     pprev = borrowed(pprev_owner)
+    jac = borrowed(mats_owner[0])
+    lu = borrowed(mats_owner[1])
+    act = borrowed(iwork_owner[0])
+    piv = borrowed(iwork_owner[1])
+    na = _active_states(K, act)
+    if na > _STIFF_MAX_STATES:
+        ev[EV_NONSTIFF] = -1.0  # never switches
+    ev[EV_JAGE] = -1.0  # the Jacobian is evaluated on entering the stiff method (and on a resumed call)
     nsteps = 0
     hmin = 1e-14 * max(1.0, abs(t_end))
     if ev[EV_NFEV] == 0.0:
@@ -381,25 +772,17 @@ def _steps(
             h = tstop - t
         if h < hmin:
             return ST_HMIN, t, h, iout, nsteps
-        S.flag[0] = 0
-        _dp_stages(t, h, y, f, K, S, P, k2, k3, k4, k5, k6, k7, y1, ytmp)
-        ev[EV_NFEV] += 6.0
-        err, finite = _error_norm(h, y, y1, f, k3, k4, k5, k6, k7, rtol, atol)
-        if S.flag[0] == 2:
-            return ST_CONTACTS, t, h, iout, nsteps
-        if (not finite) or S.flag[0] != 0:
-            h *= 0.25
-            ev[EV_NREJ] += 1.0
-            if h < hmin:
-                return ST_NAN if not finite else ST_VOLUME, t, h, iout, nsteps
+        if ev[EV_MODE] == 0.0:
+            code, h, h_next = _dp_attempt(t, h, hmin, y, f, K, S, P, k2, k3, k4, k5, k6, k7, y1, ytmp, rtol, atol, ev)
+        else:
+            code, h, h_next = _w_attempt(
+                t, h, hmin, y, f, K, S, P, k2, k3, k4, k5, k7, y1, ytmp, yt, ft, dfdt, rb, sc, jac, lu, act, piv,
+                na, rtol, atol, ev,
+            )  # fmt: skip
+        if code == _RETRY:
             continue
-        if err > 1.0:
-            fac = 0.9 * err ** (-0.2)
-            if fac < 0.2:
-                fac = 0.2
-            h *= fac
-            ev[EV_NREJ] += 1.0
-            continue
+        if code != _GO:
+            return code, t, h, iout, nsteps
         # accepted step [t, t + h]; S holds the state at t + h (FSAL stage)
         nsteps += 1
         gap1 = S.gap[0]
@@ -412,5 +795,5 @@ def _steps(
             y[i] = y1[i]
             f[i] = k7[i]
         t = t + h
-        h = _next_step(h, err)
+        h = h_next
     return ST_CHUNK, t, h, iout, nsteps

@@ -192,6 +192,8 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
         "steps": steps,
         "rhs_evaluations": int(ev[kn.EV_NFEV]),
         "rejected": int(ev[kn.EV_NREJ]),
+        "stiff_steps": int(ev[kn.EV_NSTIFFSTEPS]),  # Rosenbrock-W steps (integrator._steps)
+        "jacobians": int(ev[kn.EV_NJAC]),
         "t_final": t,
         "status": "rebound" if status == kn.ST_REBOUND else "t_end",
         "wall_time_s": time.perf_counter() - t_start,
