@@ -26,6 +26,7 @@ from .kernel import (
     BODY_Q,
     BODY_V,
     BODY_W,
+    EV_ERROLD,
     EV_HAD,
     EV_HLU,
     EV_IN,
@@ -36,6 +37,7 @@ from .kernel import (
     EV_NONSTIFF,
     EV_NREJ,
     EV_NSTIFFSTEPS,
+    EV_REJECTED,
     EV_STIFF,
     EV_TC,
     EV_TS,
@@ -512,12 +514,21 @@ def _w_matrix(lu, jac, na, h):
 
 
 @njit(cache=_CACHE, error_model="numpy")
-def _next_step(h, err):
-    """Step size after an accepted step with error norm ``err`` (growth at most 5x)."""
-    fac = 0.9 * err ** (-0.2) if err > 0.0 else 5.0
-    if fac > 5.0:
-        fac = 5.0
-    return h * fac
+def _next_step(h, err, ev):
+    """Step size after an accepted Dormand-Prince step with error norm ``err``.
+
+    Hairer's DOPRI5 controller: proportional-integral (``err^-0.17 * err_old^0.04``, which damps
+    the accept/reject cycles of the plain ``err^-0.2`` rule), growth at most 5x, and no growth
+    right after a rejected attempt."""
+    fac = err**0.17 / max(ev[EV_ERROLD], 1e-4) ** 0.04 / 0.9
+    fac = min(5.0, max(0.2, fac))
+    ev[EV_ERROLD] = max(err, 1e-4)
+    h_next = h / fac
+    if ev[EV_REJECTED] > 0.0:
+        ev[EV_REJECTED] = 0.0
+        if h_next > h:
+            h_next = h
+    return h_next
 
 
 _RETRY = 98  # internal status: step rejected, try again with the new h
@@ -539,11 +550,9 @@ def _dp_attempt(t, h, hmin, y, f, K, S, P, k2, k3, k4, k5, k6, k7, y1, ytmp, rto
             return ST_NAN if not finite else ST_VOLUME, h, 0.0
         return _RETRY, h, 0.0
     if err > 1.0:
-        fac = 0.9 * err ** (-0.2)
-        if fac < 0.2:
-            fac = 0.2
         ev[EV_NREJ] += 1.0
-        return _RETRY, h * fac, 0.0
+        ev[EV_REJECTED] = 1.0
+        return _RETRY, h / min(5.0, err**0.17 / 0.9), 0.0
     # accepted: Hairer's stiffness test (stages 6 and 7 are both at t + h)
     if ev[EV_NONSTIFF] < 0.0:
         pass  # too many states for the Rosenbrock-W method (see _STIFF_MAX_STATES)
@@ -558,7 +567,7 @@ def _dp_attempt(t, h, hmin, y, f, K, S, P, k2, k3, k4, k5, k6, k7, y1, ytmp, rto
         ev[EV_NONSTIFF] += 1.0
         if ev[EV_NONSTIFF] >= _NONSTIFF_N:
             ev[EV_STIFF] = 0.0
-    return _GO, h, _next_step(h, err)
+    return _GO, h, _next_step(h, err, ev)
 
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -603,12 +612,16 @@ def _w_attempt(
                 return ST_NAN if not finite else ST_VOLUME, h, 0.0
             return _RETRY, h, 0.0
         h *= max(0.2, 0.9 * err ** (-1.0 / 3.0))
+        ev[EV_REJECTED] = 1.0
         return (ST_HMIN if h < hmin else _RETRY), h, 0.0
     ev[EV_NSTIFFSTEPS] += 1.0
     ev[EV_JAGE] += 1.0
     if ev[EV_JAGE] >= _JAC_AGE:
         ev[EV_JAGE] = -1.0
     fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
+    if ev[EV_REJECTED] > 0.0:
+        ev[EV_REJECTED] = 0.0
+        fac = min(fac, 1.0)  # no growth right after a rejected attempt
     return _GO, h, (h if 1.0 <= fac <= 1.2 else h * fac)  # a small change keeps the factored matrix
 
 

@@ -67,6 +67,7 @@ EV_HAD, EV_IN, EV_TC, EV_TS, EV_NFEV, EV_NREJ, EV_TSTOP = 0, 1, 2, 3, 4, 5, 6
 # the integrator's method (0 Dormand-Prince, 1 Rosenbrock-W), its stiffness-test counters and work counts
 EV_MODE, EV_STIFF, EV_NONSTIFF, EV_NJAC, EV_NSTIFFSTEPS = 7, 8, 9, 10, 11
 EV_JAGE, EV_HLU = 12, 13  # Rosenbrock-W: steps since the Jacobian (-1: evaluate it), step size of the factors
+EV_ERROLD, EV_REJECTED = 14, 15  # step control: the last accepted error norm, whether the last attempt failed
 EV_SIZE = 16
 
 
