@@ -4,12 +4,18 @@ Times correlate's implementation (after warm-up: numba compiles or loads its
 cache on the first call) and the public package objective-rating-metrics on
 the same pair, in one run, and prints both with their ratio and the scores.
 
-    .venv/bin/python bench/bench_iso18571.py [--repeat 20] [--reference-repeat 1] [--no-reference]
+    .venv/bin/python bench/bench_iso18571.py [--repeat 20] [--reference-repeat 3] [--no-reference]
 
 Target (issue 4): 50 ms or less for correlate.  The reference package builds
 the full N x N cost matrix (800 MB at N = 10,000) and compiles dtwalign on its
 first call (about a minute on two cores): the whole run takes a few minutes.
 Run it on an idle machine: the figures are wall-clock times.
+
+The reference's time varies a lot from run to run (5.7, 8.1 and 12.1 s on
+different days; it allocates and fills that 800 MB matrix every call), so it is timed
+``--reference-repeat`` times (default 3) after its warm-up call, and the
+speed-up is quoted both ways: median against median and best against best
+(the best of a few runs is the least disturbed one of each).
 """
 
 from __future__ import annotations
@@ -50,8 +56,8 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--reference-repeat",
         type=int,
-        default=1,
-        help="timed runs of objective-rating-metrics (about 25 s each at 10,000 samples)",
+        default=3,
+        help="timed runs of objective-rating-metrics after its warm-up (5-25 s each at 10,000 samples)",
     )
     ap.add_argument("--no-reference", action="store_true", help="time correlate only")
     args = ap.parse_args(argv)
@@ -109,6 +115,7 @@ def main(argv=None) -> int:
     print(f"    Z {ref[0]:.6f}  E_P {ref[1]:.6f}  E_M {ref[2]:.6f}  E_S {ref[3]:.6f}  R {ref[4]:.6f}")
     diff = max(abs(a - b) for a, b in zip((ours.corridor, ours.phase, ours.magnitude, ours.slope, ours.rating), ref))
     print(f"  speed-up (median reference / median correlate): {med_ref / med:.1f} x")
+    print(f"  speed-up (best reference / best correlate):     {best_ref / best:.1f} x")
     print(f"  largest score difference: {diff:.2e} (tolerance of the standard: 1e-3)")
     return 0
 
