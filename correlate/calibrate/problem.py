@@ -69,6 +69,20 @@ def _cpu_count() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+#: Threads the simulations of one batch (a residual evaluation's runs, a Jacobian, the screen's
+#: candidates) may use.  One: most of a simulation holds the GIL (configuration load and
+#: validation, reassembly, channels, the campaign's CFC reduction; only the kernel's step loop
+#: releases it), so threads mostly queue for it and every batch waits for its slowest thread.
+#: Measured on the 2-core machine (bench/RESULTS.md, issue 15): the diagnosis of hidden_heat_loss
+#: took more process CPU and more wall time with threads than without, idle and loaded.
+BATCH_THREADS = 1
+
+
+def batch_threads() -> int:
+    """Threads for one batch of simulations: :data:`BATCH_THREADS`, at most the CPUs this process may use."""
+    return max(1, min(BATCH_THREADS, _cpu_count()))
+
+
 @dataclasses.dataclass(frozen=True)
 class Block:
     """The rows of the residual vector that belong to one target."""
@@ -436,9 +450,8 @@ class FitProblem:
     def _predict_batched(self, batch, jobs: list[tuple[str, dict]]) -> list[Run]:
         """The jobs through the prediction's batch form ``many(run_id, list_of_params)``: one batch per run.
 
-        The runs' batches go to parallel threads (the simulations release the GIL): one
-        residual evaluation is one simulation of each run, which would otherwise run one
-        after the other.
+        With :data:`BATCH_THREADS` above one the runs' batches go to parallel threads (the
+        kernel's step loop releases the GIL); by default they run one after the other.
         """
         by_run: dict[str, list[int]] = {}
         for i, (rid, _) in enumerate(jobs):
@@ -447,7 +460,7 @@ class FitProblem:
         def one_run(rid: str) -> list[Run]:
             return batch(rid, [dict(jobs[i][1]) for i in by_run[rid]])
 
-        workers = min(len(by_run), _cpu_count())
+        workers = min(len(by_run), batch_threads())
         if workers > 1:
             with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
                 per_run = dict(zip(by_run, pool.map(one_run, by_run)))

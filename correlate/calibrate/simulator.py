@@ -20,7 +20,7 @@ from .. import sim
 from ..data import Run
 from ..errors import ParameterError, SchemaError
 from .parameters import FitParameter
-from .problem import FitProblem, _cpu_count
+from .problem import FitProblem, batch_threads
 from .targets import ChannelTarget
 
 
@@ -120,8 +120,9 @@ def sim_predictor(
     simulator (:func:`correlate.sim.prepare`) is kept per run and model structure
     (the effects added), so a parameter change never parses or assembles the
     configuration again.  ``predict_run.many(run_id, list_of_params)`` runs a batch
-    of one run's parameter sets in parallel threads (``run_many``); FitProblem uses
-    it for finite-difference Jacobians and screening steps.
+    of one run's parameter sets (``run_many``, in parallel threads when
+    :data:`correlate.calibrate.problem.BATCH_THREADS` allows); FitProblem uses it for
+    finite-difference Jacobians and screening steps.
     """
     reg = _registry()
     overrides = {k: dict(v) for k, v in (overrides or {}).items()}
@@ -154,7 +155,7 @@ def sim_predictor(
             groups.setdefault(added_effects(params), []).append(i)
         sims = {added: simulator(run_id, added) for added in groups}  # prepared (and checked) before any run
 
-        def one_group(added: tuple[str, ...], workers: int | None = None) -> list[Run]:
+        def one_group(added: tuple[str, ...], workers: int) -> list[Run]:
             return sims[added].run_many(
                 [dict(list_of_params[i]) for i in groups[added]],
                 run_id=run_id,
@@ -164,13 +165,15 @@ def sim_predictor(
             )
 
         # several effect sets (the screen's candidates): the groups in parallel threads, each one
-        # simulated in its thread; one effect set (a Jacobian): its variants in parallel (run_many)
-        n = min(len(groups), _cpu_count())
+        # simulated in its thread; one effect set (a Jacobian): its variants in parallel (run_many);
+        # with batch_threads() 1 (the default, problem.BATCH_THREADS) all one after the other
+        threads = batch_threads()
+        n = min(len(groups), threads)
         if n > 1:
             with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
                 done = dict(zip(groups, pool.map(lambda added: one_group(added, 1), groups)))
         else:
-            done = {added: one_group(added) for added in groups}
+            done = {added: one_group(added, threads) for added in groups}
         out: list[Run | None] = [None] * len(list_of_params)
         for added, idx in groups.items():
             for i, run in zip(idx, done[added]):

@@ -594,14 +594,18 @@ def diagnose(
     )
 
 
-#: The refits that always run (the best candidates by promise): they run in parallel threads.
+#: The refits that always run (the best candidates by promise).
 ALWAYS_REFIT = 3
+#: Threads for those refits.  One: a refit's simulations mostly hold the GIL, so refits in parallel
+#: threads queued for it and took more CPU and wall time than one after the other (issue 15,
+#: bench/RESULTS.md); see :data:`correlate.calibrate.problem.BATCH_THREADS`.
+REFIT_THREADS = 1
 
 
 def _refit_all(problem, calibration, scr, by_name, chosen, promise, sizes, *, progress, **refit_kw) -> list[Refit]:
-    """Refit the chosen candidates, best first: the first :data:`ALWAYS_REFIT` at once in
-    parallel threads (their simulations release the GIL), the others one by one unless
-    their promise cannot come near the best refit's drop (:data:`PRUNE`)."""
+    """Refit the chosen candidates, best first: the first :data:`ALWAYS_REFIT` always (in
+    :data:`REFIT_THREADS` parallel threads), the others one by one unless their promise
+    cannot come near the best refit's drop (:data:`PRUNE`)."""
 
     def one(name: str) -> Refit:
         s = scr.score(name)
@@ -617,15 +621,19 @@ def _refit_all(problem, calibration, scr, by_name, chosen, promise, sizes, *, pr
         return r.sse_before - r.sse_after if r.error is None and math.isfinite(r.sse_after) else 0.0
 
     first = chosen[:ALWAYS_REFIT]
-    if refit_kw.get("validate") is not None and len(first) > 1:
-        refit_kw = {**refit_kw, "validate": _one_at_a_time(refit_kw["validate"])}
-    for i, name in enumerate(first):
-        progress(i, name)
-    if len(first) > 1:
-        with concurrent.futures.ThreadPoolExecutor(max_workers=len(first)) as pool:
+    threads = min(len(first), REFIT_THREADS)
+    if threads > 1:
+        if refit_kw.get("validate") is not None:
+            refit_kw = {**refit_kw, "validate": _one_at_a_time(refit_kw["validate"])}
+        for i, name in enumerate(first):
+            progress(i, name)
+        with concurrent.futures.ThreadPoolExecutor(max_workers=threads) as pool:
             refits = list(pool.map(one, first))
     else:
-        refits = [one(name) for name in first]
+        refits = []
+        for i, name in enumerate(first):
+            progress(i, name)
+            refits.append(one(name))
     best_drop = max([0.0] + [drop(r) for r in refits])
     for i, name in enumerate(chosen[ALWAYS_REFIT:], start=ALWAYS_REFIT):
         if promise[name] < PRUNE * best_drop:

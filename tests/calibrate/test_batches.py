@@ -44,7 +44,10 @@ def _batched(settings, log):
     return predict_run
 
 
-def test_runs_of_one_evaluation_are_simulated_at_once_and_match_one_by_one(campaign):
+def test_runs_of_one_evaluation_are_simulated_at_once_and_match_one_by_one(campaign, monkeypatch):
+    import correlate.calibrate.problem as problem
+
+    monkeypatch.setattr(problem, "BATCH_THREADS", 2)  # the default is one thread (measured faster)
     _, settings = campaign
     log = []
     batched = _problem(campaign, _batched(settings, log))

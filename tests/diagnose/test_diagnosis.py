@@ -124,9 +124,9 @@ def test_candidate_already_in_the_model_is_reported(null_case):
 
 
 def test_parallel_refits_validate_one_at_a_time(monkeypatch):
-    """The first refits run in parallel threads; the held-out validation they call sets the
-    warnings filters (as Study's does), so it must run one call at a time and leave the
-    process's filters as they were."""
+    """With REFIT_THREADS > 1 the first refits run in parallel threads; the held-out validation
+    they call sets the warnings filters (as Study's does), so it must run one call at a time and
+    leave the process's filters as they were."""
     import threading
     import time
     import warnings
@@ -151,6 +151,7 @@ def test_parallel_refits_validate_one_at_a_time(monkeypatch):
         return types.SimpleNamespace(name=cand.name, error=None, sse_before=1.0, sse_after=0.5)
 
     monkeypatch.setattr(diagnosis, "refit", fake_refit)
+    monkeypatch.setattr(diagnosis, "REFIT_THREADS", 3)
     names = ["a", "b", "c"]
     score = types.SimpleNamespace(admissible=True, predicted_drop=1.0, step={}, p_value=0.1)
     scr = types.SimpleNamespace(score=lambda name: score)
