@@ -87,6 +87,8 @@ EXPLAINED_CLEAN = 0.9
 PULL_LIMIT = 3.0
 #: Evaluation budget of a refit: this plus 5 per free parameter (Jacobians not counted).
 REFIT_NFEV = 10
+#: Relative fall of the weighted SSE at which a refit stops.
+REFIT_FTOL = 1e-4
 #: At most this many candidates are refitted (best first by the screen and the finite-step probe).
 MAX_REFITS = 12
 NO_EFFECT = "no missing effect found at this noise level"
@@ -355,6 +357,7 @@ def refit(
     progress=None,
     validate: Callable[[Mapping[str, float]], float] | None = None,
     validation_before: float | None = None,
+    model_step: Mapping[str, float] | None = None,
 ) -> Refit:
     """Refit one candidate with the model's own parameters free and judge it.
 
@@ -362,6 +365,9 @@ def refit(
     ----------
     step : dict
         Where the candidate starts: its Gauss-Newton step from the off value (or a trial size).
+    model_step : dict, optional
+        Where the model's free parameters start, as changes from the calibrated values (the
+        screen's linearised step, :attr:`CandidateScore.model_step`); default: calibrated.
     p_value : float, optional
         The screen's p-value, kept for the record; the screen never vetoes a refit.
     validate : callable, optional
@@ -372,12 +378,12 @@ def refit(
     sse0 = calibration.cost_after
     start = _start_values(cand, step)
     params = [q.replace(value=start[q.name], free=True) for q in cand.parameters]
-    base = problem.with_values(calibration.values)
+    base = problem.with_values(_model_start(problem, calibration.values, model_step or {}))
     ext = base.with_parameters(params)
     if max_nfev is None:  # it starts at the calibrated point and the screen's step: near its optimum
         max_nfev = REFIT_NFEV + 5 * len(ext.free_keys)
     try:
-        cal = calibrate(ext, max_nfev=max_nfev, scores=False, progress=progress)
+        cal = calibrate(ext, max_nfev=max_nfev, ftol=REFIT_FTOL, scores=False, progress=progress)
     except CorrelateError as exc:
         return Refit(cand.name, None, sse0, math.nan, 0.0, math.inf, math.inf, {}, False, [str(exc)], error=str(exc))
     sse1 = min(cal.cost_after, cal.cost_before)
@@ -413,6 +419,22 @@ def refit(
         validation=val,
         pulls=pulls_of(ext, cal.residual),
     )
+
+
+def _model_start(problem: FitProblem, values: Mapping[str, float], step: Mapping[str, float]) -> dict[str, float]:
+    """The calibrated ``values`` moved by ``step`` (free keys only), inside the bounds: a step
+    that would cross a bound goes half way to it, as an effect's start does."""
+    out = dict(values)
+    ps = problem.parameter_set
+    for k, lo, hi in zip(ps.keys, ps.lower, ps.upper):
+        if k not in step or k not in out:
+            continue
+        v0 = out[k]
+        v = v0 + step[k]
+        if not lo <= v <= hi:
+            v = min(max(v, lo + 0.5 * (v0 - lo)), hi - 0.5 * (hi - v0))
+        out[k] = float(v)
+    return out
 
 
 def _reasons(cand, cal, fitted, ratio, dbic, lr_p, change, val) -> list[str]:
@@ -610,12 +632,16 @@ def _refit_all(problem, calibration, scr, by_name, chosen, promise, sizes, *, pr
     def one(name: str) -> Refit:
         s = scr.score(name)
         cand = by_name[name]
+        model_step = {}
         if s.admissible and s.predicted_drop > 0:
-            start = s.step
+            # the screen's linearised step, the model's parameters moved with the effect's
+            start, model_step = s.step, getattr(s, "model_step", {})
         else:  # admitted by the finite-step probe: start at its best trial size
             trial = _trial_values(cand, sizes.get(name, 1.0))
             start = {q.name: trial[q.name] - q.off_value for q in cand.parameters}
-        return refit(problem, calibration, cand, start, s.p_value, n_eff=calibration.n_eff, **refit_kw)
+        return refit(
+            problem, calibration, cand, start, s.p_value, n_eff=calibration.n_eff, model_step=model_step, **refit_kw
+        )
 
     def drop(r: Refit) -> float:
         return r.sse_before - r.sse_after if r.error is None and math.isfinite(r.sse_after) else 0.0

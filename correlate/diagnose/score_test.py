@@ -63,6 +63,9 @@ class CandidateScore:
     explanation: str = ""
     error: str | None = None
     projected: np.ndarray | None = dataclasses.field(default=None, repr=False)  # Zp dph (n,)
+    #: The model's free parameters' part of the same linearised step (key -> change): with the effect
+    #: at ``step`` they move to where recalibration puts them (the projection assumed they would).
+    model_step: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -157,6 +160,21 @@ def _projector(X: np.ndarray):
     keep = sv > sv[0] * 1e-10 if sv.size else np.zeros(0, bool)
     U = U[:, keep]
     return lambda z: z - U @ (U.T @ z)
+
+
+def _model_step(X: np.ndarray, r0: np.ndarray, zstep: np.ndarray, keys: Sequence[str]) -> dict[str, float]:
+    """The model parameters' change that goes with an effect step of sensitivity ``zstep`` (= Z dph).
+
+    The linearised residual is r0 - X dth - Z dph; for the effect's step the model parameters'
+    best change is the least-squares dth = X+ (r0 - Z dph): the point whose error the projected
+    score test predicts.  The effect step alone, with the model held, is a different point, far
+    worse when the effect looks like a model parameter (a leak like the vent's Cd).  Empty when
+    the Jacobian is unknown (not finite) or does not match the keys.
+    """
+    if X.ndim != 2 or X.shape[1] != len(keys) or X.shape[1] == 0 or not np.all(np.isfinite(X)):
+        return {}
+    dth, *_ = np.linalg.lstsq(X, r0 - zstep, rcond=None)
+    return {k: float(v) for k, v in zip(keys, dth)}
 
 
 def _where(problem: FitProblem, r0: np.ndarray, v: np.ndarray, top: int = 6) -> list[dict]:
@@ -350,7 +368,9 @@ def screen(
             drop = float(r_use @ v)  # = r'A (A'A)^-1 A'r
             lm = drop / s2
             step = {cand.names[i]: float(dph[j]) for j, i in enumerate(active)}
+            model_step = _model_step(X, r0, Z[:, active] @ dph, problem.free_keys)
         else:
+            model_step = {}
             v = np.zeros(n)
             drop = 0.0
             # the (inadmissible) unconstrained statistic, for the report
@@ -384,6 +404,7 @@ def screen(
             _where(problem, r_use, v) if drop > 0 else [],
             problem.n_simulations - s_start,
             projected=v,
+            model_step=model_step,
         )
         cs.explanation = cand.description or explain(cs)
         scores.append(cs)
