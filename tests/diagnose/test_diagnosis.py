@@ -2,6 +2,7 @@
 
 import types
 
+import numpy as np
 import pytest
 
 from correlate.calibrate import calibrate
@@ -172,3 +173,30 @@ def test_parallel_refits_validate_one_at_a_time(monkeypatch):
     assert [r.name for r in out] == names  # in the order of promise, whatever thread finished first
     assert seen == [1, 1, 1]
     assert warnings.filters == filters
+
+
+def test_model_step_is_the_joint_least_squares_step():
+    """Frisch-Waugh-Lovell: the projected step of the effect (Zp = M Z on M r0) is the effect's part
+    of the joint least-squares step of [X Z]; the model's part is then X+ (r0 - Z dph)."""
+    from correlate.diagnose.score_test import _model_step, _projector
+
+    rng = np.random.default_rng(4)
+    X, Z, r0 = rng.normal(size=(200, 3)), rng.normal(size=(200, 2)), rng.normal(size=200)
+    joint, *_ = np.linalg.lstsq(np.column_stack([X, Z]), r0, rcond=None)
+    M = _projector(X)
+    Zp = np.column_stack([M(Z[:, j]) for j in range(2)])
+    dph, *_ = np.linalg.lstsq(Zp, M(r0), rcond=None)
+    np.testing.assert_allclose(dph, joint[3:], rtol=1e-10)
+    step = _model_step(X, r0, Z @ dph, ["a", "b", "c"])
+    np.testing.assert_allclose([step["a"], step["b"], step["c"]], joint[:3], rtol=1e-10)
+    assert _model_step(np.full((200, 3), np.nan), r0, Z @ dph, ["a", "b", "c"]) == {}
+
+
+def test_model_start_stays_inside_the_bounds():
+    from correlate.diagnose.diagnosis import _model_start
+
+    prob = types.SimpleNamespace(
+        parameter_set=types.SimpleNamespace(keys=["cd", "v"], lower=np.array([0.0, 1.0]), upper=np.array([1.0, 9.0]))
+    )
+    out = _model_start(prob, {"cd": 0.6, "v": 4.0, "fixed": 2.0}, {"cd": -1.3, "v": 0.5})
+    assert out == {"cd": 0.3, "v": 4.5, "fixed": 2.0}  # cd half way to its bound 0, v moved
