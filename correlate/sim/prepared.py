@@ -27,6 +27,7 @@ overrides, bit for bit (tested).
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import dataclasses
 import os
@@ -86,6 +87,9 @@ class PreparedSimulator:
         self.kernel = kernel_for(self.problem.library)
         self.assemblies = AssemblyCounter()
         self._lock = threading.Lock()
+        # the problems of the last configuration overrides: variants that differ in effect values
+        # only (a Jacobian's effect columns, a screen's steps, probes) share their configuration's
+        self._by_config: collections.OrderedDict = collections.OrderedDict()
 
     def __repr__(self) -> str:
         return f"PreparedSimulator({self.config.name!r}, model={self.model.name!r})"
@@ -104,9 +108,23 @@ class PreparedSimulator:
         if not cfg_over:
             self._count("shared")
             return with_effect_values(self.problem, model) if eff_over else self.problem
+        key = _config_key(cfg_over)
+        with self._lock:
+            known = self._by_config.get(key) if key is not None else None
+            if known is not None:
+                self._by_config.move_to_end(key)
+        if known is not None:
+            # the same configuration: only the effect values differ (kernel data shared, as above)
+            self._count("shared")
+            return with_effect_values(known, model) if model is not known.model else known
         cfg = load_config(self.config, {**self._config_overrides, **cfg_over})
         prob, how = reassemble(self.problem, cfg, model)
         self._count(how)
+        if key is not None:
+            with self._lock:
+                self._by_config[key] = prob
+                while len(self._by_config) > CONFIG_CACHE:
+                    self._by_config.popitem(last=False)
         return prob
 
     def _count(self, how: str) -> None:
@@ -204,6 +222,21 @@ class PreparedSimulator:
                     fut.cancel()
                 raise
             return [fut.result() for fut in futures]
+
+
+#: Problems kept per prepared simulator, by configuration overrides.
+CONFIG_CACHE = 16
+
+
+def _config_key(cfg_over: Mapping[str, Any]) -> tuple | None:
+    """A hashable key of configuration overrides (None when a value is not hashable: not cached)."""
+    # the type too: 1, 1.0 and True are equal keys of a dict, not always equal to the schema
+    key = tuple(sorted((k, type(v).__name__, v) for k, v in cfg_over.items()))
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
 
 
 def _cpu_count() -> int:

@@ -112,6 +112,28 @@ def test_config_value_rebuilds_only_its_parts(sphere):
     assert np.array_equal(prob.y0, full.y0) and np.array_equal(prob.atol, full.atol)
 
 
+def test_same_config_values_reuse_their_problem():
+    """A variant with the configuration values of an earlier one and other effect values (a
+    Jacobian's effect column) reuses that problem: nothing loaded or assembled, the same run."""
+    sim = prepare("afrl-sphere", Model.named("afrl-baseline").with_effect("heat_loss", h=30.0))
+    area = {"config.vents.vent.area": 7.0e-4}
+    first = sim.problem_for(area)
+    counts = (sim.assemblies.shared, sim.assemblies.partial, sim.assemblies.full)
+    both = {**area, "heat_loss.h": 12.0}
+    prob = sim.problem_for(both)
+    assert (sim.assemblies.shared, sim.assemblies.partial, sim.assemblies.full) == (
+        counts[0] + 1,
+        counts[1],
+        counts[2],
+    )
+    assert prob.K is first.K
+    full = assemble_problem("afrl-sphere", sim.model, overrides=both)
+    assert np.array_equal(prob.P, full.P) and np.array_equal(prob.y0, full.y0)
+    assert not np.array_equal(prob.P, first.P)
+    assert same_run(sim.run(both), simulate("afrl-sphere", sim.model, overrides=both))
+    assert sim.problem_for(dict(area)).K is first.K  # the same values again
+
+
 def test_structure_change_reassembles():
     sim = prepare(ball(), "core")
     rock = {"x": 0.3, "y": 0.0, "radius": 0.2}
