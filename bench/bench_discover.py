@@ -12,8 +12,10 @@ With ``--blind DIR`` (a folder written by ``bench/blind/generate.py DIR --cls ou
 on the blind benchmark's out-of-library campaigns instead: for each campaign, the discovery, whether
 the terms carrying the truth's state dependence carry the fit (spurious ones under 10 %), and, when
 something was found, the weighted error of the fit runs and of the held-out runs before and after
-the discovered effect is added and recalibrated.  The truth files are read only here, after the
-discovery, to score it.
+the discovered effect is added and recalibrated.  Campaigns of the other classes (``--cls null``,
+``--cls single``: nothing hidden, or a library effect) get the discovery only, as a cross-check:
+its verdict, the terms and each balance's held-out chi-square against the gain a discovery needs.
+The truth files are read only here, after the discovery, to score it.
 
 Run:  .venv/bin/python bench/bench_discover.py [--blind DIR]
 """
@@ -87,14 +89,25 @@ def blind(folder: Path) -> int:
 
     for camp in sorted((folder / "campaigns").iterdir()):
         truth = json.loads((folder / "truth" / f"{camp.name}.json").read_text())
-        if truth["class"] != "outside":
-            continue
         work = Path(tempfile.mkdtemp()) / camp.name
         shutil.copytree(camp, work, ignore=shutil.ignore_patterns(".correlate"))
         study = Study.open(work)
         t0 = time.perf_counter()
         found = study.discover()
         took = time.perf_counter() - t0
+        if truth["class"] != "outside":
+            # cross-check (null and in-library truths): the discovery only, its verdict and terms
+            hidden = ", ".join(truth["hidden"]) or "nothing"
+            print(f"{camp.name}: class {truth['class']}, truth {hidden}, effect size {truth['effect_size']:.2f}")
+            print(f"  discovery {took:.1f} s, verdict {found.verdict}")
+            for b in found.balances:
+                d = b.to_dict()
+                terms = ", ".join(f"{f.term.name} ({f.share:.2f})" for f in b.found) or "-"
+                print(
+                    f"    {b.balance.name}: held-out chi2 {d['chi2_held_out_without']:.4g} without a term, "
+                    f"{d['chi2_held_out']:.4g} with {terms}; gain required {d['gain_required']:.4g}, {d['n']} bumps"
+                )
+            continue
         (name,) = truth["outside"]
         kind, need = TRUTH_SIGNATURE[name]
         carried = sum(f.share for b, f in found.found if f.term.kind == kind and need <= set(f.term.free_symbols))

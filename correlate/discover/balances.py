@@ -4,11 +4,11 @@ For one run the state is reconstructed from the measurements and the
 calibrated model (:func:`reconstruct`):
 
 - the impact body moves along the impact axis with the velocity integrated
-  from its accelerometer (specific force plus gravity); the impact speed and
-  the start offset are fitted to the stroke channel when there is one (a
-  least-squares line, so that the position is the smooth double integral of
-  the acceleration, not the noisy string potentiometer), else the calibrated
-  impact speed is used;
+  from its accelerometer (specific force plus gravity); the impact speed, the
+  start offset and the accelerometer's remaining zero offset are fitted to the
+  stroke channel when there is one (least squares on ``1, t, t^2 / 2``, so that
+  the position is the smooth double integral of the acceleration, not the
+  noisy string potentiometer), else the calibrated impact speed is used;
 - each chamber with a pressure channel has that pressure: its internal energy
   is set to ``U = p V / (g - 1)`` at the volume of the reconstructed geometry;
   its gas mass is integrated with the model's mass flows from the initial
@@ -194,17 +194,25 @@ def _pressure_channels(cfg, prob) -> dict[int, tuple[str, bool]]:
 
 
 def _motion(accel_d, g_d, t, v0, stroke):
-    """Velocity and displacement [m/s, m] along the axis from the acceleration; v0 (and the offset)
-    fitted to the stroke when there is one."""
-    a = accel_d + g_d
-    dv = cumulative_trapezoid(a, t, initial=0.0)
+    """Velocity, displacement [m/s, m] along the axis from the acceleration, and the accelerometer
+    offset [m/s^2] the stroke shows.
+
+    With a stroke channel, the impact speed, the start offset and a constant accelerometer offset
+    ``b`` are fitted to it by least squares (``stroke = s0 + v0 t + ds + b t^2 / 2``): what the
+    reduction's bias removal leaves of the zero offset (its pre-contact window is a few ms of noisy
+    free fall) integrates twice into the position, and a line fitted without it leaves the parabola's
+    misfit at the ends of the window: the plate then reaches the bag early or late, and the force at
+    the start of every contact is off (blind040: 1.8 mm at contact from 0.7 m/s^2).  Without a stroke
+    the calibrated impact speed is used and the offset is 0.
+    """
+    dv = cumulative_trapezoid(accel_d + g_d, t, initial=0.0)
     ds = cumulative_trapezoid(dv, t, initial=0.0)
     tt = t - t[0]
-    s0 = 0.0
+    s0 = b = 0.0
     if stroke is not None:
-        X = np.column_stack([np.ones_like(tt), tt])
-        (s0, v0), *_ = np.linalg.lstsq(X, stroke - ds, rcond=None)
-    return v0 + dv, s0 + v0 * tt + ds
+        X = np.column_stack([np.ones_like(tt), tt, 0.5 * tt**2])
+        (s0, v0, b), *_ = np.linalg.lstsq(X, stroke - ds, rcond=None)
+    return v0 + dv + b * tt, s0 + v0 * tt + ds + 0.5 * b * tt**2, float(b)
 
 
 def reconstruct(
@@ -271,7 +279,8 @@ def reconstruct(
     o = 13 * b
     v0 = float(prob.y0[o + 7 : o + 10] @ d)
     g_d = float(np.asarray(config.gravity) @ d)
-    vel, disp = _motion(sf_d, g_d, t, v0, stroke_vals)
+    vel, disp, offset = _motion(sf_d, g_d, t, v0, stroke_vals)
+    sf_d = sf_d + offset  # the specific force without the offset the stroke shows
     fields = _walk(prob, t, b, d, vel, disp, pressure)
     noise = {"accel": noise_level(raw[acc_spec.name].values) if raw is not None and acc_spec.name in raw else 0.0}
     for c, (name, _) in pch.items():
