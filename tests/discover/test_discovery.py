@@ -68,6 +68,35 @@ def test_user_term_carries_the_truth_form(bundled):
     assert energy.fit.cv_chi2 < before  # the truth's form predicts the held-out runs better
 
 
+def test_in_library_cross_check_hidden_heat_loss_gives_heat_loss_form(bundled):
+    # test_data/hidden_heat_loss (its TRUTH.md: expected verdict heat_loss): the plain library finds
+    # the library's form A_wall dT alone, with the constant h the truth C |dT|^(1/3) amounts to
+    from correlate.discover.regression import _project_out, _weighted
+
+    study = Study.open(bundled("hidden_heat_loss"))
+    d = study.discover(terms=["heat: A_wall*dT*abs(dT)**(1/3)"])
+    plain = study.discover()
+    energy = next(b for b in plain.balances if b.balance.kind == "energy")
+    assert plain.verdict == "found" and energy.significant, str(plain)
+    (top, *rest) = energy.found
+    assert (top.term.kind, top.term.text) == ("heat", "A_wall*dT") and top.coefficient < 0, str(plain)
+    assert top.share > 0.9 and all(f.share < 0.1 for f in rest), str(plain)
+    assert "heat_loss" in plain.summary
+    assert not any(b.significant for b in plain.balances if b.balance.kind == "force"), str(plain)
+    # independent check: the truth's heat flow (C = 350) projected on A_wall dT in the same weighted
+    # bump integrals, beside the same nuisance columns, gives the constant h it is equivalent to
+    bal = next(b for b in d.balances if b.balance.kind == "energy").balance
+    X, N, _, norms = _weighted(bal)
+    (Xp,) = _project_out(N, X)
+    lin = next(j for j, t in enumerate(bal.terms) if t.text == "A_wall*dT")
+    true = next(j for j, t in enumerate(bal.terms) if t.source == "--term")
+    h_equivalent = -350.0 * norms[true] * (Xp[:, lin] @ Xp[:, true]) / (Xp[:, lin] @ Xp[:, lin]) / norms[lin]
+    assert abs(top.coefficient - h_equivalent) < max(3 * top.uncertainty, 0.15 * abs(h_equivalent)), (
+        top.coefficient,
+        h_equivalent,
+    )
+
+
 def test_volume_compliance_is_not_in_the_library(bundled):
     # test_data/hidden_fabric_elasticity: a stiffening volume compliance, a term of no balance's library
     d = Study.open(bundled("hidden_fabric_elasticity")).discover()
