@@ -43,6 +43,7 @@ and raw noise give the same bump integrals.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -50,6 +51,7 @@ from scipy.integrate import cumulative_trapezoid
 
 from ..data import Run
 from ..errors import InputError
+from ..reduce.filters import cfc_response
 from ..sim.evaluate import Evaluator
 from ..sim.simulate import assemble_problem, impact_axis
 from .terms import Term
@@ -82,6 +84,9 @@ class Trajectory:
         ``"accel"`` [m/s^2] and chamber index -> pressure noise [Pa] (white, per raw sample).
     problem : Problem
         The assembled problem of the run (configuration, model, kernel data).
+    noise_gain : dict
+        Chamber index -> the variance of white noise after the reduction's filter of its pressure
+        channel over that before (:func:`filter_noise_gain`; 1 unfiltered).
     """
 
     run_id: str
@@ -94,6 +99,7 @@ class Trajectory:
     pressure: dict
     noise: dict
     problem: object
+    noise_gain: dict = dataclasses.field(default_factory=dict)
 
     @property
     def dt(self) -> float:
@@ -283,11 +289,13 @@ def reconstruct(
     sf_d = sf_d + offset  # the specific force without the offset the stroke shows
     fields = _walk(prob, t, b, d, vel, disp, pressure)
     noise = {"accel": noise_level(raw[acc_spec.name].values) if raw is not None and acc_spec.name in raw else 0.0}
+    gain = {}
     for c, (name, _) in pch.items():
         if c in pressure:
             noise[c] = noise_level(raw[name].values) if raw is not None and name in raw else 0.0
+            gain[c] = filter_noise_gain(measured[name])
     mass = float(prob.K.b_mass[b])
-    return Trajectory(measured.id, t, fields, sf_d, mass, b, d, pressure, noise, prob)
+    return Trajectory(measured.id, t, fields, sf_d, mass, b, d, pressure, noise, prob, gain)
 
 
 def _walk(prob, t, b, d, vel, disp, pressure) -> dict:
@@ -467,35 +475,79 @@ def _vent_flows(tr: Trajectory, c: int) -> np.ndarray:
     return np.column_stack(cols) if cols else np.zeros((tr.t.size, 0))
 
 
-def _flow_noise(tr: Trajectory, c: int) -> np.ndarray:
-    """(n,) variance [W^2] of the model's enthalpy flow into chamber ``c`` from the noise of the measured
-    pressures it is computed from, per sample.
+@functools.cache
+def _sqrt_law_variance_table() -> tuple[np.ndarray, np.ndarray]:
+    """``(delta, V)``: the variance of ``sign(x) sqrt(|x|)`` for ``x ~ N(delta, 1)`` on a grid of
+    ``delta`` (by quadrature over the normal density; ``V(0) = sqrt(2 / pi)``, ``V -> 1 / (4 delta)``
+    far from zero, where the linearisation holds)."""
+    delta = np.concatenate([np.linspace(0.0, 6.0, 121), np.geomspace(6.05, 60.0, 60)])
+    z = np.linspace(-12.0, 12.0, 24001)
+    w = np.exp(-0.5 * z**2)
+    w /= w.sum()
+    x = delta[:, None] + z[None, :]
+    g = np.sign(x) * np.sqrt(np.abs(x))
+    mean = g @ w
+    return delta, np.maximum((g * g) @ w - mean**2, 0.0)
 
-    An orifice's (or vent's) flow goes as the square root of its pressure drop, ``dm/d(dp) = m / (2 dp)``:
+
+def sqrt_law_variance(dp: np.ndarray, sigma: float) -> np.ndarray:
+    """Variance of ``sign(x) sqrt(|x|)`` for ``x`` normal with mean ``dp`` and standard deviation
+    ``sigma`` [Pa]: the noise of a flow that goes as the square root of a noisy pressure drop, per unit
+    flow coefficient.  Exact near zero drop, where a linearisation fails (its slope is infinite)."""
+    delta, V = _sqrt_law_variance_table()
+    u = np.abs(np.asarray(dp, dtype=float)) / sigma
+    far = u > delta[-1]
+    return sigma * np.where(far, 1.0 / (4.0 * np.maximum(u, 1e-300)), np.interp(np.minimum(u, delta[-1]), delta, V))
+
+
+def filter_noise_gain(channel) -> float:
+    """Variance of white noise after the reduction's filter of ``channel`` over that before (1 when
+    the channel was not filtered): the pressures the model's flows are computed from carry the
+    filtered noise, correlated over the filter's time scale."""
+    cfc = (getattr(channel, "meta", None) or {}).get("cfc")
+    if not cfc:
+        return 1.0
+    f = np.linspace(0.0, 0.5 / channel.dt, 4001)
+    return float(np.mean(10.0 ** (cfc_response(float(cfc), f, channel.dt) / 10.0)))
+
+
+def _flow_noise(tr: Trajectory, c: int) -> np.ndarray:
+    """(n,) white-equivalent variance [W^2] of the model's enthalpy flow into chamber ``c`` from the
+    noise of the measured pressures it is computed from, per sample.
+
+    An orifice's (or vent's) flow goes as the square root of its pressure drop, ``mdot = k sqrt(dp)``:
     between two chambers at almost the same pressure the drop is a small difference of two noisy
-    channels and the flow follows their noise (linearised, the drop floored at its own noise level).
+    channels and the flow follows their noise.  The drop's noise is that of the filtered channels
+    (variance ``r s^2``, ``r`` the filter's noise gain, :func:`filter_noise_gain`), the flow's variance
+    is that of the square-root law of a normal drop (:func:`sqrt_law_variance`: exact near zero drop,
+    where the linearisation's slope is infinite), and it is counted ``1 / r`` times per sample (the
+    filtered noise is correlated over ``1 / r`` samples): far from zero this is the linearised
+    ``(mdot / (2 dp))^2 s^2``; near zero it is several times that (blind040's enthalpy flows scattered
+    3-4 times the linearised prediction between bumps).
     """
     K, f = tr.problem.K, tr.fields
     cp, pa = float(K.gas[0]), float(K.amb[0])
     p, T = f["p"], f["T"]
+    gain = getattr(tr, "noise_gain", None) or {}
     var = np.zeros(tr.t.size)
 
-    def add(md, dp, s2, Tu):
-        s = float(np.sqrt(s2))
-        if s == 0.0:
+    def add(md, dp, s2, r, Tu):
+        if s2 == 0.0:
             return var
-        slope = np.abs(md) / (2.0 * np.maximum(np.abs(dp), s))
-        return var + (cp * Tu * slope) ** 2 * s2
+        k2 = md * md / np.maximum(np.abs(dp), 1e-12)  # the flow coefficient squared: mdot^2 / |dp|
+        return var + (cp * Tu) ** 2 * k2 * sqrt_law_variance(dp, float(np.sqrt(r * s2))) / r
 
     or_a, or_b = np.asarray(K.or_a), np.asarray(K.or_b)
     for i in np.flatnonzero((or_a == c) | (or_b == c)):
         a, b = int(or_a[i]), int(or_b[i])
         md = f["or_mdot"][:, i]
         s2 = tr.noise.get(a, 0.0) ** 2 + tr.noise.get(b, 0.0) ** 2
-        var = add(md, p[:, a] - p[:, b], s2, np.where(md >= 0, T[:, a], T[:, b]))
+        r = max(gain.get(a, 1.0), gain.get(b, 1.0))
+        var = add(md, p[:, a] - p[:, b], s2, r, np.where(md >= 0, T[:, a], T[:, b]))
     for i in np.flatnonzero(np.asarray(K.vt_chamber) == c):
         md = f["vt_mdot"][:, i]
-        var = add(md, p[:, c] - pa, tr.noise.get(c, 0.0) ** 2, np.where(md >= 0, T[:, c], float(K.amb[1])))
+        r = gain.get(c, 1.0)
+        var = add(md, p[:, c] - pa, tr.noise.get(c, 0.0) ** 2, r, np.where(md >= 0, T[:, c], float(K.amb[1])))
     return var
 
 

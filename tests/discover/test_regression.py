@@ -104,10 +104,12 @@ def test_flow_noise_follows_the_square_root_law():
 
     from correlate.discover.balances import _flow_noise
 
-    # one vent on chamber 0: mdot = k sqrt(dp); its noise through d(mdot)/d(dp) = mdot / (2 dp)
-    n, cp, T, pa, s = 5, 1005.0, 300.0, 1.0e5, 200.0
-    dp = np.array([1e4, 2e4, 4e4, 100.0, 0.0])
-    md = 1e-3 * np.sqrt(dp)
+    # one vent on chamber 0: mdot = k sqrt(dp); its noise from a normal drop, by Monte Carlo (independent
+    # of the quadrature table): far from zero the linearised (mdot / (2 dp))^2 s^2, near zero several
+    # times that (the slope of the square root is infinite at 0)
+    n, cp, T, pa, s, k = 5, 1005.0, 300.0, 1.0e5, 200.0, 1e-3
+    dp = np.array([1e4, 2e4, 400.0, 100.0, 0.0])
+    md = k * np.sqrt(dp)
     K = SimpleNamespace(
         gas=np.array([cp, 718.0, 287.0, 1.4]),
         amb=np.array([pa, 293.15, 1.2]),
@@ -122,12 +124,30 @@ def test_flow_noise_follows_the_square_root_law():
         fields={"p": (pa + dp)[:, None], "T": np.full((n, 1), T), "vt_mdot": md[:, None], "or_mdot": np.zeros((n, 0))},
     )
     var = _flow_noise(tr, 0)
-    h = 1.0  # [Pa]: central difference of the square-root law, an independent derivative
-    slope = 1e-3 * (np.sqrt(dp[:3] + h) - np.sqrt(dp[:3] - h)) / (2 * h)
-    np.testing.assert_allclose(np.sqrt(var[:3]), cp * T * slope * s, rtol=1e-6)
-    # below its own noise level the drop is floored at the noise (finite, not the infinite slope at 0)
-    assert np.isfinite(var).all() and var[4] == 0.0
-    assert np.sqrt(var[3]) == pytest.approx(cp * T * md[3] / (2 * s) * s)
+    x = dp[:, None] + s * np.random.default_rng(1).standard_normal((1, 400_000))
+    mc = (cp * T * k) ** 2 * np.var(np.sign(x) * np.sqrt(np.abs(x)), axis=1)
+    np.testing.assert_allclose(var[:4], mc[:4], rtol=0.02)
+    np.testing.assert_allclose(np.sqrt(var[:2]), cp * T * md[:2] / (2 * dp[:2]) * s, rtol=0.01)
+    assert var[4] == 0.0  # no flow coefficient to carry it: the flow is 0 at every drop
+    assert var[3] > 3 * (cp * T * md[3] / (2 * s) * s) ** 2  # far above the linearisation floored at s
+    # a filtered channel: the drop's noise is the filtered one (variance r s^2), counted 1 / r times
+    tr.noise_gain = {0: 0.25}
+    filt = _flow_noise(tr, 0)
+    x = dp[:, None] + 0.5 * s * np.random.default_rng(2).standard_normal((1, 400_000))
+    mc = (cp * T * k) ** 2 * np.var(np.sign(x) * np.sqrt(np.abs(x)), axis=1) / 0.25
+    np.testing.assert_allclose(filt[:4], mc[:4], rtol=0.02)
+
+
+def test_filter_noise_gain_is_the_filters_white_noise_variance():
+    from correlate.data import Channel
+    from correlate.discover.balances import filter_noise_gain
+    from correlate.reduce.filters import cfc_filter
+
+    ch = Channel("P1", "pressure", np.zeros(1000), dt=1e-4)
+    assert filter_noise_gain(ch) == 1.0  # not filtered
+    filtered = cfc_filter(ch, 600)
+    white = np.random.default_rng(3).standard_normal(400_000)
+    assert filter_noise_gain(filtered) == pytest.approx(np.var(cfc_filter(white, 600, dt=1e-4)), rel=0.02)
 
 
 def test_a_term_the_runs_do_not_need_is_not_kept():
