@@ -1,9 +1,12 @@
-"""The step loop of the simulator: Dormand-Prince 5(4) with dense output and impact events.
+"""The step loop of the simulator: Dormand-Prince 5(4), a Rosenbrock-W method for stiff phases, events.
 
 Dormand-Prince 5(4) with FSAL, max-norm error control (so that a state whose
-error is identically zero never changes the step sequence), cubic Hermite
-dense output at the sample times, and event location of first contact and
-separation by bisection on the dense output.
+error is identically zero never changes the step sequence) and Hairer's
+proportional-integral step control; where the problem turns stiff (Hairer's
+test, confirmed by the Jacobian's spectral radius) the Rosenbrock-W method
+ROS34PW2 with a reused forward-difference Jacobian (docs/simulator.md,
+"Stiff phases").  Cubic Hermite dense output at the sample times, and event
+location of first contact and separation by bisection on the dense output.
 
 The functions that call the right-hand side (:data:`TEMPLATE_FUNCTIONS`) are
 templates: :mod:`correlate.sim.codegen` copies their text (``inspect.getsource``)
