@@ -18,8 +18,7 @@ assembling the kernel arrays and loading the compiled kernel.  Each
 
 ``sim.run_many(list_of_overrides)`` runs independent variants in parallel
 threads: the integrator is compiled with ``nogil=True``, so the variants'
-step loops run on all cores while Python builds the next variants and the
-channels of those done.
+step loops run on all cores while Python builds the channels of those done.
 
 Results are the same as :func:`correlate.sim.simulate` with the same
 overrides, bit for bit (tested).
@@ -27,6 +26,7 @@ overrides, bit for bit (tested).
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import dataclasses
 import os
@@ -86,6 +86,9 @@ class PreparedSimulator:
         self.kernel = kernel_for(self.problem.library)
         self.assemblies = AssemblyCounter()
         self._lock = threading.Lock()
+        # the problems of the last configuration overrides: variants that differ in effect values
+        # only (a Jacobian's effect columns, a screen's steps, probes) share their configuration's
+        self._by_config: collections.OrderedDict = collections.OrderedDict()
 
     def __repr__(self) -> str:
         return f"PreparedSimulator({self.config.name!r}, model={self.model.name!r})"
@@ -104,9 +107,23 @@ class PreparedSimulator:
         if not cfg_over:
             self._count("shared")
             return with_effect_values(self.problem, model) if eff_over else self.problem
+        key = _config_key(cfg_over)
+        with self._lock:
+            known = self._by_config.get(key) if key is not None else None
+            if known is not None:
+                self._by_config.move_to_end(key)
+        if known is not None:
+            # the same configuration: only the effect values differ (kernel data shared, as above)
+            self._count("shared")
+            return with_effect_values(known, model) if model is not known.model else known
         cfg = load_config(self.config, {**self._config_overrides, **cfg_over})
         prob, how = reassemble(self.problem, cfg, model)
         self._count(how)
+        if key is not None:
+            with self._lock:
+                self._by_config[key] = prob
+                while len(self._by_config) > CONFIG_CACHE:
+                    self._by_config.popitem(last=False)
         return prob
 
     def _count(self, how: str) -> None:
@@ -162,11 +179,10 @@ class PreparedSimulator:
     ) -> list[Run]:
         """Simulate independent variants in parallel threads; the Runs in the order of the overrides.
 
-        The variants are built (and their overrides checked) in the calling thread, one after the
-        other, while the worker threads integrate those already built: building is Python, the
-        step loop runs without the GIL, so the two overlap.  A bad override raises its error (the
-        variants already started are abandoned, no Run is returned); otherwise the first variant
-        whose integration fails raises its error.
+        Every variant is built (and its overrides checked) in the calling thread before any is
+        integrated, so a bad override raises before any work is done; the worker threads then
+        integrate the variants (the step loop runs without the GIL) and build their channels.
+        The first variant whose integration fails raises its error.
 
         Parameters
         ----------
@@ -187,23 +203,32 @@ class PreparedSimulator:
                 prob, parameters=self.all_overrides(overrides), run_id=run_id, t_end=t_end, sample_rate=sample_rate
             )
 
+        problems = [self.problem_for(o) for o in items]  # every override checked before any run
         if n <= 1 or len(items) == 1:
-            problems = [self.problem_for(o) for o in items]  # every override checked before any run
             return [one(p, o) for p, o in zip(problems, items)]
+        # every variant its own kernel-data structure: variants share the arrays, and the
+        # reference count of one shared structure, hit by both cores at once, serialises them
+        problems = [dataclasses.replace(p, Kr=make_kernel_data(*p.K)) for p in problems]
+        # Built before any is integrated: a calling thread building variants holds the GIL
+        # while a worker that has finished its step loop waits for it (up to the interpreter's
+        # switch interval, 5 ms, longer than an AFRL run), which serialised the batch.
         with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
-            futures = []
-            try:
-                for o in items:
-                    prob = self.problem_for(o)
-                    # every variant its own kernel-data structure: variants share the arrays, and the
-                    # reference count of one shared structure, hit by both cores at once, serialises them
-                    prob = dataclasses.replace(prob, Kr=make_kernel_data(*prob.K))
-                    futures.append(pool.submit(one, prob, o))
-            except BaseException:
-                for fut in futures:
-                    fut.cancel()
-                raise
-            return [fut.result() for fut in futures]
+            return list(pool.map(one, problems, items))
+
+
+#: Problems kept per prepared simulator, by configuration overrides.
+CONFIG_CACHE = 16
+
+
+def _config_key(cfg_over: Mapping[str, Any]) -> tuple | None:
+    """A hashable key of configuration overrides (None when a value is not hashable: not cached)."""
+    # the type too: 1, 1.0 and True are equal keys of a dict, not always equal to the schema
+    key = tuple(sorted((k, type(v).__name__, v) for k, v in cfg_over.items()))
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
 
 
 def _cpu_count() -> int:
