@@ -196,8 +196,9 @@ def default_library(config=None, *, max_degree: int = 3) -> list[Term]:
     the first power (on a spherical cap ``A = pi (2 R h - h^2)``, so ``A^2``, ``A h`` and ``h^2`` are
     near copies of one another and a sparse fit cannot choose between them), plus ``dp A h / R``.
     Energy: heat flows ``A_wall dT`` times 1, ``dT``, ``dp``, ``u``; outflows ``A_wall dp``,
-    ``A_wall rho dp``, ``A_wall sqrt(2 rho |dp|) sign(dp)`` (Bernoulli), ``A_wall dp^2`` and the
-    Bernoulli leak times ``(dp / dp0)^n``, ``n = 1..max_degree`` (pores opening with pressure).
+    ``A_wall rho dp``, ``A_wall sqrt(2 rho |dp|) sign(dp)`` (Bernoulli), ``A_wall dp |dp|`` and the
+    Bernoulli leak times ``(|dp| / dp0)^n``, ``n = 1..max_degree`` (pores opening with pressure);
+    every outflow has the sign of ``dp`` (into the chamber below ambient).
 
     Parameters
     ----------
@@ -220,9 +221,11 @@ def default_library(config=None, *, max_degree: int = 3) -> list[Term]:
         terms.append(Term(aw * dT * extra, "energy", "heat"))
     bernoulli = aw * sp.sqrt(2 * rho * sp.Abs(dp)) * sp.sign(dp)
     dp0 = es["dp0"]
-    # pores opening with pressure: the Bernoulli leak times (dp / dp0)^n, dp0 the initial gauge pressure
-    opening = [bernoulli * (dp / dp0) ** n for n in range(1, max_degree + 1)]
-    for expr in (aw * dp, aw * rho * dp, bernoulli, aw * dp**2, *opening):
+    # pores opening with pressure: the Bernoulli leak times (|dp| / dp0)^n, dp0 the initial gauge
+    # pressure; every outflow keeps the sign of dp (an odd power of dp, or dp^2, would drain a chamber
+    # below ambient ever faster: a runaway the recalibration's simulations cannot integrate)
+    opening = [bernoulli * (sp.Abs(dp) / dp0) ** n for n in range(1, max_degree + 1)]
+    for expr in (aw * dp, aw * rho * dp, bernoulli, aw * dp * sp.Abs(dp), *opening):
         terms.append(Term(expr, "energy", "flow"))
     return terms
 

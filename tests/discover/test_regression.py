@@ -37,7 +37,19 @@ def test_near_copies_fitted_against_each_other_cancel():
 def test_library_holds_the_size_relative_patch_and_the_cubic_opening():
     texts = {(t.kind, t.text) for t in default_library()}
     assert ("force", "A*dp*h/R") in texts
-    assert ("flow", "sqrt(2)*A_wall*dp**3*sqrt(rho)*sqrt(Abs(dp))*sign(dp)/dp0**3") in texts
+    assert ("flow", "sqrt(2)*A_wall*dp**2*sqrt(rho)*Abs(dp)**(3/2)*sign(dp)/dp0**3") in texts
+
+
+def test_every_outflow_keeps_the_sign_of_the_pressure_difference():
+    # below ambient a leak lets gas in: an outflow with the sign of dp (an odd power of dp, or dp^2,
+    # would drain a chamber below ambient ever faster)
+    values = {"p": 9e4, "T": 290.0, "dT": -3.0, "rho": 1.1, "A_wall": 0.5, "V": 0.03, "u": 1.0, "dp0": 1e4}
+    for term in default_library():
+        if term.kind != "flow":
+            continue
+        f = term.function()
+        out, into = (float(f(**values, dp=s * 2e3)) for s in (1.0, -1.0))
+        assert out > 0 > into, term.text
 
 
 def test_gas_state_starts_from_the_measured_pressure(bundled):
