@@ -493,20 +493,44 @@ class _Fit:
     jac: np.ndarray | None
 
 
+#: Trial points whose simulation fails that the search steps back from before it stops.
+MAX_FAILED_TRIALS = 5
+
+
 def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_step: float, tols, progress) -> _Fit:
     """``scipy.optimize.least_squares`` (trf, bounds) on the noise-weighted residuals, finite-difference
-    Jacobians; a failed simulation stops the search at the best point found."""
+    Jacobians.
+
+    A trial point whose simulation fails (a solver that diverges where a long step landed) is given
+    a cost far above the best one, so that the trust region rejects the step and shrinks, as it does
+    for any step that does not lower the cost: the search steps back towards the point it came from
+    instead of ending there.  After :data:`MAX_FAILED_TRIALS` such points, or when a Jacobian's
+    small steps fail, the search stops at the best point found.
+    """
     ps = problem.parameter_set
     keys = problem.free_keys
     x0 = problem.x0
-    state = {"nfev": 0, "best_x": x0.copy(), "best_cost": cost_before, "jac_x": None, "jac": None, "error": None}
+    state = {
+        "nfev": 0,
+        "best_x": x0.copy(),
+        "best_cost": cost_before,
+        "jac_x": None,
+        "jac": None,
+        "error": None,
+        "failed": [],
+    }
+    n_res = problem.n
 
     def fun(x):
         try:
             r = problem.residual_x(x)
         except CorrelateError as exc:
-            state["error"] = exc
-            raise _Abort() from exc
+            state["failed"].append(exc)
+            if len(state["failed"]) > MAX_FAILED_TRIALS:
+                state["error"] = exc
+                raise _Abort() from exc
+            # a residual of uniform size whose cost is 100 times the best: a rejected step
+            return np.full(n_res, np.sqrt((100.0 * state["best_cost"] + 1.0) / max(n_res, 1)))
         c = float(r @ r)
         state["nfev"] += 1
         if c < state["best_cost"]:
@@ -526,6 +550,15 @@ def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_
 
     ftol, xtol, gtol = tols
     notes: list[str] = []
+
+    def stepped_back() -> None:
+        failed = [e for e in state["failed"] if e is not state["error"]]
+        if failed:
+            notes.append(
+                f"{len(failed)} trial point(s) could not be simulated and the search stepped back from them "
+                f"(first: {failed[0]})"
+            )
+
     try:
         res = least_squares(
             fun,
@@ -540,6 +573,7 @@ def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_
             max_nfev=max_nfev,
         )
     except _Abort:
+        stepped_back()
         notes.append(f"the fit stopped because a simulation failed: {state['error']}; the values are the best found")
         return _Fit(
             state["best_x"],
@@ -551,6 +585,7 @@ def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_
             state["jac_x"],
             state["jac"],
         )
+    stepped_back()
     converged = bool(res.status > 0)
     if not converged:
         notes.append(

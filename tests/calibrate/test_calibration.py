@@ -255,6 +255,37 @@ def test_simulation_failure_mid_fit_keeps_best_point(clean_campaign):
     assert res.cost_after <= res.cost_before
 
 
+def test_search_steps_back_from_a_trial_point_that_fails(clean_campaign):
+    # a solver that diverges on long jumps: more than half the way from the start to the truth in any
+    # parameter, counted from the last point that simulated.  The first Gauss-Newton step (about 90 %
+    # of the way) fails; a fit that stopped there would end at its start, one that steps back shrinks
+    # its trust region and walks to the minimum in shorter steps
+    measured, settings = clean_campaign
+    keys = ("vent_cda", "bag_volume", "inflation_pressure", "bag_radius")
+    base = toy_predictor(settings)
+    prob = toy_problem(measured, settings, free=keys)
+    start = np.array([prob.values()[k] for k in keys])
+    span = np.array([TOY_TRUTH[k] for k in keys]) - start
+    last = {"x": None, "failed": 0}
+
+    def stiff(rid, params):
+        x = np.array([params[k] for k in keys])
+        if last["x"] is not None and np.max(np.abs(x - last["x"]) / np.abs(span)) > 0.5:
+            last["failed"] += 1
+            raise SolverError("diverged", field=f"run '{rid}'")
+        out = base(rid, params)
+        last["x"] = x
+        return out
+
+    prob = FitProblem(measured, prob.targets, prob.parameters, predict_run=stiff)
+    res = calibrate(prob)
+    assert last["failed"] >= 1  # the long step was tried and failed
+    assert any("stepped back" in w for w in res.warnings)
+    assert res.converged
+    for p in res.parameters:  # the same minimum as the recovery test's
+        assert abs(p.value - TOY_TRUTH[p.key]) < 3 * p.stderr, (p.key, p.value, p.stderr)
+
+
 def test_no_free_parameter_is_an_error(clean_campaign):
     measured, settings = clean_campaign
     prob = toy_problem(measured, settings, free=())
