@@ -87,6 +87,8 @@ EXPLAINED_CLEAN = 0.9
 PULL_LIMIT = 3.0
 #: Evaluation budget of a refit: this plus 5 per free parameter (Jacobians not counted).
 REFIT_NFEV = 10
+#: Halvings of a refit's starting step while it is worse than the calibrated model without the effect.
+START_HALVINGS = 3
 #: Relative fall of the weighted SSE at which a refit stops.
 REFIT_FTOL = 1e-4
 #: At most this many candidates are refitted (best first by the screen and the finite-step probe).
@@ -376,10 +378,18 @@ def refit(
         That SSE for the calibrated model without the candidate.
     """
     sse0 = calibration.cost_after
-    start = _start_values(cand, step)
-    params = [q.replace(value=start[q.name], free=True) for q in cand.parameters]
-    base = problem.with_values(_model_start(problem, calibration.values, model_step or {}))
-    ext = base.with_parameters(params)
+    ext = _start_problem(problem, calibration, cand, step, model_step or {})
+    for _ in range(START_HALVINGS):
+        # a linearised step that lands worse than the calibrated model without the effect
+        # overshot (a strongly nonlinear effect): half of it, before any Jacobian is spent there
+        try:
+            if ext.sse() <= sse0:
+                break
+        except CorrelateError:
+            break  # the calibration below reports it
+        step = {k: 0.5 * v for k, v in step.items()}
+        model_step = {k: 0.5 * v for k, v in (model_step or {}).items()}
+        ext = _start_problem(problem, calibration, cand, step, model_step)
     if max_nfev is None:  # it starts at the calibrated point and the screen's step: near its optimum
         max_nfev = REFIT_NFEV + 5 * len(ext.free_keys)
     try:
@@ -419,6 +429,13 @@ def refit(
         validation=val,
         pulls=pulls_of(ext, cal.residual),
     )
+
+
+def _start_problem(problem, calibration, cand, step, model_step) -> FitProblem:
+    """The refit's problem: the model's values moved by ``model_step``, the candidate free at ``step``."""
+    start = _start_values(cand, step)
+    params = [q.replace(value=start[q.name], free=True) for q in cand.parameters]
+    return problem.with_values(_model_start(problem, calibration.values, model_step)).with_parameters(params)
 
 
 def _model_start(problem: FitProblem, values: Mapping[str, float], step: Mapping[str, float]) -> dict[str, float]:
