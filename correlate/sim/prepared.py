@@ -43,6 +43,20 @@ from .model import Model
 from .simulate import default_model, resolve_model, run_problem, split_overrides  # noqa: F401  (default_model re-exported)
 from .structs import make_kernel_data
 
+#: Problems kept per prepared simulator, by configuration overrides.
+CONFIG_CACHE = 16
+
+
+def _config_key(cfg_over: Mapping[str, Any]) -> tuple | None:
+    """A hashable key of configuration overrides (None when a value is not hashable: not cached)."""
+    # the type too: 1, 1.0 and True are equal keys of a dict, not always equal to the schema
+    key = tuple(sorted((k, type(v).__name__, v) for k, v in cfg_over.items()))
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
 
 @dataclasses.dataclass
 class AssemblyCounter:
@@ -222,21 +236,6 @@ class PreparedSimulator:
                     fut.cancel()
                 raise
             return [fut.result() for fut in futures]
-
-
-#: Problems kept per prepared simulator, by configuration overrides.
-CONFIG_CACHE = 16
-
-
-def _config_key(cfg_over: Mapping[str, Any]) -> tuple | None:
-    """A hashable key of configuration overrides (None when a value is not hashable: not cached)."""
-    # the type too: 1, 1.0 and True are equal keys of a dict, not always equal to the schema
-    key = tuple(sorted((k, type(v).__name__, v) for k, v in cfg_over.items()))
-    try:
-        hash(key)
-    except TypeError:
-        return None
-    return key
 
 
 def _cpu_count() -> int:
