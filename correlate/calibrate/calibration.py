@@ -376,6 +376,7 @@ def calibrate(
     gtol: float = 1e-8,
     scores: bool = True,
     progress: Progress | None = None,
+    jacobian0: np.ndarray | None = None,
 ) -> CalibrationResult:
     """Fit the free parameters of ``problem`` by weighted least squares.
 
@@ -393,6 +394,10 @@ def calibrate(
         Compute per run and target scores (ISO/TS 18571 when available) before and after.
     progress : callable, optional
         ``progress(done, total, message)`` after every evaluation.
+    jacobian0 : ndarray, optional
+        Sensitivities ``X = -dr/dx`` (n x p, columns in ``problem.free_keys`` order) to take as the
+        first Jacobian, at the start, instead of finite differences there (a refit's, from the
+        calibration and the screen).  Later Jacobians and the one at the solution are computed.
 
     Returns
     -------
@@ -422,7 +427,13 @@ def calibrate(
     runs_before = problem.simulate(problem.values(x0))
     r_before = problem.residual_from_runs(runs_before)
     cost_before = float(r_before @ r_before)
-    fit = _least_squares(problem, cost_before, max_nfev, diff_step, (ftol, xtol, gtol), progress)
+    if jacobian0 is not None and np.shape(jacobian0) != (problem.n, p):
+        raise ParameterError(
+            f"jacobian0 has shape {np.shape(jacobian0)}",
+            field="parameter 'jacobian0'",
+            expected=f"({problem.n}, {p}): residuals x free parameters",
+        )
+    fit = _least_squares(problem, cost_before, max_nfev, diff_step, (ftol, xtol, gtol), progress, jacobian0)
     notes = list(fit.notes)
     values = problem.values(fit.x)
     runs_after = problem.simulate(values)
@@ -493,13 +504,16 @@ class _Fit:
     jac: np.ndarray | None
 
 
-def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_step: float, tols, progress) -> _Fit:
+def _least_squares(
+    problem: FitProblem, cost_before: float, max_nfev: int, diff_step: float, tols, progress, jacobian0=None
+) -> _Fit:
     """``scipy.optimize.least_squares`` (trf, bounds) on the noise-weighted residuals, finite-difference
     Jacobians; a failed simulation stops the search at the best point found."""
     ps = problem.parameter_set
     keys = problem.free_keys
     x0 = problem.x0
     state = {"nfev": 0, "best_x": x0.copy(), "best_cost": cost_before, "jac_x": None, "jac": None, "error": None}
+    state["jac0"] = None if jacobian0 is None else np.asarray(jacobian0, dtype=float)
 
     def fun(x):
         try:
@@ -515,6 +529,9 @@ def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_
         return r
 
     def jac(x, *args):
+        if state["jac0"] is not None and np.array_equal(x, x0):
+            X0, state["jac0"] = state["jac0"], None  # once: the start's, given
+            return -X0
         h = _fd_steps(np.asarray(x, dtype=float), ps.lower, ps.upper, ps.scales, diff_step)
         try:
             X = problem.sensitivities(problem.values(x), keys, h)

@@ -360,6 +360,7 @@ def refit(
     validate: Callable[[Mapping[str, float]], float] | None = None,
     validation_before: float | None = None,
     model_step: Mapping[str, float] | None = None,
+    sensitivity: np.ndarray | None = None,
 ) -> Refit:
     """Refit one candidate with the model's own parameters free and judge it.
 
@@ -370,6 +371,9 @@ def refit(
     model_step : dict, optional
         Where the model's free parameters start, as changes from the calibrated values (the
         screen's linearised step, :attr:`CandidateScore.model_step`); default: calibrated.
+    sensitivity : ndarray, optional
+        The candidate's sensitivities at its off value (:attr:`CandidateScore.sensitivity`): with the
+        calibration's Jacobian they are the refit's first Jacobian, which saves its finite differences.
     p_value : float, optional
         The screen's p-value, kept for the record; the screen never vetoes a refit.
     validate : callable, optional
@@ -393,7 +397,14 @@ def refit(
     if max_nfev is None:  # it starts at the calibrated point and the screen's step: near its optimum
         max_nfev = REFIT_NFEV + 5 * len(ext.free_keys)
     try:
-        cal = calibrate(ext, max_nfev=max_nfev, ftol=REFIT_FTOL, scores=False, progress=progress)
+        cal = calibrate(
+            ext,
+            max_nfev=max_nfev,
+            ftol=REFIT_FTOL,
+            scores=False,
+            progress=progress,
+            jacobian0=_start_jacobian(ext, problem, calibration, cand, sensitivity),
+        )
     except CorrelateError as exc:
         return Refit(cand.name, None, sse0, math.nan, 0.0, math.inf, math.inf, {}, False, [str(exc)], error=str(exc))
     sse1 = min(cal.cost_after, cal.cost_before)
@@ -429,6 +440,22 @@ def refit(
         validation=val,
         pulls=pulls_of(ext, cal.residual),
     )
+
+
+def _start_jacobian(ext: FitProblem, problem: FitProblem, calibration, cand, sensitivity) -> np.ndarray | None:
+    """The refit's first Jacobian: the calibration's columns for the model's parameters and the
+    screen's for the candidate's (both at the calibrated point, the candidate off); None when a
+    free key of the refit has neither."""
+    X = getattr(calibration, "jacobian", None)
+    if sensitivity is None or X is None:
+        return None
+    X, Z = np.asarray(X, dtype=float), np.asarray(sensitivity, dtype=float)
+    cols = {k: X[:, j] for j, k in enumerate(problem.free_keys) if j < X.shape[1]}
+    cols.update({name: Z[:, j] for j, name in enumerate(cand.names) if j < Z.shape[1]})
+    if any(k not in cols for k in ext.free_keys) or X.shape[0] != ext.n or Z.shape[0] != ext.n:
+        return None
+    out = np.column_stack([cols[k] for k in ext.free_keys])
+    return out if np.all(np.isfinite(out)) else None
 
 
 def _start_problem(problem, calibration, cand, step, model_step) -> FitProblem:
@@ -649,15 +676,24 @@ def _refit_all(problem, calibration, scr, by_name, chosen, promise, sizes, *, pr
     def one(name: str) -> Refit:
         s = scr.score(name)
         cand = by_name[name]
-        model_step = {}
+        model_step, sens = {}, None
         if s.admissible and s.predicted_drop > 0:
             # the screen's linearised step, the model's parameters moved with the effect's
             start, model_step = s.step, getattr(s, "model_step", {})
+            sens = getattr(s, "sensitivity", None)
         else:  # admitted by the finite-step probe: start at its best trial size
             trial = _trial_values(cand, sizes.get(name, 1.0))
             start = {q.name: trial[q.name] - q.off_value for q in cand.parameters}
         return refit(
-            problem, calibration, cand, start, s.p_value, n_eff=calibration.n_eff, model_step=model_step, **refit_kw
+            problem,
+            calibration,
+            cand,
+            start,
+            s.p_value,
+            n_eff=calibration.n_eff,
+            model_step=model_step,
+            sensitivity=sens,
+            **refit_kw,
         )
 
     def drop(r: Refit) -> float:

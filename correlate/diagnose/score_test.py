@@ -66,10 +66,13 @@ class CandidateScore:
     #: The model's free parameters' part of the same linearised step (key -> change): with the effect
     #: at ``step`` they move to where recalibration puts them (the projection assumed they would).
     model_step: dict[str, float] = dataclasses.field(default_factory=dict)
+    #: The effect parameters' sensitivities Z = -dr/dphi at the off value (n x q), columns as ``parameters``.
+    sensitivity: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d.pop("projected")
+        d.pop("sensitivity")
         return d
 
 
@@ -405,6 +408,7 @@ def screen(
             problem.n_simulations - s_start,
             projected=v,
             model_step=model_step,
+            sensitivity=Z,
         )
         cs.explanation = cand.description or explain(cs)
         scores.append(cs)

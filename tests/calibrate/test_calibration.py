@@ -69,6 +69,23 @@ def test_simulations_are_counted(clean_campaign):
     assert res.n_simulations == len(calls)
 
 
+def test_given_first_jacobian_saves_its_simulations(clean_campaign):
+    """jacobian0 equal to the start's own finite differences: the same search, bit for bit, less
+    that Jacobian's simulations (one per run and parameter: both parameters act on every run)."""
+    measured, settings = clean_campaign
+    free = ("vent_cda", "bag_volume")
+    ref = calibrate(toy_problem(measured, settings, free=free))
+    other = toy_problem(measured, settings, free=free)  # its own cache: given's starts empty
+    h = 1e-2 * other.parameter_set.scales  # calibrate's forward steps (DIFF_STEP), inside the bounds here
+    X0 = other.sensitivities(other.values(), other.free_keys, h)
+    given = toy_problem(measured, settings, free=free)
+    res = calibrate(given, jacobian0=X0)
+    assert res.n_simulations == ref.n_simulations - len(free) * len(given.run_ids)
+    assert res.values == ref.values and res.cost_after == ref.cost_after
+    with pytest.raises(ParameterError, match="jacobian0"):
+        calibrate(given, jacobian0=X0[:, :1])
+
+
 def test_collinear_parameters_are_flagged(clean_campaign):
     # Cd and A enter the vent flow only as their product (docs/physics.md): perfectly collinear
     measured, settings = clean_campaign
