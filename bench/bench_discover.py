@@ -8,7 +8,8 @@ not counted):
   CORRELATE_KERNEL_CACHE and NUMBA_CACHE_DIR, in a fresh process: the core stages compiled too;
   target <= 60 s) and on a warm one.
 
-With ``--blind DIR`` (a folder written by ``bench/blind/generate.py DIR --cls outside``), the proof
+With ``--blind DIR`` (a folder written by ``bench/blind/generate.py DIR --cls outside``, or with
+``--truth NAME --strength X`` for a proof at a forced strength), the proof
 on the blind benchmark's out-of-library campaigns instead: for each campaign, the discovery, whether
 the terms carrying the truth's state dependence carry the fit (spurious ones under 10 %), and, when
 something was found, the weighted error of the fit runs and of the held-out runs before and after
