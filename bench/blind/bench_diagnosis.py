@@ -1,6 +1,7 @@
 """Issue 11's speed target: one full diagnosis of a 3-run, 4-chamber blind campaign.
 
-    .venv/bin/python bench/blind/bench_diagnosis.py [--index 28] [--seed 11] [--repeat 1] [--profile N] [--json]
+    .venv/bin/python bench/blind/bench_diagnosis.py [--index 28] [--seed 11] [--repeat 1] [--profile N]
+    [--blas-threads library|N] [--json]
 
 The target (issue 11): "full diagnosis of a 3-run, 4-chamber campaign with 9 candidates in 5 s or
 less on these machines, including refits of all admissible candidates".  The campaign is drawn by
@@ -23,7 +24,9 @@ For the diagnosis it reports the simulations (integrations of one run, counted a
 the verdict and the load average.  Under load (2 cores shared by several sessions) the process CPU
 time is the better figure: the wall time includes other processes' turns.  ``--profile N`` prints
 the diagnosis's N most expensive functions (cProfile, by cumulative time); ``--repeat K`` repeats the
-diagnosis (it does not change the ladder, so each repetition does the same work).
+diagnosis (it does not change the ladder, so each repetition does the same work);
+``--blas-threads library`` runs the fits with the BLAS's own thread count (as before
+:mod:`correlate.calibrate.blas`), for side-by-side figures.
 """
 
 from __future__ import annotations
@@ -86,7 +89,10 @@ def bench(seed: int, index: int, repeat: int = 1, profile: int = 0) -> dict:
     from correlate.study import Study
 
     meter = SimulationMeter()
+    import correlate.calibrate.blas as blas
+
     out: dict = {"seed": seed, "index": index, "target_s": TARGET_S, "load_average_start": os.getloadavg()}
+    out["blas_threads"] = blas.BLAS_THREADS if blas.BLAS_THREADS else "library"
     with tempfile.TemporaryDirectory(prefix="bench-diagnosis-") as tmp:
         tmp = Path(tmp)
         truth, wall, cpu = _timed(lambda: generate_one(tmp, seed, index))
@@ -153,7 +159,8 @@ def _report(r: dict) -> str:
         f"campaign {c['campaign']} (seed {r['seed']}, index {r['index']}): {c['class']} {list(c['hidden'])} "
         f"-> library {c['library_names']}, {c['chambers']} chambers / {c['lobes']} lobes, runs {c['runs']}, "
         f"S = {c['effect_size']:.2f}",
-        f"load average at the start {r['load_average_start']}, at the end {r['load_average_end']}",
+        f"load average at the start {r['load_average_start']}, at the end {r['load_average_end']}; "
+        f"BLAS threads in the fits: {r['blas_threads']}",
         f"generate  {r['generate']['wall_s']:7.2f} s wall {r['generate']['cpu_s']:7.2f} s CPU (the generator)",
         "baseline  {wall_s:7.2f} s wall {cpu_s:7.2f} s CPU, {simulations} simulations ({sim_cpu_s:.2f} s CPU in "
         "them), {free} free, chi2/n {chi2_n:.2f}".format(**r["baseline"]),
@@ -180,8 +187,17 @@ def main(argv=None) -> int:
     ap.add_argument("--index", type=int, default=28, help="campaign index (default 28: 4 chambers, 3 runs)")
     ap.add_argument("--repeat", type=int, default=1, help="diagnoses to run one after the other")
     ap.add_argument("--profile", type=int, default=0, help="print the N most expensive functions of the first")
+    ap.add_argument(
+        "--blas-threads",
+        default=None,
+        help="BLAS threads in the fits (blas.BLAS_THREADS; 'library': the BLAS's own setting)",
+    )
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    if a.blas_threads is not None:
+        import correlate.calibrate.blas as blas
+
+        blas.BLAS_THREADS = None if a.blas_threads == "library" else int(a.blas_threads)
     r = bench(a.seed, a.index, a.repeat, a.profile)
     if a.json:
         print(json.dumps(r, indent=1, default=str))

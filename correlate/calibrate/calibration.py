@@ -44,6 +44,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..errors import CorrelateError, CorrelateWarning, ParameterError
+from .blas import few_blas_threads
 from .problem import FitProblem
 from .scores import block_scores, summarise_scores
 
@@ -366,6 +367,7 @@ def _fd_steps(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, scales: np.nd
     return h
 
 
+@few_blas_threads  # tall least-squares matrices: BLAS threads only spin (correlate/calibrate/blas.py)
 def calibrate(
     problem: FitProblem,
     *,

@@ -60,6 +60,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 from scipy import stats
 
+from ..calibrate.blas import few_blas_threads
 from ..calibrate.calibration import CalibrationResult, calibrate
 from ..calibrate.candidates import EffectCandidate
 from ..calibrate.failure_map import failure_map
@@ -534,6 +535,7 @@ def misfit_of(problem: FitProblem, calibration: CalibrationResult) -> Misfit:
     )
 
 
+@few_blas_threads  # the screen's projections and the refits: one BLAS thread (correlate/calibrate/blas.py)
 def diagnose(
     problem: FitProblem,
     calibration: CalibrationResult,
