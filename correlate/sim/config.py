@@ -769,6 +769,26 @@ def validate(raw: dict, source: str) -> Config:
         raise SchemaError(msg, source=source, field=f"key '{loc}'" if loc else None, expected=expected) from None
 
 
+_LEAVES = (str, int, float, bool, type(None))
+
+
+def _copy_raw(node):
+    """A deep copy of a raw configuration (TOML tables, arrays, scalars).
+
+    Several times faster than ``copy.deepcopy`` on these trees, which matters because every
+    simulated variant of a fit loads its configuration (a blind 4-chamber diagnosis: 720 loads,
+    two deep copies each, about a tenth of its CPU).  Leaves other than the TOML scalars
+    (a tuple, an array in a dict given by a caller) are copied by ``copy.deepcopy``.
+    """
+    if isinstance(node, dict):
+        return {k: _copy_raw(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_copy_raw(v) for v in node]
+    if isinstance(node, _LEAVES):
+        return node
+    return copy.deepcopy(node)
+
+
 def load_config(path_or_name, overrides: dict[str, Any] | None = None) -> Config:
     """Read, override, expand and validate a configuration.
 
@@ -791,11 +811,14 @@ def load_config(path_or_name, overrides: dict[str, Any] | None = None) -> Config
                 source=path_or_name.name,
                 expected="a file, preset name or raw dict",
             )
-        raw = copy.deepcopy(path_or_name._raw)
+        # a configuration's raw form is never changed (only copied from), so the variant keeps the
+        # same one: every run's overrides are applied to it afresh (one copy per call, not two)
+        original = path_or_name._raw
+        raw = _copy_raw(original)
         source = path_or_name.source or path_or_name.name
     else:
         raw, source = read_raw(path_or_name)
-    original = copy.deepcopy(raw)
+        original = _copy_raw(raw)
     layout_over, other_over = {}, {}
     for key, value in (overrides or {}).items():
         k = key[len("config.") :] if key.startswith("config.") else key
