@@ -48,6 +48,7 @@ Sample-rate policy
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Mapping
@@ -279,15 +280,45 @@ def _filter_block(x: np.ndarray, sos: np.ndarray, npad: int) -> np.ndarray:
     C-ordered block that is several times faster than one call on the whole
     block and needs only one row of temporaries.
     """
-    padtype = "odd" if npad > 0 else None
     if x.ndim == 1:
-        return signal.sosfiltfilt(sos, x, padtype=padtype, padlen=npad)
+        return _sosfiltfilt(sos, x, npad)
     out = np.empty(x.shape, dtype=np.float64)
     flat_in = x.reshape(-1, x.shape[-1])
     flat_out = out.reshape(-1, x.shape[-1])
     for i in range(flat_in.shape[0]):
-        flat_out[i] = signal.sosfiltfilt(sos, flat_in[i], padtype=padtype, padlen=npad)
+        flat_out[i] = _sosfiltfilt(sos, flat_in[i], npad)
     return out
+
+
+def _sosfiltfilt(sos: np.ndarray, x: np.ndarray, npad: int) -> np.ndarray:
+    """``scipy.signal.sosfiltfilt(sos, x, padtype="odd" or None, padlen=npad)`` of a 1-D ``x``, the
+    same operations in the same order (bit-identical), with the sections' steady-state initial
+    conditions kept per filter: scipy solves for them on every call, which was a fifth of
+    the filtering of a fit's simulated runs (thousands of channels, a handful of filters)."""
+    zi = _steady_state(sos.tobytes(), sos.shape)
+    ext = _odd_extension(x, npad) if npad > 0 else x
+    y, _ = signal.sosfilt(sos, ext, zi=zi * ext[:1])
+    y, _ = signal.sosfilt(sos, y[::-1], zi=zi * y[-1:])
+    y = y[::-1]
+    return y[npad:-npad] if npad > 0 else y
+
+
+@functools.lru_cache(maxsize=64)
+def _steady_state(sos_bytes: bytes, shape: tuple[int, ...]) -> np.ndarray:
+    """``scipy.signal.sosfilt_zi`` of a filter, shaped for a 1-D signal (read-only: shared)."""
+    zi = signal.sosfilt_zi(np.frombuffer(sos_bytes, dtype=np.float64).reshape(shape))
+    zi = zi.reshape(shape[0], 2)
+    zi.flags.writeable = False
+    return zi
+
+
+def _odd_extension(x: np.ndarray, n: int) -> np.ndarray:
+    """``scipy.signal``'s odd extension by ``n`` samples at each end (2 x0 - x_i), one 1-D array."""
+    if n > x.shape[0] - 1:
+        # what scipy's padding check says (a record shorter than its padding)
+        raise ValueError(f"The length of the input vector x must be greater than padlen, which is {n}.")
+    left, right = x[0], x[-1]
+    return np.concatenate((2 * left - x[n:0:-1], x, 2 * right - x[-2 : -(n + 2) : -1]))
 
 
 def cfc_filter(

@@ -217,6 +217,25 @@ def test_block_equals_rows():
     )
 
 
+@pytest.mark.parametrize("cfc, rate", [(60, 10_000.0), (180, 10_000.0), (600, 20_000.0), (1000, 40_000.0)])
+@pytest.mark.parametrize("npad", [0, 1, 5, 100, 399])
+def test_filtering_is_scipys_sosfiltfilt_bit_for_bit(cfc, rate, npad):
+    # the filter keeps each section's initial conditions (scipy solves for them per call): the
+    # outputs must stay scipy's own, every bit, for 1-D records and rows of a block
+    from correlate.reduce.filters import _filter_block
+
+    rng = np.random.default_rng(cfc + npad)
+    x = np.cumsum(rng.standard_normal(400)) + 50.0 * np.sin(np.linspace(0.0, 9.0, 400))
+    sos = cfc_sos(cfc, 1.0 / rate)
+    want = signal.sosfiltfilt(sos, x, padtype="odd" if npad else None, padlen=npad)
+    for _ in range(2):  # the second call takes the kept initial conditions
+        got = _filter_block(x, sos, npad)
+        assert np.array_equal(got, want)
+    block = np.vstack([x, -2.0 * x, x[::-1].copy()])
+    rows = [signal.sosfiltfilt(sos, r, padtype="odd" if npad else None, padlen=npad) for r in block]
+    assert np.array_equal(_filter_block(block, sos, npad), np.vstack(rows))
+
+
 def test_filter_run_by_quantity():
     t_n = 1000
     run = Run(
