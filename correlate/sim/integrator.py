@@ -412,11 +412,78 @@ def _step_events(t, h, y, f, y1, k7, K, S, P, yt, ft, ev, y_events, gap1, tstop,
     return tstop
 
 
+_NODE_MIN = 3  # samples in a step above which its samples come from the cubic through four rows
+_NODE_TOL = 0.1  # Simpson's 3/8 rule's miss of a step's increment allowed for the cubic, in tolerances
+
+
 @njit(cache=_CACHE, error_model="numpy")
-def _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, row, ts_out, obs, iout):
-    """Output samples inside the accepted step, from the dense output.  Returns the next sample index."""
+def _cubic_row(nodes, th, obs, iout):
+    """Row ``iout`` of ``obs`` from the Lagrange cubic through the rows at 0, 1/3, 2/3 and 1 of a step.
+
+    Written on the differences from the first row, so that a quantity constant over the step (a
+    bag at its design volume, a closed vent's zero flow) is that constant exactly.
+    """
+    a = th - 1.0 / 3.0
+    b = th - 2.0 / 3.0
+    c = th - 1.0
+    w1 = 13.5 * th * b * c
+    w2 = -13.5 * th * a * c
+    w3 = 4.5 * th * a * b
+    for i in range(nodes.shape[1]):
+        n0 = nodes[0, i]
+        obs[iout, i] = n0 + w1 * (nodes[1, i] - n0) + w2 * (nodes[2, i] - n0) + w3 * (nodes[3, i] - n0)
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _switches(nodes):
+    """Whether a quantity is exactly zero at some of the four rows and not at all (a contact force
+    or a vent's flow that starts or stops inside the step: a kink the cubic would round off)."""
+    for i in range(nodes.shape[1]):
+        zeros = 0
+        for k in range(4):
+            if nodes[k, i] == 0.0:
+                zeros += 1
+        if 0 < zeros < 4:
+            return True
+    return False
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, fa, row, ts_out, obs, iout, nodes, rtol, atol):
+    """Output samples inside the accepted step, from the dense output.  Returns the next sample index.
+
+    ``nodes[0]`` and ``nodes[3]`` are the observation rows at the step's start and end.  A step with
+    more than _NODE_MIN samples gets the rows at 1/3 and 2/3 of the step (Hermite state, one
+    right-hand side each) and its samples from the cubic through the four rows: two evaluations
+    instead of one per sample.  Where the derivative is not smooth inside the step (a lobe's
+    contact begins or ends, a vent opens: a kink that a cubic rounds off) the step's samples are a
+    right-hand side each, as without the cubic: when a recorded quantity is zero at some of the
+    four rows only, or when Simpson's 3/8 rule on the four derivatives misses the step's increment
+    ``y1 - y`` by more than _NODE_TOL of the error tolerance.
+    """
     tn = t + h
-    while iout < ts_out.shape[0] and ts_out[iout] <= tn * (1.0 + 1e-15) and ts_out[iout] <= tstop:
+    m = 0
+    while iout + m < ts_out.shape[0] and ts_out[iout + m] <= tn * (1.0 + 1e-15) and ts_out[iout + m] <= tstop:
+        m += 1
+    if m > _NODE_MIN:
+        _hermite(y, f, y1, k7, h, 1.0 / 3.0, yt)
+        rhs(t + h / 3.0, yt, fa, K, S, P)
+        stage_record(t + h / 3.0, yt, K, S, nodes[1])
+        _hermite(y, f, y1, k7, h, 2.0 / 3.0, yt)
+        rhs(t + 2.0 * h / 3.0, yt, ft, K, S, P)
+        stage_record(t + 2.0 * h / 3.0, yt, K, S, nodes[2])
+        smooth = not _switches(nodes)
+        for i in range(y.shape[0] if smooth else 0):
+            miss = h * 0.125 * (f[i] + 3.0 * fa[i] + 3.0 * ft[i] + k7[i]) - (y1[i] - y[i])
+            if not abs(miss) <= _NODE_TOL * (atol[i] + rtol * max(abs(y[i]), abs(y1[i]))):
+                smooth = False
+                break
+        if smooth:
+            for _ in range(m):
+                _cubic_row(nodes, (ts_out[iout] - t) / h, obs, iout)
+                iout += 1
+            return iout
+    for _ in range(m):
         th = (ts_out[iout] - t) / h
         _hermite(y, f, y1, k7, h, th, yt)
         rhs(ts_out[iout], yt, ft, K, S, P)
@@ -663,6 +730,7 @@ def integrate(
     n = y.shape[0]
     work = np.empty((13, n))  # k2 .. k7, yt, ft, y1, ytmp; Rosenbrock-W: dfdt, solve buffer, scales
     row = np.empty(obs.shape[1])
+    nodes = np.empty((4, obs.shape[1]))  # observation rows at 0, 1/3, 2/3, 1 of a step (samples)
     pprev = np.empty(K.ch_V0.shape[0])
     mats = np.empty((2, n, n))  # Jacobian, factored iteration matrix (Rosenbrock-W)
     iwork = np.empty((2, n), dtype=np.int64)  # active states, pivots
@@ -691,6 +759,7 @@ def integrate(
         borrowed(eax),
         work,
         row,
+        nodes,
         pprev,
         mats,
         iwork,
@@ -730,6 +799,7 @@ def _steps(
     eax,
     work_owner,
     row_owner,
+    nodes_owner,
     pprev_owner,
     mats_owner,
     iwork_owner,
@@ -757,6 +827,7 @@ def _steps(
     rb = borrowed(work[11])
     sc = borrowed(work[12])
     row = borrowed(row_owner)
+    nodes = borrowed(nodes_owner)
     pprev = borrowed(pprev_owner)
     jac = borrowed(mats_owner[0])
     lu = borrowed(mats_owner[1])
@@ -772,6 +843,9 @@ def _steps(
         status, iout = _first_evaluation(t, y, f, K, S, P, ts_out, obs, iout, ev, y_events, row)
         if status != _GO:
             return status, t, h, iout, nsteps
+    else:
+        rhs(t, y, ft, K, S, P)  # a resumed call: S at the start (the row below, the vents' pressure)
+    stage_record(t, y, K, S, nodes[0])
     for c in range(pprev.shape[0]):
         pprev[c] = S.p[c]
     tstop = t_end
@@ -802,14 +876,19 @@ def _steps(
         # accepted step [t, t + h]; S holds the state at t + h (FSAL stage)
         nsteps += 1
         gap1 = S.gap[0]
+        stage_record(t + h, y1, K, S, nodes[3])
         _open_vents(t, h, K, S, pprev)
         tstop = _step_events(
             t, h, y, f, y1, k7, K, S, P, yt, ft, ev, y_events, gap1, tstop, post, stop_on_rebound, eb, ep, eax
         )
-        iout = _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, row, ts_out, obs, iout)
+        iout = _record_samples(
+            t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, k2, row, ts_out, obs, iout, nodes, rtol, atol
+        )
         for i in range(n):
             y[i] = y1[i]
             f[i] = k7[i]
+        for i in range(nodes.shape[1]):
+            nodes[0, i] = nodes[3, i]
         t = t + h
         h = h_next
     return ST_CHUNK, t, h, iout, nsteps
