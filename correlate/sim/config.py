@@ -379,6 +379,8 @@ class End(_Strict):
 
 class Output(_Strict):
     sample_rate: float = Field(10000.0, gt=0)  # [Hz]
+    # samples from a cubic through four rows per step (docs/simulator.md, "Cubic samples")
+    cubic_samples: bool = False
 
 
 ChannelKind = Literal[

@@ -29,6 +29,7 @@ from .kernel import (
     BODY_Q,
     BODY_V,
     BODY_W,
+    EV_CUBIC,
     EV_ERROLD,
     EV_HAD,
     EV_HLU,
@@ -39,6 +40,7 @@ from .kernel import (
     EV_NJAC,
     EV_NONSTIFF,
     EV_NREJ,
+    EV_NSAMPLE,
     EV_NSTIFFSTEPS,
     EV_REJECTED,
     EV_STIFF,
@@ -413,7 +415,8 @@ def _step_events(t, h, y, f, y1, k7, K, S, P, yt, ft, ev, y_events, gap1, tstop,
 
 
 _NODE_MIN = 3  # samples in a step above which its samples come from the cubic through four rows
-_NODE_TOL = 0.1  # Simpson's 3/8 rule's miss of a step's increment allowed for the cubic, in tolerances
+_SWITCH_FRAC = 1e-9  # change of a quantity, in its largest magnitude so far, that counts as a switch
+_NODE_TOL = 1.0  # Simpson's 3/8 rule's miss of a step's increment allowed for the cubic, in tolerances
 
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -436,42 +439,54 @@ def _cubic_row(nodes, th, obs, iout):
 
 @njit(cache=_CACHE, error_model="numpy")
 def _switches(nodes):
-    """Whether a quantity is exactly zero at some of the four rows and not at all (a contact force
-    or a vent's flow that starts or stops inside the step: a kink the cubic would round off)."""
+    """Whether a recorded quantity switches on or off inside the step: exactly zero at some of the
+    four rows and not at all (a contact force, a vent's flow), or frozen between two neighbouring
+    rows and moving elsewhere (a chamber's volume before its lobe touches, a bag at its design
+    volume) - a kink that the cubic would round off.  Only a change of more than _SWITCH_FRAC of
+    the quantity's largest magnitude so far (``nodes[4]``) counts: an orifice's flow between two
+    chambers at equal pressure flickers through zero at 1e-12 of its peak."""
     for i in range(nodes.shape[1]):
         zeros = 0
+        lo = nodes[0, i]
+        hi = lo
         for k in range(4):
-            if nodes[k, i] == 0.0:
+            v = nodes[k, i]
+            if v == 0.0:
                 zeros += 1
-        if 0 < zeros < 4:
+            lo = min(lo, v)
+            hi = max(hi, v)
+        frozen = nodes[0, i] == nodes[1, i] or nodes[1, i] == nodes[2, i] or nodes[2, i] == nodes[3, i]
+        if (0 < zeros < 4 or (frozen and lo != hi)) and hi - lo > _SWITCH_FRAC * nodes[4, i]:
             return True
     return False
 
 
 @njit(cache=_CACHE, error_model="numpy")
-def _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, fa, row, ts_out, obs, iout, nodes, rtol, atol):
+def _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, fa, row, ts_out, obs, iout, nodes, rtol, atol, ev):
     """Output samples inside the accepted step, from the dense output.  Returns the next sample index.
 
-    ``nodes[0]`` and ``nodes[3]`` are the observation rows at the step's start and end.  A step with
-    more than _NODE_MIN samples gets the rows at 1/3 and 2/3 of the step (Hermite state, one
-    right-hand side each) and its samples from the cubic through the four rows: two evaluations
+    ``nodes[0]`` and ``nodes[3]`` are the observation rows at the step's start and end.  By default
+    each sample is a right-hand side at the Hermite state.  With ``[output] cubic_samples``
+    (``ev[EV_CUBIC]``) a step with more than _NODE_MIN samples gets the rows at 1/3 and 2/3 of
+    the step (Hermite state, one right-hand side each) and its samples from the cubic through the four rows: two evaluations
     instead of one per sample.  Where the derivative is not smooth inside the step (a lobe's
     contact begins or ends, a vent opens: a kink that a cubic rounds off) the step's samples are a
     right-hand side each, as without the cubic: when a recorded quantity is zero at some of the
     four rows only, or when Simpson's 3/8 rule on the four derivatives misses the step's increment
-    ``y1 - y`` by more than _NODE_TOL of the error tolerance.
+    ``y1 - y`` by more than _NODE_TOL error tolerances.
     """
     tn = t + h
     m = 0
     while iout + m < ts_out.shape[0] and ts_out[iout + m] <= tn * (1.0 + 1e-15) and ts_out[iout + m] <= tstop:
         m += 1
-    if m > _NODE_MIN:
+    if m > _NODE_MIN and ev[EV_CUBIC] > 0.0:
         _hermite(y, f, y1, k7, h, 1.0 / 3.0, yt)
         rhs(t + h / 3.0, yt, fa, K, S, P)
         stage_record(t + h / 3.0, yt, K, S, nodes[1])
         _hermite(y, f, y1, k7, h, 2.0 / 3.0, yt)
         rhs(t + 2.0 * h / 3.0, yt, ft, K, S, P)
         stage_record(t + 2.0 * h / 3.0, yt, K, S, nodes[2])
+        ev[EV_NSAMPLE] += 2.0
         smooth = not _switches(nodes)
         for i in range(y.shape[0] if smooth else 0):
             miss = h * 0.125 * (f[i] + 3.0 * fa[i] + 3.0 * ft[i] + k7[i]) - (y1[i] - y[i])
@@ -483,6 +498,7 @@ def _record_samples(t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, fa, row, ts_out,
                 _cubic_row(nodes, (ts_out[iout] - t) / h, obs, iout)
                 iout += 1
             return iout
+    ev[EV_NSAMPLE] += m
     for _ in range(m):
         th = (ts_out[iout] - t) / h
         _hermite(y, f, y1, k7, h, th, yt)
@@ -730,7 +746,7 @@ def integrate(
     n = y.shape[0]
     work = np.empty((13, n))  # k2 .. k7, yt, ft, y1, ytmp; Rosenbrock-W: dfdt, solve buffer, scales
     row = np.empty(obs.shape[1])
-    nodes = np.empty((4, obs.shape[1]))  # observation rows at 0, 1/3, 2/3, 1 of a step (samples)
+    nodes = np.zeros((5, obs.shape[1]))  # observation rows at 0, 1/3, 2/3, 1 of a step; largest magnitudes
     pprev = np.empty(K.ch_V0.shape[0])
     mats = np.empty((2, n, n))  # Jacobian, factored iteration matrix (Rosenbrock-W)
     iwork = np.empty((2, n), dtype=np.int64)  # active states, pivots
@@ -877,12 +893,14 @@ def _steps(
         nsteps += 1
         gap1 = S.gap[0]
         stage_record(t + h, y1, K, S, nodes[3])
+        for i in range(nodes.shape[1]):
+            nodes[4, i] = max(nodes[4, i], abs(nodes[3, i]), abs(nodes[0, i]))
         _open_vents(t, h, K, S, pprev)
         tstop = _step_events(
             t, h, y, f, y1, k7, K, S, P, yt, ft, ev, y_events, gap1, tstop, post, stop_on_rebound, eb, ep, eax
         )
         iout = _record_samples(
-            t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, k2, row, ts_out, obs, iout, nodes, rtol, atol
+            t, h, tstop, y, f, y1, k7, K, S, P, yt, ft, k2, row, ts_out, obs, iout, nodes, rtol, atol, ev
         )
         for i in range(n):
             y[i] = y1[i]

@@ -68,7 +68,9 @@ EV_HAD, EV_IN, EV_TC, EV_TS, EV_NFEV, EV_NREJ, EV_TSTOP = 0, 1, 2, 3, 4, 5, 6
 EV_MODE, EV_STIFF, EV_NONSTIFF, EV_NJAC, EV_NSTIFFSTEPS = 7, 8, 9, 10, 11
 EV_JAGE, EV_HLU = 12, 13  # Rosenbrock-W: steps since the Jacobian (-1: evaluate it), step size of the factors
 EV_ERROLD, EV_REJECTED = 14, 15  # step control: the last accepted error norm, whether the last attempt failed
-EV_SIZE = 16
+EV_NSAMPLE = 16  # right-hand sides evaluated for output samples (not in EV_NFEV)
+EV_CUBIC = 17  # 1: output samples from the cubic through four rows per step ([output] cubic_samples)
+EV_SIZE = 18
 
 
 @njit(cache=True, error_model="numpy")

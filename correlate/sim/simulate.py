@@ -112,6 +112,7 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
     y = prob.y0.copy()
     f = np.zeros_like(y)
     ev = np.zeros(kn.EV_SIZE)
+    ev[kn.EV_CUBIC] = 1.0 if cfg.output.cubic_samples else 0.0
     yev = np.full((2, y.size), np.nan)
     hmax = cfg.solver.hmax if cfg.solver.hmax is not None else min(1e-3, 0.5 * t_end)
     h = min(1e-5, hmax)
@@ -194,6 +195,7 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
         "rejected": int(ev[kn.EV_NREJ]),
         "stiff_steps": int(ev[kn.EV_NSTIFFSTEPS]),  # Rosenbrock-W steps (integrator._steps)
         "jacobians": int(ev[kn.EV_NJAC]),
+        "sample_evaluations": int(ev[kn.EV_NSAMPLE]),  # right-hand sides for output samples
         "t_final": t,
         "status": "rebound" if status == kn.ST_REBOUND else "t_end",
         "wall_time_s": time.perf_counter() - t_start,
