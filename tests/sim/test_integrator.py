@@ -104,3 +104,29 @@ def test_folded_bag_phase_with_the_stiff_method_matches_a_tight_solution():
     rtol = 1e-6  # the preset's tolerance
     for key in ("rebound_velocity_m_s", "peak_accel_sphere_x_g", "stroke_m", "P1_peak_kPa", "t_separation_s"):
         assert f[key] == pytest.approx(g[key], rel=100 * rtol)
+
+
+@pytest.mark.parametrize("name", ["drop", "rich"])
+def test_cubic_samples_match_the_samples_of_the_right_hand_side(name):
+    # [output] cubic_samples: the samples of smooth steps from the cubic through four rows; the
+    # reference is the default path, a right-hand side at every sample's Hermite state
+    from .conftest import drop_config, rich_config
+
+    cfg = drop_config() if name == "drop" else rich_config()
+    for b in cfg["bodies"]:
+        b.setdefault("velocity", [0.0, 0.0, -6.0])  # the rich configuration falls onto its plate
+    cfg.setdefault("output", {})["sample_rate"] = 50_000.0  # many samples per step
+    plain = simulate(cfg, "core")
+    cfg["output"]["cubic_samples"] = True
+    cubic = simulate(cfg, "core")
+    # the same steps: the option touches only the samples
+    assert cubic.meta["solver"]["steps"] == plain.meta["solver"]["steps"]
+    assert cubic.meta["solver"]["sample_evaluations"] < 0.7 * plain.meta["solver"]["sample_evaluations"]
+    for ch in plain.names:
+        a, b = plain[ch].values, cubic[ch].values
+        scale = max(np.max(np.abs(a)), 1e-30)
+        # below the integration error at the default rtol (the presets' channels: 4e-6 to 2e-5 of
+        # their peak against rtol 1e-11, docs/simulator.md "Cubic samples")
+        assert np.max(np.abs(a - b)) <= 1e-5 * scale, ch
+        # a quantity constant over a step stays that constant exactly (zero flows, frozen volumes)
+        assert np.array_equal(a == a[0], b == b[0]) or not np.all(a == a[0]), ch
