@@ -47,6 +47,7 @@ import four_chamber
 from correlate.sim import kernel as kn
 from correlate.sim import prepare, simulate
 from correlate.sim.config import load_config
+from correlate.sim.prepared import run_batch
 from correlate.sim.simulate import assemble, build_channels, headline, impact_axis, integrate
 
 
@@ -162,14 +163,22 @@ def batched(repeat: int) -> dict:
     def batch():
         return [s.run_many(steps) for s in sims]
 
-    a, b = one_at_a_time(), batch()
+    def all_in_one():  # the 15 variants of the 3 runs in one batch
+        runs = run_batch([(s, o) for s in sims for o in steps])
+        return [runs[i * len(steps) : (i + 1) * len(steps)] for i in range(len(sims))]
+
+    a, b, c = one_at_a_time(), batch(), all_in_one()
     same = all(
-        np.array_equal(x[c].values, y[c].values) for ra, rb in zip(a, b) for x, y in zip(ra, rb) for c in x.names
+        np.array_equal(x[ch].values, y[ch].values) and np.array_equal(x[ch].values, z[ch].values)
+        for ra, rb, rc in zip(a, b, c)
+        for x, y, z in zip(ra, rb, rc)
+        for ch in x.names
     )
-    t = medians({"one at a time": one_at_a_time, "run_many": batch}, repeat)
+    t = medians({"one at a time": one_at_a_time, "run_many": batch, "run_batch": all_in_one}, repeat)
     return {
         "wall_s": {k: w for k, (w, _) in t.items()},
         "speedup": t["one at a time"][0] / t["run_many"][0],
+        "speedup_run_batch": t["one at a time"][0] / t["run_batch"][0],
         "identical_results": bool(same),
         "cpus": len(os.sched_getaffinity(0)),
         "load_average_1min": os.getloadavg()[0],
@@ -349,7 +358,8 @@ def main(argv=None) -> int:
     j = out["jacobian_5x3"]
     print(
         f"\nJacobian 5 parameters x 3 runs (AFRL sphere): one at a time {j['wall_s']['one at a time'] * 1e3:.1f} ms, "
-        f"run_many {j['wall_s']['run_many'] * 1e3:.1f} ms: {j['speedup']:.2f}x on {j['cpus']} cpus "
+        f"run_many {j['wall_s']['run_many'] * 1e3:.1f} ms: {j['speedup']:.2f}x, all 15 in one run_batch "
+        f"{j['wall_s']['run_batch'] * 1e3:.1f} ms: {j['speedup_run_batch']:.2f}x on {j['cpus']} cpus "
         f"(load average {j['load_average_1min']:.2f}); identical results: {j['identical_results']}"
     )
     return 0

@@ -193,27 +193,59 @@ class PreparedSimulator:
         workers : int, optional
             Threads (default: the CPUs this process may use, at most the number of variants).
         """
-        items = [dict(o or {}) for o in list_of_overrides]
-        if not items:
-            return []
-        n = workers or min(len(items), _cpu_count())
+        return run_batch(
+            [(self, o) for o in list_of_overrides], run_id=run_id, t_end=t_end, sample_rate=sample_rate, workers=workers
+        )
 
-        def one(prob: Problem, overrides: dict) -> Run:
-            return run_problem(
-                prob, parameters=self.all_overrides(overrides), run_id=run_id, t_end=t_end, sample_rate=sample_rate
-            )
 
-        problems = [self.problem_for(o) for o in items]  # every override checked before any run
-        if n <= 1 or len(items) == 1:
-            return [one(p, o) for p, o in zip(problems, items)]
-        # every variant its own kernel-data structure: variants share the arrays, and the
-        # reference count of one shared structure, hit by both cores at once, serialises them
-        problems = [dataclasses.replace(p, Kr=make_kernel_data(*p.K)) for p in problems]
-        # Built before any is integrated: a calling thread building variants holds the GIL
-        # while a worker that has finished its step loop waits for it (up to the interpreter's
-        # switch interval, 5 ms, longer than an AFRL run), which serialised the batch.
-        with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
-            return list(pool.map(one, problems, items))
+def run_batch(
+    jobs: Sequence[tuple[PreparedSimulator, Mapping[str, Any] | None]],
+    *,
+    run_id: str | None = None,
+    t_end: float | None = None,
+    sample_rate: float | None = None,
+    workers: int | None = None,
+) -> list[Run]:
+    """Simulate variants of several prepared simulators in one set of threads (as ``run_many``).
+
+    A finite-difference Jacobian over several runs (5 parameters x 3 runs) in one batch keeps
+    both cores busy to the end, where one batch per run waits for its slowest variant three
+    times (5 variants on 2 threads: 3 rounds, a ceiling of 1.67x).
+
+    Parameters
+    ----------
+    jobs : sequence of (PreparedSimulator, dict)
+        The simulator and the overrides of each variant (``None`` or ``{}``: its prepared problem).
+    run_id, t_end, sample_rate, workers
+        As :meth:`PreparedSimulator.run_many`.
+
+    Returns
+    -------
+    list of Run
+        In the order of ``jobs``.
+    """
+    items = [(sim, dict(o or {})) for sim, o in jobs]
+    if not items:
+        return []
+    n = workers or min(len(items), _cpu_count())
+
+    def one(prob: Problem, job: tuple[PreparedSimulator, dict]) -> Run:
+        sim, overrides = job
+        return run_problem(
+            prob, parameters=sim.all_overrides(overrides), run_id=run_id, t_end=t_end, sample_rate=sample_rate
+        )
+
+    problems = [sim.problem_for(o) for sim, o in items]  # every override checked before any run
+    if n <= 1 or len(items) == 1:
+        return [one(p, job) for p, job in zip(problems, items)]
+    # every variant its own kernel-data structure: variants share the arrays, and the
+    # reference count of one shared structure, hit by both cores at once, serialises them
+    problems = [dataclasses.replace(p, Kr=make_kernel_data(*p.K)) for p in problems]
+    # Built before any is integrated: a calling thread building variants holds the GIL
+    # while a worker that has finished its step loop waits for it (up to the interpreter's
+    # switch interval, 5 ms, longer than an AFRL run), which serialised the batch.
+    with concurrent.futures.ThreadPoolExecutor(max_workers=n) as pool:
+        return list(pool.map(one, problems, items))
 
 
 #: Problems kept per prepared simulator, by configuration overrides.

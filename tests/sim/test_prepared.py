@@ -161,6 +161,21 @@ def test_run_many_equals_one_at_a_time(sphere):
     assert sphere.run_many([]) == []
 
 
+def test_run_batch_spans_simulators(sphere):
+    # a Jacobian over two runs in one batch: each Run as its own simulator gives it alone
+    from correlate.sim.prepared import run_batch
+
+    other = prepare("afrl-sphere", Model.named("afrl-baseline"), {"config.impact.speed": 9.0})
+    jobs = [(sphere, {"heat_loss.h": 20.0}), (other, {}), (sphere, None), (other, {"config.vents.vent.cd": 0.7})]
+    runs = run_batch(jobs, run_id="b")
+    assert len(runs) == len(jobs)
+    for run, (sim, ov) in zip(runs, jobs):
+        assert same_run(run, sim.run(ov, run_id="b"))
+    assert not same_run(runs[1], runs[2])  # the two simulators' runs differ
+    with pytest.raises(SchemaError):  # a bad override raises before anything is integrated
+        run_batch([(sphere, {}), (other, {"config.impact.no_such_key": 1.0})])
+
+
 @pytest.mark.parametrize(
     ("key", "value", "error"),
     [
