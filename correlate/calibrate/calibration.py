@@ -376,6 +376,7 @@ def calibrate(
     gtol: float = 1e-8,
     scores: bool = True,
     progress: Progress | None = None,
+    jacobian0: np.ndarray | None = None,
 ) -> CalibrationResult:
     """Fit the free parameters of ``problem`` by weighted least squares.
 
@@ -393,6 +394,10 @@ def calibrate(
         Compute per run and target scores (ISO/TS 18571 when available) before and after.
     progress : callable, optional
         ``progress(done, total, message)`` after every evaluation.
+    jacobian0 : ndarray, optional
+        Sensitivities ``X = -dr/dx`` (n x p, columns in ``problem.free_keys`` order) to take as the
+        first Jacobian, at the start, instead of finite differences there (a refit's, from the
+        calibration and the screen).  Later Jacobians and the one at the solution are computed.
 
     Returns
     -------
@@ -422,7 +427,13 @@ def calibrate(
     runs_before = problem.simulate(problem.values(x0))
     r_before = problem.residual_from_runs(runs_before)
     cost_before = float(r_before @ r_before)
-    fit = _least_squares(problem, cost_before, max_nfev, diff_step, (ftol, xtol, gtol), progress)
+    if jacobian0 is not None and np.shape(jacobian0) != (problem.n, p):
+        raise ParameterError(
+            f"jacobian0 has shape {np.shape(jacobian0)}",
+            field="parameter 'jacobian0'",
+            expected=f"({problem.n}, {p}): residuals x free parameters",
+        )
+    fit = _least_squares(problem, cost_before, max_nfev, diff_step, (ftol, xtol, gtol), progress, jacobian0)
     notes = list(fit.notes)
     values = problem.values(fit.x)
     runs_after = problem.simulate(values)
@@ -493,20 +504,47 @@ class _Fit:
     jac: np.ndarray | None
 
 
-def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_step: float, tols, progress) -> _Fit:
+#: Trial points whose simulation fails that the search steps back from before it stops.
+MAX_FAILED_TRIALS = 5
+
+
+def _least_squares(
+    problem: FitProblem, cost_before: float, max_nfev: int, diff_step: float, tols, progress, jacobian0=None
+) -> _Fit:
     """``scipy.optimize.least_squares`` (trf, bounds) on the noise-weighted residuals, finite-difference
-    Jacobians; a failed simulation stops the search at the best point found."""
+    Jacobians.
+
+    A trial point whose simulation fails (a solver that diverges where a long step landed) is given
+    a cost far above the best one, so that the trust region rejects the step and shrinks, as it does
+    for any step that does not lower the cost: the search steps back towards the point it came from
+    instead of ending there.  After :data:`MAX_FAILED_TRIALS` such points, or when a Jacobian's
+    small steps fail, the search stops at the best point found.
+    """
     ps = problem.parameter_set
     keys = problem.free_keys
     x0 = problem.x0
-    state = {"nfev": 0, "best_x": x0.copy(), "best_cost": cost_before, "jac_x": None, "jac": None, "error": None}
+    state = {
+        "nfev": 0,
+        "best_x": x0.copy(),
+        "best_cost": cost_before,
+        "jac_x": None,
+        "jac": None,
+        "error": None,
+        "failed": [],
+    }
+    state["jac0"] = None if jacobian0 is None else np.asarray(jacobian0, dtype=float)
+    n_res = problem.n
 
     def fun(x):
         try:
             r = problem.residual_x(x)
         except CorrelateError as exc:
-            state["error"] = exc
-            raise _Abort() from exc
+            state["failed"].append(exc)
+            if len(state["failed"]) > MAX_FAILED_TRIALS:
+                state["error"] = exc
+                raise _Abort() from exc
+            # a residual of uniform size whose cost is 100 times the best: a rejected step
+            return np.full(n_res, np.sqrt((100.0 * state["best_cost"] + 1.0) / max(n_res, 1)))
         c = float(r @ r)
         state["nfev"] += 1
         if c < state["best_cost"]:
@@ -515,6 +553,9 @@ def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_
         return r
 
     def jac(x, *args):
+        if state["jac0"] is not None and np.array_equal(x, x0):
+            X0, state["jac0"] = state["jac0"], None  # once: the start's, given
+            return -X0
         h = _fd_steps(np.asarray(x, dtype=float), ps.lower, ps.upper, ps.scales, diff_step)
         try:
             X = problem.sensitivities(problem.values(x), keys, h)
@@ -526,6 +567,15 @@ def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_
 
     ftol, xtol, gtol = tols
     notes: list[str] = []
+
+    def stepped_back() -> None:
+        failed = [e for e in state["failed"] if e is not state["error"]]
+        if failed:
+            notes.append(
+                f"{len(failed)} trial point(s) could not be simulated and the search stepped back from them "
+                f"(first: {failed[0]})"
+            )
+
     try:
         res = least_squares(
             fun,
@@ -540,6 +590,7 @@ def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_
             max_nfev=max_nfev,
         )
     except _Abort:
+        stepped_back()
         notes.append(f"the fit stopped because a simulation failed: {state['error']}; the values are the best found")
         return _Fit(
             state["best_x"],
@@ -551,6 +602,7 @@ def _least_squares(problem: FitProblem, cost_before: float, max_nfev: int, diff_
             state["jac_x"],
             state["jac"],
         )
+    stepped_back()
     converged = bool(res.status > 0)
     if not converged:
         notes.append(

@@ -69,6 +69,23 @@ def test_simulations_are_counted(clean_campaign):
     assert res.n_simulations == len(calls)
 
 
+def test_given_first_jacobian_saves_its_simulations(clean_campaign):
+    """jacobian0 equal to the start's own finite differences: the same search, bit for bit, less
+    that Jacobian's simulations (one per run and parameter: both parameters act on every run)."""
+    measured, settings = clean_campaign
+    free = ("vent_cda", "bag_volume")
+    ref = calibrate(toy_problem(measured, settings, free=free))
+    other = toy_problem(measured, settings, free=free)  # its own cache: given's starts empty
+    h = 1e-2 * other.parameter_set.scales  # calibrate's forward steps (DIFF_STEP), inside the bounds here
+    X0 = other.sensitivities(other.values(), other.free_keys, h)
+    given = toy_problem(measured, settings, free=free)
+    res = calibrate(given, jacobian0=X0)
+    assert res.n_simulations == ref.n_simulations - len(free) * len(given.run_ids)
+    assert res.values == ref.values and res.cost_after == ref.cost_after
+    with pytest.raises(ParameterError, match="jacobian0"):
+        calibrate(given, jacobian0=X0[:, :1])
+
+
 def test_collinear_parameters_are_flagged(clean_campaign):
     # Cd and A enter the vent flow only as their product (docs/physics.md): perfectly collinear
     measured, settings = clean_campaign
@@ -253,6 +270,37 @@ def test_simulation_failure_mid_fit_keeps_best_point(clean_campaign):
     # the best point found so far is kept (its simulations are cached), with a clear warning
     assert not res.converged and "diverged" in res.status
     assert res.cost_after <= res.cost_before
+
+
+def test_search_steps_back_from_a_trial_point_that_fails(clean_campaign):
+    # a solver that diverges on long jumps: more than half the way from the start to the truth in any
+    # parameter, counted from the last point that simulated.  The first Gauss-Newton step (about 90 %
+    # of the way) fails; a fit that stopped there would end at its start, one that steps back shrinks
+    # its trust region and walks to the minimum in shorter steps
+    measured, settings = clean_campaign
+    keys = ("vent_cda", "bag_volume", "inflation_pressure", "bag_radius")
+    base = toy_predictor(settings)
+    prob = toy_problem(measured, settings, free=keys)
+    start = np.array([prob.values()[k] for k in keys])
+    span = np.array([TOY_TRUTH[k] for k in keys]) - start
+    last = {"x": None, "failed": 0}
+
+    def stiff(rid, params):
+        x = np.array([params[k] for k in keys])
+        if last["x"] is not None and np.max(np.abs(x - last["x"]) / np.abs(span)) > 0.5:
+            last["failed"] += 1
+            raise SolverError("diverged", field=f"run '{rid}'")
+        out = base(rid, params)
+        last["x"] = x
+        return out
+
+    prob = FitProblem(measured, prob.targets, prob.parameters, predict_run=stiff)
+    res = calibrate(prob)
+    assert last["failed"] >= 1  # the long step was tried and failed
+    assert any("stepped back" in w for w in res.warnings)
+    assert res.converged
+    for p in res.parameters:  # the same minimum as the recovery test's
+        assert abs(p.value - TOY_TRUTH[p.key]) < 3 * p.stderr, (p.key, p.value, p.stderr)
 
 
 def test_no_free_parameter_is_an_error(clean_campaign):
