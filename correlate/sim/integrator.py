@@ -859,8 +859,8 @@ def _steps(
         status, iout = _first_evaluation(t, y, f, K, S, P, ts_out, obs, iout, ev, y_events, row)
         if status != _GO:
             return status, t, h, iout, nsteps
-    else:
-        rhs(t, y, ft, K, S, P)  # a resumed call: S at the start (the row below, the vents' pressure)
+    elif ev[EV_CUBIC] > 0.0:
+        rhs(t, y, ft, K, S, P)  # a resumed call: S at the start for the first step's row (cubic samples)
     stage_record(t, y, K, S, nodes[0])
     for c in range(pprev.shape[0]):
         pprev[c] = S.p[c]
