@@ -10,11 +10,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import truth
 
-from correlate.sim import Model
+from correlate.sim import EFFECTS, Model
 
 KAPPA = 0.6  # truth patch growth factor: F_n += kappa dp A h / R
 H_TRUE = 600.0  # [W/m^2/K] truth heat transfer coefficient of the in-library campaign
 C_SPEED = 400.0  # [W s^0.8/m^2.8/K] truth constant of the speed-dependent convection
+
+
+@pytest.fixture(autouse=True)
+def _forget_discovered_effects():
+    """Drop the discovered effects a test registered: the registry is the process's, and a later
+    test's diagnosis (tests/blind's loop) would take them as library candidates."""
+    before = set(EFFECTS)
+    yield
+    for name in set(EFFECTS) - before:
+        if hasattr(EFFECTS[name], "discovered_spec"):
+            del EFFECTS[name]
 
 
 @pytest.fixture(scope="session")
