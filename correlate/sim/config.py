@@ -416,6 +416,11 @@ class Solver(_Strict):
     hmax: float | None = Field(None, gt=0)  # [s]; default: half the output interval... or 1 ms
     max_steps: int = Field(500_000, gt=0)
     max_wall_time: float = Field(30.0, gt=0)  # [s]
+    # stiff phases switched to the Rosenbrock-W method (docs/simulator.md).  Off by default: where it
+    # switches depends on the parameters, so outputs move at the tolerance's level in steps as a
+    # parameter moves, which the diagnosis's finite-difference sensitivities pick up (on the blind
+    # benchmark, 4 of 15 right in-library verdicts turned into ties or partials with it on)
+    stiff: bool = False
 
 
 class Contact(_Strict):

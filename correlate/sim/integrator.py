@@ -29,6 +29,7 @@ from .kernel import (
     BODY_Q,
     BODY_V,
     BODY_W,
+    EV_ALLOW_STIFF,
     EV_CUBIC,
     EV_ERROLD,
     EV_HAD,
@@ -850,7 +851,7 @@ def _steps(
     act = borrowed(iwork_owner[0])
     piv = borrowed(iwork_owner[1])
     na = _active_states(K, act)
-    if na > _STIFF_MAX_STATES:
+    if na > _STIFF_MAX_STATES or ev[EV_ALLOW_STIFF] == 0.0:
         ev[EV_NONSTIFF] = -1.0  # never switches
     ev[EV_JAGE] = -1.0  # the Jacobian is evaluated on entering the stiff method (and on a resumed call)
     nsteps = 0

@@ -70,7 +70,8 @@ EV_JAGE, EV_HLU = 12, 13  # Rosenbrock-W: steps since the Jacobian (-1: evaluate
 EV_ERROLD, EV_REJECTED = 14, 15  # step control: the last accepted error norm, whether the last attempt failed
 EV_NSAMPLE = 16  # right-hand sides evaluated for output samples (not in EV_NFEV)
 EV_CUBIC = 17  # 1: output samples from the cubic through four rows per step ([output] cubic_samples)
-EV_SIZE = 18
+EV_ALLOW_STIFF = 18  # 1: stiff phases may switch to the Rosenbrock-W method ([solver] stiff)
+EV_SIZE = 19
 
 
 @njit(cache=True, error_model="numpy")

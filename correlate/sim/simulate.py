@@ -113,6 +113,7 @@ def integrate(prob: Problem, *, t_end: float | None = None, sample_rate: float |
     f = np.zeros_like(y)
     ev = np.zeros(kn.EV_SIZE)
     ev[kn.EV_CUBIC] = 1.0 if cfg.output.cubic_samples else 0.0
+    ev[kn.EV_ALLOW_STIFF] = 1.0 if cfg.solver.stiff else 0.0
     yev = np.full((2, y.size), np.nan)
     hmax = cfg.solver.hmax if cfg.solver.hmax is not None else min(1e-3, 0.5 * t_end)
     h = min(1e-5, hmax)

@@ -61,9 +61,20 @@ def test_tableau_is_stiffly_accurate():
     assert abs(ig._RG4) < 1e-14
 
 
+def stiff(cfg):
+    """The configuration with the stiff switch on ([solver] stiff, off by default)."""
+    return {**cfg, "solver": {**cfg.get("solver", {}), "stiff": True}}
+
+
+def test_switch_is_off_by_default():
+    run = simulate(two_chambers(2e-2), "core")
+    assert run.meta["solver"]["stiff_steps"] == 0 and run.meta["solver"]["jacobians"] == 0
+    assert simulate(stiff(two_chambers(2e-2)), "core").meta["solver"]["stiff_steps"] > 0
+
+
 def test_stiff_equalisation_switches_and_conserves():
     """Two chambers equalising through a large orifice: stiff once the pressures are close."""
-    run = simulate(two_chambers(2e-2), "core")
+    run = simulate(stiff(two_chambers(2e-2)), "core")
     solver = run.meta["solver"]
     assert solver["stiff_steps"] > 0 and solver["jacobians"] > 0
     # total mass and internal energy are linear invariants: a Rosenbrock-W step keeps them exactly
@@ -78,9 +89,9 @@ def test_stiff_equalisation_switches_and_conserves():
 
 
 def test_equalisation_steps_not_limited_by_stability():
-    cfg = two_chambers(2e-2)
+    cfg = stiff(two_chambers(2e-2))
     run = simulate(cfg, "core")
-    tight = simulate({**cfg, "solver": {"rtol": 1e-11}}, "core")
+    tight = simulate({**cfg, "solver": {"rtol": 1e-11, "stiff": True}}, "core")
     assert tight.meta["solver"]["stiff_steps"] == 0  # steps this small are not limited by stability
     # the explicit method alone needed 6240 steps for this at rtol 1e-6; hmax (1 ms) allows 500
     assert run.meta["solver"]["steps"] < 600
@@ -97,9 +108,9 @@ def test_equalisation_steps_not_limited_by_stability():
 
 def test_folded_bag_phase_with_the_stiff_method_matches_a_tight_solution():
     """The AFRL sphere: the folds hold the bag front (a viscous time constant of microseconds)."""
-    run = simulate("afrl-sphere")
+    run = simulate("afrl-sphere", overrides={"config.solver.stiff": True})
     assert run.meta["solver"]["stiff_steps"] > 0
-    tight = simulate("afrl-sphere", overrides={"config.solver.rtol": 1e-10})
+    tight = simulate("afrl-sphere", overrides={"config.solver.rtol": 1e-10, "config.solver.stiff": True})
     f, g = run.meta["features"], tight.meta["features"]
     rtol = 1e-6  # the preset's tolerance
     for key in ("rebound_velocity_m_s", "peak_accel_sphere_x_g", "stroke_m", "P1_peak_kPa", "t_separation_s"):
