@@ -74,6 +74,9 @@ def four_chamber_drop(repeat: int) -> dict:
     cfg = four_chamber.config(rtol=1e-7)
     sim = prepare(cfg, "core")
     sim.run()  # load the kernel
+    # the opt-in stiff switch ([solver] stiff, docs/simulator.md), side by side with the default
+    sim_stiff = prepare({**cfg, "solver": {**cfg["solver"], "stiff": True}}, "core")
+    run_stiff = sim_stiff.run()
     tight = prepare(four_chamber.config(rtol=1e-11), "core").run()
     ref_v = tight["vel_plate_z"].values
     ref_a = tight["accel_plate_z"].values
@@ -85,6 +88,10 @@ def four_chamber_drop(repeat: int) -> dict:
             "velocity_max_abs_m_s": float(np.max(np.abs(run["vel_plate_z"].values - ref_v))),
             "acceleration_max_rel": float(np.max(np.abs(run["accel_plate_z"].values - ref_a)) / acc_scale),
         },
+        "kernel_rtol1e-7_stiff": {
+            "velocity_max_abs_m_s": float(np.max(np.abs(run_stiff["vel_plate_z"].values - ref_v))),
+            "acceleration_max_rel": float(np.max(np.abs(run_stiff["accel_plate_z"].values - ref_a)) / acc_scale),
+        },
         "solve_ivp_RK45_rtol1e-7": {
             "velocity_max_abs_m_s": float(np.max(np.abs(py["vz"] - ref_v))),
             "acceleration_max_rel": float(np.max(np.abs(py["acc"] - ref_a)) / acc_scale),
@@ -93,6 +100,7 @@ def four_chamber_drop(repeat: int) -> dict:
     t = medians(
         {
             "prepared run": sim.run,
+            "prepared run, [solver] stiff": sim_stiff.run,
             "simulate(config)": lambda: simulate(cfg, "core"),
             "solve_ivp + Python RHS": lambda: four_chamber.solve_python(rtol=1e-7),
         },
@@ -104,6 +112,9 @@ def four_chamber_drop(repeat: int) -> dict:
         "speedup_prepared_wall": base[0] / t["prepared run"][0],
         "speedup_prepared_cpu": base[1] / t["prepared run"][1],
         "speedup_whole_call_wall": base[0] / t["simulate(config)"][0],
+        "speedup_prepared_stiff_wall": base[0] / t["prepared run, [solver] stiff"][0],
+        "steps_stiff": run_stiff.meta["solver"]["steps"],
+        "rhs_evaluations_stiff": run_stiff.meta["solver"]["rhs_evaluations"],
         "steps": run.meta["solver"]["steps"],
         "rhs_evaluations": run.meta["solver"]["rhs_evaluations"],
         "solve_ivp_nfev": int(py["nfev"]),
@@ -339,12 +350,16 @@ def main(argv=None) -> int:
     print(f"load average (1 min) at start {out['load_average_start']:.2f}, at end {out['load_average_end']:.2f}")
     print("\n4-chamber drop (10 states, 0.25 s, 2,500 samples), rtol 1e-7, medians")
     for k, v in fc["times_s"].items():
-        print(f"  {k:<26} wall {v['wall'] * 1e3:9.2f} ms   cpu {v['cpu'] * 1e3:9.2f} ms")
+        print(f"  {k:<30} wall {v['wall'] * 1e3:9.2f} ms   cpu {v['cpu'] * 1e3:9.2f} ms")
     print(
         f"  speed-up against solve_ivp: prepared {fc['speedup_prepared_wall']:.0f}x wall "
         f"({fc['speedup_prepared_cpu']:.0f}x cpu), whole simulate() call {fc['speedup_whole_call_wall']:.0f}x wall"
     )
     print(f"  kernel {fc['steps']} steps, {fc['rhs_evaluations']} rhs evaluations; solve_ivp {fc['solve_ivp_nfev']}")
+    print(
+        f"  with [solver] stiff: {fc['steps_stiff']} steps, {fc['rhs_evaluations_stiff']} rhs evaluations, "
+        f"prepared {fc['speedup_prepared_stiff_wall']:.0f}x wall against solve_ivp"
+    )
     for k, e in fc["accuracy_against_kernel_rtol1e-11"].items():
         print(
             f"  error of {k}: velocity {e['velocity_max_abs_m_s']:.2e} m/s, "
@@ -353,7 +368,7 @@ def main(argv=None) -> int:
     for name, r in out["presets"].items():
         print(f"\n{name}, medians")
         for k in ("simulate(name)", "prepared run"):
-            print(f"  {k:<26} wall {r[k]['wall'] * 1e3:9.2f} ms   cpu {r[k]['cpu'] * 1e3:9.2f} ms")
+            print(f"  {k:<30} wall {r[k]['wall'] * 1e3:9.2f} ms   cpu {r[k]['cpu'] * 1e3:9.2f} ms")
         print("  one simulate() call: " + ", ".join(f"{k} {v * 1e3:.2f} ms" for k, v in r["breakdown_wall_s"].items()))
     j = out["jacobian_5x3"]
     print(
